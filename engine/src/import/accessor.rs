@@ -1,0 +1,122 @@
+//! Bounds-checked accessor reads: every offset, stride and count is checked against
+//! the buffer view and the buffer before a byte is read or a vector allocated.
+
+use glam::Vec3;
+use gltf::accessor::{DataType, Dimensions};
+
+use super::MAX_ACCESSOR_ELEMENTS;
+
+/// The element bytes of an accessor: `count` elements of `element_size` bytes, `stride`
+/// apart, starting at `bytes[0]`.
+struct Elements<'a> {
+    bytes: &'a [u8],
+    stride: usize,
+    count: usize,
+}
+
+impl Elements<'_> {
+    fn element(&self, i: usize) -> &[u8] {
+        &self.bytes[i * self.stride..]
+    }
+}
+
+fn elements<'a>(
+    accessor: &gltf::Accessor,
+    buffers: &'a [Vec<u8>],
+    data_types: &[DataType],
+    dimensions: Dimensions,
+) -> Result<Elements<'a>, String> {
+    if accessor.sparse().is_some() {
+        return Err("sparse accessors are not supported".into());
+    }
+    if !data_types.contains(&accessor.data_type()) || accessor.dimensions() != dimensions {
+        return Err(format!(
+            "holds {:?} {:?}, expected {:?} of {:?}",
+            accessor.dimensions(),
+            accessor.data_type(),
+            dimensions,
+            data_types
+        ));
+    }
+    let count = accessor.count();
+    if count > MAX_ACCESSOR_ELEMENTS {
+        return Err(format!("count {count} is above the limit of {MAX_ACCESSOR_ELEMENTS}"));
+    }
+    let view = accessor.view().ok_or("has no buffer view")?;
+    let buffer = buffers.get(view.buffer().index()).ok_or("refers to a missing buffer")?;
+    let element_size = accessor.data_type().size() * dimensions.multiplicity();
+    let stride = view.stride().unwrap_or(element_size);
+    if stride < element_size {
+        return Err(format!(
+            "byte stride {stride} is smaller than the element size {element_size}"
+        ));
+    }
+    let view_end = view
+        .offset()
+        .checked_add(view.length())
+        .ok_or("buffer view range overflows")?;
+    if view_end > buffer.len() {
+        return Err(format!(
+            "buffer view {} ends at byte {view_end}, past the end of its {}-byte buffer",
+            view.index(),
+            buffer.len()
+        ));
+    }
+    let span = match count {
+        0 => 0,
+        n => (n - 1)
+            .checked_mul(stride)
+            .and_then(|b| b.checked_add(element_size))
+            .ok_or("accessor range overflows")?,
+    };
+    let needed = span.checked_add(accessor.offset()).ok_or("accessor range overflows")?;
+    if needed > view.length() {
+        return Err(format!(
+            "needs {needed} bytes of buffer view {}, which holds {}",
+            view.index(),
+            view.length()
+        ));
+    }
+    let start = view.offset() + accessor.offset();
+    Ok(Elements {
+        bytes: &buffer[start..start + span],
+        stride,
+        count,
+    })
+}
+
+fn f32_at(bytes: &[u8], offset: usize) -> f32 {
+    f32::from_le_bytes([bytes[offset], bytes[offset + 1], bytes[offset + 2], bytes[offset + 3]])
+}
+
+/// Reads a VEC3 of f32 accessor (positions, normals).
+pub(super) fn read_vec3(accessor: &gltf::Accessor, buffers: &[Vec<u8>]) -> Result<Vec<Vec3>, String> {
+    let elements = elements(accessor, buffers, &[DataType::F32], Dimensions::Vec3)?;
+    Ok((0..elements.count)
+        .map(|i| {
+            let e = elements.element(i);
+            Vec3::new(f32_at(e, 0), f32_at(e, 4), f32_at(e, 8))
+        })
+        .collect())
+}
+
+/// Reads a SCALAR accessor of u8, u16 or u32 indices.
+pub(super) fn read_indices(accessor: &gltf::Accessor, buffers: &[Vec<u8>]) -> Result<Vec<u32>, String> {
+    let elements = elements(
+        accessor,
+        buffers,
+        &[DataType::U8, DataType::U16, DataType::U32],
+        Dimensions::Scalar,
+    )?;
+    let data_type = accessor.data_type();
+    Ok((0..elements.count)
+        .map(|i| {
+            let e = elements.element(i);
+            match data_type {
+                DataType::U8 => u32::from(e[0]),
+                DataType::U16 => u32::from(u16::from_le_bytes([e[0], e[1]])),
+                _ => u32::from_le_bytes([e[0], e[1], e[2], e[3]]),
+            }
+        })
+        .collect())
+}

@@ -1,0 +1,590 @@
+//! Walks a glTF document (default scene, node hierarchy, meshes, materials, cameras,
+//! `KHR_lights_punctual` directional lights) into a [`SceneDescription`].
+
+use std::collections::HashMap;
+use std::path::Path;
+
+use glam::{Affine3A, Mat4, Quat, Vec3};
+use gltf::mesh::Mode;
+
+use super::accessor::{read_indices, read_vec3};
+use super::buffers::load_buffers;
+use super::description::{MaterialDescription, MeshDescription, ObjectDescription, ObjectKind, SceneDescription};
+use super::{ImportError, MAX_NODE_DEPTH, MAX_SCENE_TRIANGLES};
+use crate::geometry::Mesh;
+use crate::optics::absorption_from_attenuation;
+use crate::scene::{Camera, DirectionalLight, Material, Transform};
+
+/// Metallic factor from which a material counts as metal.
+const METAL_MIN_METALLIC: f32 = 0.5;
+/// Roughness up to which a metal counts as a mirror.
+const MIRROR_MAX_ROUGHNESS: f32 = 0.3;
+
+/// Imports a `.gltf` or `.glb` file.
+pub fn import_gltf(path: &Path) -> Result<SceneDescription, ImportError> {
+    let bytes = std::fs::read(path).map_err(|source| ImportError::Read {
+        file: path.display().to_string(),
+        source,
+    })?;
+    import_gltf_slice(&bytes, path.parent(), path)
+}
+
+/// Imports glTF or GLB bytes; `base_dir` resolves external buffer files (none when
+/// `None`), `source` names the input in errors.
+pub fn import_gltf_slice(
+    bytes: &[u8],
+    base_dir: Option<&Path>,
+    source: &Path,
+) -> Result<SceneDescription, ImportError> {
+    let file = source.display().to_string();
+    let document_error = |message: String| ImportError::Document {
+        file: file.clone(),
+        message,
+    };
+    check_glb_header(bytes).map_err(document_error)?;
+    let gltf::Gltf { document, blob } = gltf::Gltf::from_slice(bytes).map_err(|e| document_error(e.to_string()))?;
+    let buffers = load_buffers(&document, blob, base_dir, &file)?;
+    let mut importer = Importer {
+        file: file.clone(),
+        buffers,
+        description: SceneDescription {
+            source: source.to_owned(),
+            ..SceneDescription::default()
+        },
+        mesh_lookup: HashMap::new(),
+        material_lookup: HashMap::new(),
+        skipped_modes: 0,
+        degenerate_triangles: 0,
+        skipped_lights: 0,
+        skipped_cameras: 0,
+    };
+    let roots: Vec<gltf::Node> = match document.default_scene().or_else(|| document.scenes().next()) {
+        Some(scene) => scene.nodes().collect(),
+        None => {
+            importer
+                .description
+                .warnings
+                .push("the file has no scene: using every root node".into());
+            let mut is_child = vec![false; document.nodes().len()];
+            for node in document.nodes() {
+                for child in node.children() {
+                    is_child[child.index()] = true;
+                }
+            }
+            document.nodes().filter(|n| !is_child[n.index()]).collect()
+        }
+    };
+    let mut on_path = vec![false; document.nodes().len()];
+    for root in roots {
+        importer.visit_node(&root, None, Affine3A::IDENTITY, 0, &mut on_path)?;
+    }
+    importer.finish()
+}
+
+/// Rejects GLB headers whose declared length is impossible before the parser sees them.
+fn check_glb_header(bytes: &[u8]) -> Result<(), String> {
+    if !bytes.starts_with(b"glTF") {
+        return Ok(());
+    }
+    let Some(length_bytes) = bytes.get(8..12) else {
+        return Err(format!("GLB header is truncated ({} bytes)", bytes.len()));
+    };
+    let declared = u32::from_le_bytes([length_bytes[0], length_bytes[1], length_bytes[2], length_bytes[3]]) as usize;
+    if declared < 12 || declared > bytes.len() {
+        return Err(format!(
+            "GLB header declares {declared} bytes, the file has {}",
+            bytes.len()
+        ));
+    }
+    Ok(())
+}
+
+struct Importer {
+    file: String,
+    buffers: Vec<Vec<u8>>,
+    description: SceneDescription,
+    /// (mesh index, primitive index) -> index into `description.meshes`.
+    mesh_lookup: HashMap<(usize, usize), usize>,
+    /// glTF material index (None: the default material) -> index into `description.materials`.
+    material_lookup: HashMap<Option<usize>, usize>,
+    skipped_modes: usize,
+    degenerate_triangles: usize,
+    skipped_lights: usize,
+    skipped_cameras: usize,
+}
+
+fn label(kind: &str, index: usize, name: Option<&str>) -> String {
+    match name {
+        Some(name) => format!("{kind} {index} '{name}'"),
+        None => format!("{kind} {index}"),
+    }
+}
+
+impl Importer {
+    fn push_object(&mut self, object: ObjectDescription) -> usize {
+        self.description.objects.push(object);
+        self.description.objects.len() - 1
+    }
+
+    fn visit_node(
+        &mut self,
+        node: &gltf::Node,
+        parent: Option<usize>,
+        parent_world: Affine3A,
+        depth: usize,
+        on_path: &mut [bool],
+    ) -> Result<(), ImportError> {
+        let node_error = |message: String| ImportError::Node {
+            file: self.file.clone(),
+            node: node.index(),
+            message,
+        };
+        if on_path[node.index()] {
+            return Err(node_error("is its own ancestor (the node graph has a cycle)".into()));
+        }
+        if depth > MAX_NODE_DEPTH {
+            return Err(node_error(format!("is nested deeper than {MAX_NODE_DEPTH} levels")));
+        }
+        let transform = node_transform(node).map_err(node_error)?;
+        let world = parent_world * transform.to_affine();
+        let origin = label("node", node.index(), node.name());
+        let name = node.name().map_or_else(|| origin.clone(), str::to_owned);
+        let this = self.push_object(ObjectDescription {
+            name: name.clone(),
+            origin: origin.clone(),
+            parent,
+            transform,
+            world,
+            kind: ObjectKind::Group,
+        });
+        if let Some(mesh) = node.mesh() {
+            for primitive in mesh.primitives() {
+                let Some(mesh_index) = self.mesh_for(&mesh, &primitive)? else {
+                    continue;
+                };
+                let material = self.material_for(&primitive.material())?;
+                self.push_object(ObjectDescription {
+                    name: format!("{name} / primitive {}", primitive.index()),
+                    origin: format!("{origin} / {}", self.description.meshes[mesh_index].origin),
+                    parent: Some(this),
+                    transform: Transform::IDENTITY,
+                    world,
+                    kind: ObjectKind::Mesh {
+                        mesh: mesh_index,
+                        material,
+                    },
+                });
+            }
+        }
+        if let Some(camera) = node.camera() {
+            match camera.projection() {
+                gltf::camera::Projection::Perspective(p)
+                    if p.yfov().is_finite() && p.yfov() > 0.0 && p.yfov() < 3.1 =>
+                {
+                    self.push_object(ObjectDescription {
+                        name: camera.name().map_or_else(|| format!("{name} camera"), str::to_owned),
+                        origin: format!("{origin} / {}", label("camera", camera.index(), camera.name())),
+                        parent: Some(this),
+                        transform: Transform::IDENTITY,
+                        world,
+                        kind: ObjectKind::Camera(Camera { vertical_fov: p.yfov() }),
+                    });
+                }
+                _ => self.skipped_cameras += 1,
+            }
+        }
+        if let Some(light) = node.light() {
+            let usable = matches!(light.kind(), gltf::khr_lights_punctual::Kind::Directional)
+                && light.intensity().is_finite()
+                && light.intensity() >= 0.0
+                && light.color().iter().all(|c| c.is_finite() && *c >= 0.0);
+            if usable {
+                self.push_object(ObjectDescription {
+                    name: light.name().map_or_else(|| format!("{name} light"), str::to_owned),
+                    origin: format!("{origin} / {}", label("light", light.index(), light.name())),
+                    parent: Some(this),
+                    transform: Transform::IDENTITY,
+                    world,
+                    kind: ObjectKind::Light(DirectionalLight {
+                        irradiance: light.intensity(),
+                        color: Vec3::from(light.color()),
+                    }),
+                });
+            } else {
+                self.skipped_lights += 1;
+            }
+        }
+        on_path[node.index()] = true;
+        for child in node.children() {
+            self.visit_node(&child, Some(this), world, depth + 1, on_path)?;
+        }
+        on_path[node.index()] = false;
+        Ok(())
+    }
+
+    /// The description index of a primitive's mesh, reading it the first time; `None`
+    /// for primitives that are not triangles (counted as a warning).
+    fn mesh_for(&mut self, mesh: &gltf::Mesh, primitive: &gltf::Primitive) -> Result<Option<usize>, ImportError> {
+        let key = (mesh.index(), primitive.index());
+        if let Some(&index) = self.mesh_lookup.get(&key) {
+            return Ok(Some(index));
+        }
+        if !matches!(
+            primitive.mode(),
+            Mode::Triangles | Mode::TriangleStrip | Mode::TriangleFan
+        ) {
+            self.skipped_modes += 1;
+            return Ok(None);
+        }
+        let accessor_error = |accessor: &gltf::Accessor, role: &'static str, message: String| ImportError::Accessor {
+            file: self.file.clone(),
+            accessor: accessor.index(),
+            role,
+            mesh: mesh.index(),
+            primitive: primitive.index(),
+            message,
+        };
+        let mesh_error = |source| ImportError::Mesh {
+            file: self.file.clone(),
+            mesh: mesh.index(),
+            primitive: primitive.index(),
+            source,
+        };
+        let Some(position_accessor) = primitive.get(&gltf::Semantic::Positions) else {
+            return Err(ImportError::Document {
+                file: self.file.clone(),
+                message: format!(
+                    "mesh {} primitive {} has no POSITION attribute",
+                    mesh.index(),
+                    primitive.index()
+                ),
+            });
+        };
+        let positions = read_vec3(&position_accessor, &self.buffers)
+            .map_err(|m| accessor_error(&position_accessor, "POSITION", m))?;
+        let corners = match primitive.indices() {
+            Some(accessor) => {
+                read_indices(&accessor, &self.buffers).map_err(|m| accessor_error(&accessor, "indices", m))?
+            }
+            None => (0..positions.len() as u32).collect(),
+        };
+        let triangles = assemble_triangles(&corners, primitive.mode());
+        let normals = match primitive.get(&gltf::Semantic::Normals) {
+            Some(accessor) => {
+                let normals =
+                    read_vec3(&accessor, &self.buffers).map_err(|m| accessor_error(&accessor, "NORMAL", m))?;
+                (normals.len() == positions.len() && normals.iter().all(|n| n.is_finite() && n.length_squared() > 0.0))
+                    .then(|| normals.into_iter().map(Vec3::normalize).collect::<Vec<_>>())
+            }
+            None => None,
+        };
+        let origin = format!(
+            "{} primitive {}",
+            label("mesh", mesh.index(), mesh.name()),
+            primitive.index()
+        );
+        let mut geometry = Mesh {
+            name: origin.clone(),
+            positions,
+            normals: Vec::new(),
+            triangles,
+        };
+        // Validate indices and positions before anything indexes with them.
+        geometry.normals = vec![Vec3::Y; geometry.positions.len()];
+        match geometry.validate() {
+            Ok(()) | Err(crate::geometry::MeshError::Empty) => {}
+            Err(e) => return Err(mesh_error(e)),
+        }
+        self.degenerate_triangles += geometry.remove_degenerate_triangles();
+        match normals {
+            Some(normals) => geometry.normals = normals,
+            None => geometry = flat_shaded(geometry),
+        }
+        geometry.validate().map_err(mesh_error)?;
+        let total = self
+            .description
+            .meshes
+            .iter()
+            .map(|m| m.mesh.triangles.len())
+            .sum::<usize>()
+            + geometry.triangles.len();
+        if total > MAX_SCENE_TRIANGLES {
+            return Err(ImportError::TooLarge {
+                file: self.file.clone(),
+                what: "the triangle count".into(),
+                count: total,
+                limit: MAX_SCENE_TRIANGLES,
+            });
+        }
+        self.description.meshes.push(MeshDescription { origin, mesh: geometry });
+        let index = self.description.meshes.len() - 1;
+        self.mesh_lookup.insert(key, index);
+        Ok(Some(index))
+    }
+
+    fn material_for(&mut self, material: &gltf::Material) -> Result<usize, ImportError> {
+        if let Some(&index) = self.material_lookup.get(&material.index()) {
+            return Ok(index);
+        }
+        let description = map_material(material).map_err(|message| ImportError::Material {
+            file: self.file.clone(),
+            material: material.index().unwrap_or(usize::MAX),
+            message,
+        })?;
+        self.description.materials.push(description);
+        let index = self.description.materials.len() - 1;
+        self.material_lookup.insert(material.index(), index);
+        Ok(index)
+    }
+
+    fn finish(mut self) -> Result<SceneDescription, ImportError> {
+        let warnings = &mut self.description.warnings;
+        if self.skipped_modes > 0 {
+            warnings.push(format!(
+                "{} primitive(s) skipped: points and lines are not rendered, only triangles",
+                self.skipped_modes
+            ));
+        }
+        if self.degenerate_triangles > 0 {
+            warnings.push(format!(
+                "{} degenerate (zero-area) triangle(s) removed",
+                self.degenerate_triangles
+            ));
+        }
+        if self.skipped_lights > 0 {
+            warnings.push(format!(
+                "{} light(s) skipped: only directional lights with finite, non-negative intensity are supported",
+                self.skipped_lights
+            ));
+        }
+        if self.skipped_cameras > 0 {
+            warnings.push(format!(
+                "{} camera(s) skipped: only perspective cameras with a valid yfov are supported",
+                self.skipped_cameras
+            ));
+        }
+        let Some((min, max)) = world_bounds(&self.description) else {
+            return Err(ImportError::NoGeometry { file: self.file });
+        };
+        let has_camera = self
+            .description
+            .objects
+            .iter()
+            .any(|o| matches!(o.kind, ObjectKind::Camera(_)));
+        let has_light = self
+            .description
+            .objects
+            .iter()
+            .any(|o| matches!(o.kind, ObjectKind::Light(_)));
+        if !has_camera {
+            let camera = Camera::default();
+            let center = (min + max) * 0.5;
+            let radius = ((max - min).length() * 0.5).max(1e-3);
+            let distance = radius / (camera.vertical_fov * 0.5).tan() * 1.1;
+            let eye = center + Vec3::new(0.0, 0.45, 1.0).normalize() * distance;
+            let transform = Transform::looking_at(eye, center, Vec3::Y);
+            self.description.warnings.push(format!(
+                "the scene has no camera: placed a default one at {eye:.2} looking at {center:.2}"
+            ));
+            self.description.objects.push(ObjectDescription {
+                name: "default camera".into(),
+                origin: "default camera".into(),
+                parent: None,
+                world: transform.to_affine(),
+                transform,
+                kind: ObjectKind::Camera(camera),
+            });
+        }
+        if !has_light {
+            let to_light = Vec3::new(0.35, 1.0, 0.25).normalize();
+            let transform = Transform::looking_at(to_light, Vec3::ZERO, Vec3::Y);
+            let light = DirectionalLight {
+                irradiance: 3.0,
+                color: Vec3::ONE,
+            };
+            self.description.warnings.push(format!(
+                "the scene has no directional light: added one of {} W/m^2 toward {to_light:.2}",
+                light.irradiance
+            ));
+            self.description.objects.push(ObjectDescription {
+                name: "default light".into(),
+                origin: "default light".into(),
+                parent: None,
+                world: transform.to_affine(),
+                transform,
+                kind: ObjectKind::Light(light),
+            });
+        }
+        Ok(self.description)
+    }
+}
+
+fn node_transform(node: &gltf::Node) -> Result<Transform, String> {
+    match node.transform() {
+        gltf::scene::Transform::Matrix { matrix } => {
+            let matrix = Mat4::from_cols_array_2d(&matrix);
+            if !matrix.is_finite() {
+                return Err("has a non-finite matrix".into());
+            }
+            if matrix.determinant().abs() < 1e-12 {
+                return Err("has a singular matrix (zero scale)".into());
+            }
+            Ok(Transform::from_matrix(matrix))
+        }
+        gltf::scene::Transform::Decomposed {
+            translation,
+            rotation,
+            scale,
+        } => {
+            let transform = Transform {
+                translation: Vec3::from(translation),
+                rotation: Quat::from_array(rotation),
+                scale: Vec3::from(scale),
+            };
+            if !transform.is_finite() {
+                return Err("has a non-finite translation, rotation or scale".into());
+            }
+            if transform.rotation.length_squared() < 1e-12 || transform.scale.abs().min_element() < 1e-12 {
+                return Err("has a zero rotation quaternion or a zero scale".into());
+            }
+            Ok(Transform {
+                rotation: transform.rotation.normalize(),
+                ..transform
+            })
+        }
+    }
+}
+
+/// Triangles from the corner list of a triangle list, strip or fan.
+fn assemble_triangles(corners: &[u32], mode: Mode) -> Vec<[u32; 3]> {
+    match mode {
+        Mode::TriangleStrip => (0..corners.len().saturating_sub(2))
+            .map(|i| {
+                if i % 2 == 0 {
+                    [corners[i], corners[i + 1], corners[i + 2]]
+                } else {
+                    [corners[i + 1], corners[i], corners[i + 2]]
+                }
+            })
+            .collect(),
+        Mode::TriangleFan => (1..corners.len().saturating_sub(1))
+            .map(|i| [corners[0], corners[i], corners[i + 1]])
+            .collect(),
+        _ => corners.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect(),
+    }
+}
+
+/// Gives every triangle its own three vertices with the face normal, as glTF asks of
+/// meshes without normals.
+fn flat_shaded(mesh: Mesh) -> Mesh {
+    let mut flat = Mesh {
+        name: mesh.name,
+        ..Mesh::default()
+    };
+    for &[a, b, c] in &mesh.triangles {
+        let [pa, pb, pc] = [a, b, c].map(|i| mesh.positions[i as usize]);
+        let normal = (pb - pa).cross(pc - pa).normalize_or(Vec3::Y);
+        let base = flat.positions.len() as u32;
+        flat.positions.extend([pa, pb, pc]);
+        flat.normals.extend([normal; 3]);
+        flat.triangles.push([base, base + 1, base + 2]);
+    }
+    flat
+}
+
+fn map_material(material: &gltf::Material) -> Result<MaterialDescription, String> {
+    let origin = match material.index() {
+        Some(index) => label("material", index, material.name()),
+        None => "default material".into(),
+    };
+    let pbr = material.pbr_metallic_roughness();
+    let [r, g, b, _] = pbr.base_color_factor();
+    let base_color = Vec3::new(r, g, b);
+    if !base_color.is_finite() {
+        return Err("baseColorFactor is not finite".into());
+    }
+    let base_color = base_color.clamp(Vec3::ZERO, Vec3::ONE);
+    let transmission = material.transmission().map_or(0.0, |t| t.transmission_factor());
+    let (metallic, roughness) = (pbr.metallic_factor(), pbr.roughness_factor());
+    let (material, mapping) = if transmission > 0.0 {
+        let ior = material.ior().unwrap_or(1.5);
+        if !ior.is_finite() || !(1.0..=4.0).contains(&ior) {
+            return Err(format!("ior {ior} is outside [1, 4]"));
+        }
+        let (attenuation_color, attenuation_distance) = material.volume().map_or((Vec3::ONE, f32::INFINITY), |v| {
+            (Vec3::from(v.attenuation_color()), v.attenuation_distance())
+        });
+        if !attenuation_color.is_finite() || attenuation_distance.is_nan() {
+            return Err("KHR_materials_volume attenuation is not finite".into());
+        }
+        let absorption = absorption_from_attenuation(attenuation_color, attenuation_distance);
+        (
+            Material::Dielectric { ior, absorption },
+            format!("transmission {transmission:.2} -> dielectric, IOR {ior}, absorption {absorption:.3} /m"),
+        )
+    } else if metallic >= METAL_MIN_METALLIC && roughness <= MIRROR_MAX_ROUGHNESS {
+        (
+            Material::Metal {
+                reflectance: base_color,
+            },
+            format!("metallic {metallic:.2}, roughness {roughness:.2} -> mirror metal, reflectance {base_color:.2}"),
+        )
+    } else {
+        (
+            Material::Diffuse { albedo: base_color },
+            format!("metallic {metallic:.2}, roughness {roughness:.2} -> diffuse, albedo {base_color:.2}"),
+        )
+    };
+    Ok(MaterialDescription {
+        origin,
+        material,
+        mapping,
+    })
+}
+
+/// World-space bounds of all mesh objects, or `None` when there are none.
+fn world_bounds(description: &SceneDescription) -> Option<(Vec3, Vec3)> {
+    let mut bounds: Option<(Vec3, Vec3)> = None;
+    for object in &description.objects {
+        let ObjectKind::Mesh { mesh, .. } = object.kind else {
+            continue;
+        };
+        let Some((lo, hi)) = description.meshes[mesh].mesh.bounds() else {
+            continue;
+        };
+        for i in 0..8 {
+            let corner = Vec3::new(
+                if i & 1 == 0 { lo.x } else { hi.x },
+                if i & 2 == 0 { lo.y } else { hi.y },
+                if i & 4 == 0 { lo.z } else { hi.z },
+            );
+            let p = object.world.transform_point3(corner);
+            bounds = Some(bounds.map_or((p, p), |(a, b)| (a.min(p), b.max(p))));
+        }
+    }
+    bounds
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn strips_and_fans_assemble_counter_clockwise() {
+        assert_eq!(
+            assemble_triangles(&[0, 1, 2, 3], Mode::TriangleStrip),
+            vec![[0, 1, 2], [2, 1, 3]]
+        );
+        assert_eq!(
+            assemble_triangles(&[0, 1, 2, 3], Mode::TriangleFan),
+            vec![[0, 1, 2], [0, 2, 3]]
+        );
+        assert_eq!(assemble_triangles(&[0, 1], Mode::TriangleStrip), Vec::<[u32; 3]>::new());
+    }
+
+    #[test]
+    fn truncated_glb_header_is_an_error_not_a_panic() {
+        assert!(check_glb_header(b"glTF\x02\0\0\0\x05\0\0\0").is_err());
+        assert!(check_glb_header(b"glTF").is_err());
+    }
+}

@@ -1,0 +1,162 @@
+//! Image output: sRGB PNG with a stated exposure, and linear HDR radiance as PFM or
+//! OpenEXR (chosen by the file extension).
+//!
+//! PNG pixels are `srgb_encode(clamp(exposure * L, 0, 1))` of the linear radiance L;
+//! HDR files hold L itself (W/m^2/sr per channel).
+
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+
+use glam::Vec3;
+
+use crate::scene::Framebuffer;
+
+/// Why an image could not be written.
+#[derive(Debug, thiserror::Error)]
+pub enum FilmError {
+    /// The file could not be created or written.
+    #[error("{path}: {source}")]
+    Io {
+        /// The output path.
+        path: PathBuf,
+        /// The underlying error.
+        source: std::io::Error,
+    },
+    /// The encoder refused the image.
+    #[error("{path}: {message}")]
+    Encode {
+        /// The output path.
+        path: PathBuf,
+        /// What the encoder said.
+        message: String,
+    },
+    /// The extension names no format we write.
+    #[error("{path}: unknown image format (use .png, .pfm or .exr)")]
+    UnknownFormat {
+        /// The output path.
+        path: PathBuf,
+    },
+}
+
+/// Encodes a linear value in [0, 1] with the sRGB transfer curve.
+#[inline]
+pub fn srgb_encode(linear: f32) -> f32 {
+    let c = linear.clamp(0.0, 1.0);
+    if c <= 0.003_130_8 {
+        12.92 * c
+    } else {
+        1.055 * c.powf(1.0 / 2.4) - 0.055
+    }
+}
+
+/// 8-bit sRGB of a radiance value after multiplying by `exposure`. NaN maps to 0.
+#[inline]
+pub fn to_srgb8(radiance: Vec3, exposure: f32) -> [u8; 3] {
+    let scaled = radiance * exposure;
+    scaled.to_array().map(|c| {
+        let c = if c.is_nan() { 0.0 } else { c };
+        (srgb_encode(c) * 255.0 + 0.5) as u8
+    })
+}
+
+fn io_error(path: &Path) -> impl FnOnce(std::io::Error) -> FilmError + '_ {
+    move |source| FilmError::Io {
+        path: path.to_owned(),
+        source,
+    }
+}
+
+/// Writes the framebuffer as an 8-bit sRGB PNG.
+pub fn write_png(path: &Path, image: &Framebuffer, exposure: f32) -> Result<(), FilmError> {
+    let file = File::create(path).map_err(io_error(path))?;
+    let mut encoder = png::Encoder::new(BufWriter::new(file), image.width, image.height);
+    encoder.set_color(png::ColorType::Rgb);
+    encoder.set_depth(png::BitDepth::Eight);
+    encoder.set_source_srgb(png::SrgbRenderingIntent::Perceptual);
+    let encode_error = |e: png::EncodingError| FilmError::Encode {
+        path: path.to_owned(),
+        message: e.to_string(),
+    };
+    let mut writer = encoder.write_header().map_err(encode_error)?;
+    let bytes: Vec<u8> = image.pixels.iter().flat_map(|&p| to_srgb8(p, exposure)).collect();
+    writer.write_image_data(&bytes).map_err(encode_error)?;
+    writer.finish().map_err(encode_error)
+}
+
+/// Writes linear radiance as a little-endian colour PFM (rows bottom to top, as the
+/// format specifies).
+pub fn write_pfm(path: &Path, image: &Framebuffer) -> Result<(), FilmError> {
+    let file = File::create(path).map_err(io_error(path))?;
+    let mut out = BufWriter::new(file);
+    write!(out, "PF\n{} {}\n-1.0\n", image.width, image.height).map_err(io_error(path))?;
+    for row in image.pixels.chunks(image.width.max(1) as usize).rev() {
+        for p in row {
+            for c in p.to_array() {
+                out.write_all(&c.to_le_bytes()).map_err(io_error(path))?;
+            }
+        }
+    }
+    out.flush().map_err(io_error(path))
+}
+
+/// Writes linear radiance as an OpenEXR file (32-bit float RGB).
+pub fn write_exr(path: &Path, image: &Framebuffer) -> Result<(), FilmError> {
+    let width = image.width as usize;
+    exr::prelude::write_rgb_file(path, width, image.height as usize, |x, y| {
+        let p = image.pixels[y * width + x];
+        (p.x, p.y, p.z)
+    })
+    .map_err(|e| FilmError::Encode {
+        path: path.to_owned(),
+        message: e.to_string(),
+    })
+}
+
+/// Writes linear radiance in the HDR format the extension names (`.pfm` or `.exr`).
+pub fn write_hdr(path: &Path, image: &Framebuffer) -> Result<(), FilmError> {
+    match path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase)
+        .as_deref()
+    {
+        Some("pfm") => write_pfm(path, image),
+        Some("exr") => write_exr(path, image),
+        _ => Err(FilmError::UnknownFormat { path: path.to_owned() }),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn pfm_rows_run_bottom_to_top() {
+        let image = Framebuffer {
+            width: 1,
+            height: 2,
+            pixels: vec![Vec3::splat(1.0), Vec3::splat(2.0)],
+            frame: 0,
+        };
+        let dir = std::env::temp_dir().join(format!("film-test-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).expect("temp dir");
+        let path = dir.join("a.pfm");
+        write_pfm(&path, &image).expect("write pfm");
+        let bytes = std::fs::read(&path).expect("read back");
+        let header = b"PF\n1 2\n-1.0\n";
+        assert_eq!(&bytes[..header.len()], header);
+        let first = f32::from_le_bytes(bytes[header.len()..header.len() + 4].try_into().expect("4 bytes"));
+        assert_eq!(first, 2.0, "first stored row must be the bottom row");
+        std::fs::remove_dir_all(&dir).ok();
+    }
+
+    #[test]
+    fn srgb_endpoints_and_midpoint() {
+        assert_eq!(to_srgb8(Vec3::ZERO, 1.0), [0, 0, 0]);
+        assert_eq!(to_srgb8(Vec3::ONE, 1.0), [255, 255, 255]);
+        // Linear 0.5 is sRGB 0.7354, i.e. 188/255; exposure 2 takes linear 0.25 there too.
+        assert_eq!(to_srgb8(Vec3::splat(0.5), 1.0)[0], 188);
+        assert_eq!(to_srgb8(Vec3::splat(0.25), 2.0)[0], 188);
+    }
+}

@@ -1,0 +1,18 @@
+//! Debug view: shading normals as colours (`0.5 + 0.5 n`), background black.
+
+use glam::{Vec3, Vec3A};
+
+use super::Integrator;
+use crate::render::RenderScene;
+
+/// Shows the world-space shading normal of the first hit.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct NormalsIntegrator;
+
+impl Integrator for NormalsIntegrator {
+    fn radiance(&self, scene: &RenderScene, origin: Vec3A, direction: Vec3A) -> Vec3 {
+        scene
+            .intersect(origin, direction, f32::INFINITY)
+            .map_or(Vec3::ZERO, |hit| Vec3::from(hit.shading_normal) * 0.5 + 0.5)
+    }
+}

@@ -1,0 +1,17 @@
+//! Ray tracing on the CPU: acceleration structures, the camera, the tile-parallel
+//! pixel loop, the light-transport integrators behind one interface, and image output.
+
+mod accel;
+mod camera;
+pub mod film;
+pub mod integrators;
+mod scene;
+mod specular_path;
+mod tracer;
+
+pub use accel::{BlasCache, MeshBvh, update_acceleration};
+pub use camera::PreparedCamera;
+pub use integrators::{Integrator, IntegratorKind};
+pub use scene::{Instance, PreparedLight, RenderScene, SurfaceHit};
+pub use specular_path::{PathVertex, follow_specular_path};
+pub use tracer::{render_image, trace_frame};

@@ -1,0 +1,147 @@
+//! The flat, prepared scene the pixel and photon loops read: instances with their
+//! matrices and materials, the top-level BVH, the camera and the lights. Built by
+//! [`update_acceleration`](super::update_acceleration) once per frame, never touched by
+//! ECS queries inside the hot loop.
+
+use std::sync::Arc;
+
+use bevy_ecs::prelude::*;
+use glam::{Affine3A, Mat3A, Vec3, Vec3A};
+use obvhs::aabb::Aabb;
+use obvhs::cwbvh::CwBvh;
+use obvhs::ray::{Ray, RayHit};
+
+use super::accel::{LocalHit, MeshBvh};
+use super::camera::PreparedCamera;
+use crate::scene::Material;
+
+/// One placed object.
+#[derive(Debug, Clone)]
+pub struct Instance {
+    /// The entity it came from.
+    pub entity: Entity,
+    /// Its mesh's BVH.
+    pub blas: Arc<MeshBvh>,
+    /// Object-to-world matrix.
+    pub world_from_local: Affine3A,
+    /// World-to-object matrix.
+    pub local_from_world: Affine3A,
+    /// Inverse transpose of the linear part, for normals.
+    pub normal_to_world: Mat3A,
+    /// World-space bounds.
+    pub world_bounds: Aabb,
+    /// Surface material.
+    pub material: Material,
+}
+
+/// A directional light as the integrators see it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PreparedLight {
+    /// Unit vector from the scene toward the light (`L` in the paper).
+    pub direction_to_light: Vec3A,
+    /// Irradiance (W/m^2, per channel) on a surface facing the light.
+    pub irradiance: Vec3,
+}
+
+/// A ray-surface intersection in world space.
+#[derive(Clone, Copy, Debug)]
+pub struct SurfaceHit {
+    /// Ray parameter of the hit (world units when the ray direction is unit).
+    pub t: f32,
+    /// Hit position (m).
+    pub position: Vec3A,
+    /// Unit geometric normal, outward for counter-clockwise winding.
+    pub geometric_normal: Vec3A,
+    /// Unit interpolated shading normal, on the same side as `geometric_normal`.
+    pub shading_normal: Vec3A,
+    /// Index into [`RenderScene::instances`].
+    pub instance: u32,
+}
+
+/// Everything the pixel loop needs for one frame.
+#[derive(Resource, Default, Debug)]
+pub struct RenderScene {
+    /// Top-level BVH over `instances` (none when the scene is empty).
+    pub tlas: Option<CwBvh>,
+    /// The objects, in entity order.
+    pub instances: Vec<Instance>,
+    /// Objects left out this frame (non-finite or singular transform, empty mesh).
+    pub skipped_instances: usize,
+    /// The camera, if the scene has a valid one.
+    pub camera: Option<PreparedCamera>,
+    /// Directional lights.
+    pub lights: Vec<PreparedLight>,
+    /// Offset (m) applied to secondary ray origins to avoid self-intersection.
+    pub ray_epsilon: f32,
+}
+
+impl RenderScene {
+    /// Closest hit along `origin + t * direction`, for `t` in `[0, t_max]`.
+    pub fn intersect(&self, origin: Vec3A, direction: Vec3A, t_max: f32) -> Option<SurfaceHit> {
+        let tlas = self.tlas.as_ref()?;
+        let world_ray = Ray::new(origin, direction, 0.0, t_max);
+        let mut best: Option<(u32, LocalHit)> = None;
+        let mut top_hit = RayHit::none();
+        tlas.ray_traverse(world_ray, &mut top_hit, |ray, id| {
+            let index = tlas.primitive_indices[id];
+            let instance = &self.instances[index as usize];
+            // The local direction is not renormalised, so t means the same in both frames.
+            let local_ray = Ray::new(
+                instance.local_from_world.transform_point3a(ray.origin),
+                instance.local_from_world.transform_vector3a(ray.direction),
+                0.0,
+                ray.tmax,
+            );
+            match instance.blas.intersect(local_ray) {
+                Some(hit) => {
+                    best = Some((index, hit));
+                    hit.t
+                }
+                None => f32::INFINITY,
+            }
+        });
+        let (index, local) = best?;
+        let instance = &self.instances[index as usize];
+        let (geometric, shading) = instance.blas.normals(&local);
+        let geometric_normal = (instance.normal_to_world * geometric).normalize_or(Vec3A::Y);
+        let mut shading_normal = (instance.normal_to_world * shading).normalize_or(geometric_normal);
+        if shading_normal.dot(geometric_normal) <= 0.0 {
+            shading_normal = geometric_normal;
+        }
+        Some(SurfaceHit {
+            t: local.t,
+            position: origin + direction * local.t,
+            geometric_normal,
+            shading_normal,
+            instance: index,
+        })
+    }
+
+    /// True when anything lies along `origin + t * direction` for `t` in `[0, t_max]`.
+    pub fn occluded(&self, origin: Vec3A, direction: Vec3A, t_max: f32) -> bool {
+        let Some(tlas) = self.tlas.as_ref() else {
+            return false;
+        };
+        let world_ray = Ray::new(origin, direction, 0.0, t_max);
+        !tlas.ray_traverse_miss(world_ray, |ray, id| {
+            let instance = &self.instances[tlas.primitive_indices[id] as usize];
+            let local_ray = Ray::new(
+                instance.local_from_world.transform_point3a(ray.origin),
+                instance.local_from_world.transform_vector3a(ray.direction),
+                0.0,
+                ray.tmax,
+            );
+            if instance.blas.occluded(local_ray) {
+                0.0
+            } else {
+                f32::INFINITY
+            }
+        })
+    }
+
+    /// The material of a hit.
+    #[inline]
+    pub fn material(&self, hit: &SurfaceHit) -> Material {
+        self.instances[hit.instance as usize].material
+    }
+}

@@ -1,0 +1,90 @@
+//! The pixel loop: tiles of 16x16 pixels traced in parallel with rayon, each pixel a
+//! pure function of (pixel, sample) so the image is identical for any thread count.
+
+use bevy_ecs::prelude::*;
+use glam::Vec3;
+use rayon::prelude::*;
+
+use super::RenderScene;
+use super::integrators::{Integrator, IntegratorKind, NormalsIntegrator, WhittedIntegrator};
+use crate::scene::{FrameClock, Framebuffer, RenderSettings};
+
+/// Tile edge in pixels: 256 rays that start together and stay coherent in the BVH.
+const TILE: u32 = 16;
+
+/// Traces a `width x height` image with `samples_per_axis^2` stratified samples per
+/// pixel at fixed positions; returns radiance row-major from the top-left. The image is
+/// black when the scene has no camera.
+pub fn render_image<I: Integrator>(
+    integrator: &I,
+    scene: &RenderScene,
+    width: u32,
+    height: u32,
+    samples_per_axis: u32,
+) -> Vec<Vec3> {
+    let mut pixels = vec![Vec3::ZERO; (width as usize) * (height as usize)];
+    let Some(camera) = scene.camera else {
+        return pixels;
+    };
+    let n = samples_per_axis.max(1);
+    let aspect = width as f32 / height as f32;
+    let tiles_x = width.div_ceil(TILE);
+    let tiles: Vec<(u32, u32)> = (0..tiles_x * height.div_ceil(TILE))
+        .map(|i| ((i % tiles_x) * TILE, (i / tiles_x) * TILE))
+        .collect();
+    let traced: Vec<Vec<Vec3>> = tiles
+        .par_iter()
+        .map(|&(x0, y0)| {
+            let (x1, y1) = ((x0 + TILE).min(width), (y0 + TILE).min(height));
+            let mut tile = Vec::with_capacity(((x1 - x0) * (y1 - y0)) as usize);
+            for y in y0..y1 {
+                for x in x0..x1 {
+                    let mut sum = Vec3::ZERO;
+                    for sy in 0..n {
+                        for sx in 0..n {
+                            let u = (x as f32 + (sx as f32 + 0.5) / n as f32) / width as f32;
+                            let v = (y as f32 + (sy as f32 + 0.5) / n as f32) / height as f32;
+                            sum += integrator.radiance(scene, camera.origin, camera.direction(u, v, aspect));
+                        }
+                    }
+                    tile.push(sum / (n * n) as f32);
+                }
+            }
+            tile
+        })
+        .collect();
+    for (&(x0, y0), tile) in tiles.iter().zip(traced) {
+        let tile_width = (x0 + TILE).min(width) - x0;
+        for (i, value) in tile.into_iter().enumerate() {
+            let (x, y) = (x0 + i as u32 % tile_width, y0 + i as u32 / tile_width);
+            pixels[(y * width + x) as usize] = value;
+        }
+    }
+    pixels
+}
+
+/// Traces the frame into the [`Framebuffer`] with the integrator the settings select.
+pub fn trace_frame(
+    scene: Res<RenderScene>,
+    settings: Res<RenderSettings>,
+    clock: Res<FrameClock>,
+    mut framebuffer: ResMut<Framebuffer>,
+) {
+    let (w, h, n) = (settings.width, settings.height, settings.samples_per_axis);
+    let pixels = match settings.integrator {
+        IntegratorKind::Whitted => {
+            let integrator = WhittedIntegrator {
+                max_depth: settings.max_depth,
+                background: settings.background,
+            };
+            render_image(&integrator, &scene, w, h, n)
+        }
+        IntegratorKind::Normals => render_image(&NormalsIntegrator, &scene, w, h, n),
+    };
+    *framebuffer = Framebuffer {
+        width: w,
+        height: h,
+        pixels,
+        frame: clock.frame,
+    };
+}

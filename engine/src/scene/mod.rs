@@ -1,0 +1,15 @@
+//! The scene as ECS data: transforms and their propagation, what an entity renders
+//! as (mesh and material), cameras, directional lights, motion, and the resources that
+//! hold meshes, settings, the frame clock and the framebuffer.
+
+mod components;
+mod motion;
+mod resources;
+mod spawn;
+mod transform;
+
+pub use components::{Camera, DirectionalLight, MainCamera, Material, MeshRef, SourceElement};
+pub use motion::{Orbit, Spin, advance_clock, apply_motion};
+pub use resources::{FrameClock, Framebuffer, MeshId, MeshStore, RenderSettings};
+pub use spawn::{SpawnedScene, spawn_scene};
+pub use transform::{GlobalTransform, Transform, propagate_transforms};

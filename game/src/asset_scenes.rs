@@ -1,0 +1,166 @@
+//! The paper's scenes as glTF, generated (never hand-edited) by `game make-assets`:
+//! a glass sphere, a glass cube, a glass triangular prism, a polished metal ring and
+//! the Stanford bunny in glass (Loop-subdivided twice to 58,784 triangles), each on a
+//! diffuse floor with a camera and a directional light.
+
+use std::f32::consts::PI;
+use std::path::Path;
+
+use anyhow::{Context, Result};
+use engine::export::{ExportObject, ExportScene, write_glb};
+use engine::geometry::{Mesh, loop_subdivide, parse_obj, shapes};
+use engine::scene::{DirectionalLight, Material, Transform};
+use glam::{Quat, Vec3};
+
+/// Clear glass, index 1.5.
+const GLASS: Material = Material::Dielectric {
+    ior: 1.5,
+    absorption: Vec3::ZERO,
+};
+/// The floor every scene stands on.
+const FLOOR_ALBEDO: Vec3 = Vec3::splat(0.8);
+/// Irradiance of each scene's sun, W/m^2.
+const SUN_IRRADIANCE: f32 = 3.0;
+
+fn staged(object: ExportObject, eye: Vec3, target: Vec3, to_light: Vec3) -> ExportScene {
+    let floor = ExportObject {
+        name: "Floor".into(),
+        mesh: shapes::floor("Floor", 10.0),
+        material: Material::Diffuse { albedo: FLOOR_ALBEDO },
+        transform: Transform::IDENTITY,
+    };
+    ExportScene {
+        objects: vec![floor, object],
+        camera: Some((Transform::looking_at(eye, target, Vec3::Y), 40f32.to_radians())),
+        lights: vec![(
+            Transform::looking_at(to_light.normalize(), Vec3::ZERO, Vec3::Y),
+            DirectionalLight {
+                irradiance: SUN_IRRADIANCE,
+                color: Vec3::ONE,
+            },
+        )],
+    }
+}
+
+fn object(name: &str, mesh: Mesh, material: Material, transform: Transform) -> ExportObject {
+    ExportObject {
+        name: name.into(),
+        mesh,
+        material,
+        transform,
+    }
+}
+
+/// The bunny from its OBJ source: two Loop subdivisions, scaled to 1.6 m tall,
+/// centred and standing on the floor.
+fn bunny(source: &Path) -> Result<Mesh> {
+    let text = std::fs::read_to_string(source).with_context(|| format!("reading {}", source.display()))?;
+    let coarse = parse_obj("Bunny", &text).with_context(|| format!("parsing {}", source.display()))?;
+    let mut mesh = loop_subdivide(&loop_subdivide(&coarse));
+    let (lo, hi) = mesh.bounds().context("the bunny OBJ has no vertices")?;
+    let scale = 1.6 / (hi.y - lo.y);
+    let offset = Vec3::new(-(lo.x + hi.x) * 0.5, -lo.y, -(lo.z + hi.z) * 0.5);
+    for p in &mut mesh.positions {
+        *p = (*p + offset) * scale;
+    }
+    Ok(mesh)
+}
+
+/// Every asset scene, by file stem.
+pub fn asset_scenes(bunny_source: &Path) -> Result<Vec<(&'static str, ExportScene)>> {
+    let sun = Vec3::new(0.35, 1.0, 0.25);
+    let eye = Vec3::new(0.0, 3.0, 6.0);
+    let target = Vec3::new(0.0, 0.7, 0.0);
+    let spin = |degrees: f32| Quat::from_rotation_y(degrees * PI / 180.0);
+    Ok(vec![
+        (
+            "sphere",
+            staged(
+                object(
+                    "Glass sphere",
+                    shapes::icosphere("Glass sphere", 1.0, 5),
+                    GLASS,
+                    Transform::from_translation(Vec3::Y),
+                ),
+                eye,
+                target,
+                sun,
+            ),
+        ),
+        (
+            "cube",
+            staged(
+                object(
+                    "Glass cube",
+                    shapes::cuboid("Glass cube", Vec3::splat(0.8)),
+                    GLASS,
+                    Transform {
+                        translation: Vec3::new(0.0, 0.8, 0.0),
+                        rotation: spin(30.0),
+                        scale: Vec3::ONE,
+                    },
+                ),
+                eye,
+                target,
+                sun,
+            ),
+        ),
+        (
+            "prism",
+            staged(
+                object(
+                    "Glass prism",
+                    shapes::triangular_prism("Glass prism", 0.9, 1.1),
+                    GLASS,
+                    Transform {
+                        translation: Vec3::new(0.0, 0.45, 0.0),
+                        rotation: spin(25.0),
+                        scale: Vec3::ONE,
+                    },
+                ),
+                eye,
+                target,
+                sun,
+            ),
+        ),
+        (
+            "ring",
+            staged(
+                object(
+                    "Metal ring",
+                    shapes::open_cylinder("Metal ring", 1.0, 0.3, 256),
+                    Material::Metal {
+                        reflectance: Vec3::new(0.95, 0.93, 0.88),
+                    },
+                    Transform::from_translation(Vec3::new(0.0, 0.3, 0.0)),
+                ),
+                Vec3::new(0.0, 4.2, 3.6),
+                Vec3::new(0.0, 0.2, 0.0),
+                Vec3::new(1.0, 0.45, 0.0),
+            ),
+        ),
+        (
+            "bunny",
+            staged(
+                object("Glass bunny", bunny(bunny_source)?, GLASS, Transform::IDENTITY),
+                eye,
+                target,
+                sun,
+            ),
+        ),
+    ])
+}
+
+/// Writes every asset scene into `out_dir` as `NAME.glb`; returns the paths written.
+pub fn write_asset_scenes(out_dir: &Path, bunny_source: &Path) -> Result<Vec<std::path::PathBuf>> {
+    std::fs::create_dir_all(out_dir).with_context(|| format!("creating {}", out_dir.display()))?;
+    let mut written = Vec::new();
+    for (name, scene) in asset_scenes(bunny_source)? {
+        let path = out_dir.join(format!("{name}.glb"));
+        let temporary = out_dir.join(format!(".{name}.glb.tmp"));
+        std::fs::write(&temporary, write_glb(&scene)).with_context(|| format!("writing {}", temporary.display()))?;
+        std::fs::rename(&temporary, &path).with_context(|| format!("renaming to {}", path.display()))?;
+        written.push(path);
+    }
+    Ok(written)
+}

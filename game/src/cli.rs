@@ -1,0 +1,153 @@
+//! Command-line arguments: the demo (default), headless rendering, inspection,
+//! benchmarks and asset generation.
+
+use std::path::PathBuf;
+
+use clap::{Args, Parser, Subcommand, ValueEnum};
+use glam::Vec3;
+
+/// Moving caustics on the CPU: demo window and headless tools.
+#[derive(Parser, Debug)]
+#[command(version, about)]
+pub struct Cli {
+    /// What to do; without one, the demo window opens.
+    #[command(subcommand)]
+    pub command: Option<Command>,
+}
+
+/// The subcommands.
+#[derive(Subcommand, Debug)]
+pub enum Command {
+    /// Open the demo window (needs a display: X11 or Wayland).
+    Play(PlayArgs),
+    /// Render a glTF scene to image files, without a window.
+    Render(RenderArgs),
+    /// Print what importing a glTF scene produces, or the error.
+    Inspect {
+        /// The .gltf or .glb file.
+        scene: PathBuf,
+    },
+    /// Measure performance.
+    #[command(subcommand)]
+    Bench(BenchCommand),
+    /// Regenerate the scenes in assets/ from their procedural definitions and sources.
+    MakeAssets {
+        /// Where to write the .glb files.
+        #[arg(long, default_value = "assets")]
+        out_dir: PathBuf,
+        /// The Stanford bunny source mesh.
+        #[arg(long, default_value = "assets/source/stanford-bunny.obj")]
+        bunny_obj: PathBuf,
+    },
+}
+
+/// Benchmarks.
+#[derive(Subcommand, Debug)]
+pub enum BenchCommand {
+    /// Primary and shadow rays per second on a scene (median of several runs).
+    Rays(BenchArgs),
+    /// Whole-frame time of the real schedule (median of several runs).
+    Frame(BenchArgs),
+}
+
+/// Options shared by the benchmarks.
+#[derive(Args, Debug)]
+pub struct BenchArgs {
+    /// The .gltf or .glb files to measure.
+    #[arg(required = true)]
+    pub scenes: Vec<PathBuf>,
+    /// Image width in pixels.
+    #[arg(long, default_value_t = 360, value_parser = clap::value_parser!(u32).range(1..=16384))]
+    pub width: u32,
+    /// Image height in pixels.
+    #[arg(long, default_value_t = 360, value_parser = clap::value_parser!(u32).range(1..=16384))]
+    pub height: u32,
+    /// Timed runs per measurement (the median is reported).
+    #[arg(long, default_value_t = 7, value_parser = clap::value_parser!(u32).range(1..=1000))]
+    pub runs: u32,
+}
+
+/// Options of the demo window.
+#[derive(Args, Debug, Default)]
+pub struct PlayArgs {
+    /// Scene to open (default: assets/sphere.glb).
+    #[arg(long)]
+    pub scene: Option<PathBuf>,
+    /// Run this many frames, save the window's image to --screenshot, and exit.
+    #[arg(long, requires = "screenshot", value_parser = clap::value_parser!(u64).range(1..))]
+    pub frames: Option<u64>,
+    /// Where --frames saves the image (PNG).
+    #[arg(long, requires = "frames")]
+    pub screenshot: Option<PathBuf>,
+}
+
+/// Light-transport algorithm.
+#[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum IntegratorArg {
+    /// Direct light, shadows, mirror reflection, Fresnel refraction.
+    Whitted,
+    /// Shading normals as colours.
+    Normals,
+}
+
+/// Options of `render`.
+#[derive(Args, Debug)]
+pub struct RenderArgs {
+    /// The .gltf or .glb file.
+    pub scene: PathBuf,
+    /// Image width in pixels.
+    #[arg(long, default_value_t = 360, value_parser = clap::value_parser!(u32).range(1..=16384))]
+    pub width: u32,
+    /// Image height in pixels.
+    #[arg(long, default_value_t = 360, value_parser = clap::value_parser!(u32).range(1..=16384))]
+    pub height: u32,
+    /// sRGB PNG output.
+    #[arg(long, default_value = "render.png")]
+    pub out: PathBuf,
+    /// Linear radiance output, .pfm or .exr by extension.
+    #[arg(long)]
+    pub hdr: Option<PathBuf>,
+    /// PNG exposure: PNG = sRGB(clamp(exposure * radiance)).
+    #[arg(long, default_value_t = 1.0)]
+    pub exposure: f32,
+    /// Replace the scene's lights by one directional light toward this direction
+    /// (from the scene to the light), e.g. 0.3,1,0.2.
+    #[arg(long, value_parser = parse_vec3, allow_hyphen_values = true)]
+    pub light_dir: Option<Vec3>,
+    /// Irradiance of every light, W/m^2 on a surface facing it.
+    #[arg(long)]
+    pub light_irradiance: Option<f32>,
+    /// Camera position, e.g. 0,3,6 (replaces the scene's camera).
+    #[arg(long, value_parser = parse_vec3, allow_hyphen_values = true)]
+    pub camera_pos: Option<Vec3>,
+    /// Point the camera looks at (default: along the scene camera's view).
+    #[arg(long, value_parser = parse_vec3, allow_hyphen_values = true)]
+    pub camera_target: Option<Vec3>,
+    /// Vertical field of view in degrees.
+    #[arg(long)]
+    pub fov: Option<f32>,
+    /// Samples per pixel along each axis (n*n per pixel, fixed positions).
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=16))]
+    pub samples_per_axis: u32,
+    /// Longest chain of specular bounces.
+    #[arg(long, default_value_t = 8, value_parser = clap::value_parser!(u32).range(0..=64))]
+    pub max_depth: u32,
+    /// Light-transport algorithm.
+    #[arg(long, value_enum, default_value_t = IntegratorArg::Whitted)]
+    pub integrator: IntegratorArg,
+}
+
+/// Parses "x,y,z" into a finite vector.
+fn parse_vec3(text: &str) -> Result<Vec3, String> {
+    let parts: Vec<f32> = text
+        .split(',')
+        .map(|p| p.trim().parse::<f32>().map_err(|e| format!("{p:?}: {e}")))
+        .collect::<Result<_, _>>()?;
+    match parts[..] {
+        [x, y, z] if x.is_finite() && y.is_finite() && z.is_finite() => Ok(Vec3::new(x, y, z)),
+        [_, _, _] => Err("components must be finite".into()),
+        _ => Err(format!(
+            "expected three comma-separated numbers like 0.3,1,0.2, got {text:?}"
+        )),
+    }
+}

@@ -1,0 +1,275 @@
+//! The headless subcommands: render, inspect, bench and make-assets.
+
+use std::path::Path;
+use std::time::Instant;
+
+use anyhow::{Context, Result};
+use engine::import::ObjectKind;
+use engine::prelude::*;
+use engine::render::RenderScene;
+use engine::render::film::{write_hdr, write_png};
+use glam::Vec3A;
+use rayon::prelude::*;
+
+use crate::cli::{BenchArgs, IntegratorArg, RenderArgs};
+use crate::overrides::{set_camera, set_light};
+
+/// Imports `path` into a fresh runtime with `settings`.
+fn load(path: &Path, settings: RenderSettings) -> Result<(Runtime, SceneDescription)> {
+    let mut runtime = Runtime::new(settings);
+    let description = runtime.load_gltf(path)?;
+    for warning in &description.warnings {
+        eprintln!("warning: {}: {warning}", path.display());
+    }
+    Ok((runtime, description))
+}
+
+/// `game render`: one frame of the real schedule, written to PNG (and HDR).
+pub fn render(args: &RenderArgs) -> Result<()> {
+    anyhow::ensure!(
+        args.exposure.is_finite() && args.exposure > 0.0,
+        "--exposure must be > 0, got {}",
+        args.exposure
+    );
+    let settings = RenderSettings {
+        width: args.width,
+        height: args.height,
+        max_depth: args.max_depth,
+        samples_per_axis: args.samples_per_axis,
+        integrator: match args.integrator {
+            IntegratorArg::Whitted => IntegratorKind::Whitted,
+            IntegratorArg::Normals => IntegratorKind::Normals,
+        },
+        ..RenderSettings::default()
+    };
+    let (mut runtime, description) = load(&args.scene, settings)?;
+    set_light(&mut runtime.world, args.light_dir, args.light_irradiance)?;
+    set_camera(
+        &mut runtime.world,
+        &description,
+        args.camera_pos,
+        args.camera_target,
+        args.fov,
+    )?;
+    let start = Instant::now();
+    runtime.run_frame();
+    let elapsed = start.elapsed();
+    let skipped = runtime.world.resource::<RenderScene>().skipped_instances;
+    if skipped > 0 {
+        eprintln!("warning: {skipped} object(s) with a non-finite or singular transform were not rendered");
+    }
+    let image = runtime.framebuffer();
+    write_png(&args.out, image, args.exposure)?;
+    if let Some(hdr) = &args.hdr {
+        write_hdr(hdr, image)?;
+    }
+    println!(
+        "rendered {} at {}x{} in {:.1} ms on {} threads (first frame, BVH build included) -> {}{}",
+        args.scene.display(),
+        args.width,
+        args.height,
+        elapsed.as_secs_f64() * 1e3,
+        rayon::current_num_threads(),
+        args.out.display(),
+        args.hdr
+            .as_ref()
+            .map(|p| format!(", {}", p.display()))
+            .unwrap_or_default()
+    );
+    Ok(())
+}
+
+/// `game inspect`: what the import produced.
+pub fn inspect(path: &Path) -> Result<()> {
+    let description = engine::import::import_gltf(path)?;
+    println!("{}", path.display());
+    println!("meshes ({}):", description.meshes.len());
+    for (i, mesh) in description.meshes.iter().enumerate() {
+        println!(
+            "  [{i}] {}: {} triangles, {} vertices",
+            mesh.origin,
+            mesh.mesh.triangles.len(),
+            mesh.mesh.positions.len()
+        );
+    }
+    println!("materials ({}):", description.materials.len());
+    for (i, material) in description.materials.iter().enumerate() {
+        println!("  [{i}] {}: {}", material.origin, material.mapping);
+    }
+    println!("entities ({}):", description.objects.len());
+    for (i, object) in description.objects.iter().enumerate() {
+        let depth = std::iter::successors(object.parent, |&p| description.objects[p].parent).count();
+        let indent = "  ".repeat(depth + 1);
+        let what = match &object.kind {
+            ObjectKind::Group => "group".to_owned(),
+            ObjectKind::Mesh { mesh, material } => {
+                let m = &description.materials[*material].material;
+                format!(
+                    "mesh [{mesh}] with material [{material}]{}",
+                    if m.is_specular() { ", casts caustics" } else { "" }
+                )
+            }
+            ObjectKind::Camera(c) => format!("camera, vertical fov {:.1} deg", c.vertical_fov.to_degrees()),
+            ObjectKind::Light(l) => format!(
+                "directional light, {} W/m^2, colour {:.2}, toward {:.3}",
+                l.irradiance,
+                l.color,
+                glam::Vec3::from(object.world.matrix3.z_axis).normalize_or_zero()
+            ),
+        };
+        println!(
+            "{indent}[{i}] {} ({}): {what}, at {:.3}",
+            object.name, object.origin, object.world.translation
+        );
+    }
+    let casters: Vec<&str> = description
+        .objects
+        .iter()
+        .filter(|o| matches!(o.kind, ObjectKind::Mesh { material, .. } if description.materials[material].material.is_specular()))
+        .map(|o| o.name.as_str())
+        .collect();
+    println!("caustic casters ({}): {}", casters.len(), casters.join(", "));
+    println!("triangles (instanced): {}", description.instanced_triangle_count());
+    println!("warnings ({}):", description.warnings.len());
+    for warning in &description.warnings {
+        println!("  {warning}");
+    }
+    Ok(())
+}
+
+fn median(mut values: Vec<f64>) -> f64 {
+    values.sort_by(f64::total_cmp);
+    values[values.len() / 2]
+}
+
+/// Camera rays of every pixel centre, row-major.
+fn primary_rays(scene: &RenderScene, width: u32, height: u32) -> Result<Vec<(Vec3A, Vec3A)>> {
+    let camera = scene.camera.context("the scene has no valid camera")?;
+    let aspect = width as f32 / height as f32;
+    Ok((0..height)
+        .flat_map(|y| (0..width).map(move |x| (x, y)))
+        .map(|(x, y)| {
+            let u = (x as f32 + 0.5) / width as f32;
+            let v = (y as f32 + 0.5) / height as f32;
+            (camera.origin, camera.direction(u, v, aspect))
+        })
+        .collect())
+}
+
+/// `game bench rays`: primary and shadow ray throughput.
+pub fn bench_rays(args: &BenchArgs) -> Result<()> {
+    println!(
+        "rays at {}x{}, median of {} runs, {} threads",
+        args.width,
+        args.height,
+        args.runs,
+        rayon::current_num_threads()
+    );
+    println!("| scene | triangles | primary hit % | primary Mrays/s | shadow rays | shadow Mrays/s |");
+    println!("|---|---|---|---|---|---|");
+    for path in &args.scenes {
+        let settings = RenderSettings {
+            width: args.width,
+            height: args.height,
+            ..RenderSettings::default()
+        };
+        let (mut runtime, description) = load(path, settings)?;
+        runtime.run_frame();
+        let scene = runtime.world.resource::<RenderScene>();
+        let rays = primary_rays(scene, args.width, args.height)?;
+        let to_light = scene
+            .lights
+            .first()
+            .map(|l| l.direction_to_light)
+            .context("the scene has no light")?;
+        let mut primary_times = Vec::new();
+        let mut hits = Vec::new();
+        for _ in 0..args.runs {
+            let start = Instant::now();
+            hits = rays
+                .par_chunks(256)
+                .flat_map_iter(|chunk| chunk.iter().map(|&(o, d)| scene.intersect(o, d, f32::INFINITY)))
+                .collect::<Vec<_>>();
+            primary_times.push(start.elapsed().as_secs_f64());
+        }
+        let shadow_rays: Vec<(Vec3A, Vec3A)> = hits
+            .iter()
+            .flatten()
+            .map(|hit| {
+                let n = if hit.geometric_normal.dot(to_light) >= 0.0 {
+                    hit.geometric_normal
+                } else {
+                    -hit.geometric_normal
+                };
+                (hit.position + n * scene.ray_epsilon, to_light)
+            })
+            .collect();
+        let mut shadow_times = Vec::new();
+        for _ in 0..args.runs {
+            let start = Instant::now();
+            let blocked = shadow_rays
+                .par_chunks(256)
+                .map(|chunk| {
+                    chunk
+                        .iter()
+                        .filter(|&&(o, d)| scene.occluded(o, d, f32::INFINITY))
+                        .count()
+                })
+                .sum::<usize>();
+            std::hint::black_box(blocked);
+            shadow_times.push(start.elapsed().as_secs_f64());
+        }
+        let hit_count = hits.iter().flatten().count();
+        println!(
+            "| {} | {} | {:.1} | {:.2} | {} | {:.2} |",
+            path.display(),
+            description.instanced_triangle_count(),
+            100.0 * hit_count as f64 / rays.len() as f64,
+            rays.len() as f64 / median(primary_times) / 1e6,
+            shadow_rays.len(),
+            shadow_rays.len() as f64 / median(shadow_times) / 1e6,
+        );
+    }
+    Ok(())
+}
+
+/// `game bench frame`: frame time of the full schedule.
+pub fn bench_frame(args: &BenchArgs) -> Result<()> {
+    println!(
+        "frame time at {}x{}, median of {} frames after one warm-up frame, {} threads",
+        args.width,
+        args.height,
+        args.runs,
+        rayon::current_num_threads()
+    );
+    println!("| scene | triangles | first frame ms (BVH build) | median frame ms | fps |");
+    println!("|---|---|---|---|---|");
+    for path in &args.scenes {
+        let settings = RenderSettings {
+            width: args.width,
+            height: args.height,
+            ..RenderSettings::default()
+        };
+        let (mut runtime, description) = load(path, settings)?;
+        let start = Instant::now();
+        runtime.run_frame();
+        let first = start.elapsed().as_secs_f64();
+        let times: Vec<f64> = (0..args.runs)
+            .map(|_| {
+                let start = Instant::now();
+                runtime.run_frame();
+                start.elapsed().as_secs_f64()
+            })
+            .collect();
+        let frame = median(times);
+        println!(
+            "| {} | {} | {:.1} | {:.2} | {:.1} |",
+            path.display(),
+            description.instanced_triangle_count(),
+            first * 1e3,
+            frame * 1e3,
+            1.0 / frame
+        );
+    }
+    Ok(())
+}

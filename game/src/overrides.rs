@@ -1,0 +1,87 @@
+//! Command-line changes to a loaded scene: replace the lights or the camera.
+
+use bevy_ecs::prelude::*;
+use engine::prelude::*;
+use engine::scene::Transform;
+use glam::Vec3;
+
+/// Replaces every directional light with one toward `to_light` (keeping the first
+/// light's irradiance and colour unless `irradiance` is given).
+pub fn set_light(world: &mut World, to_light: Option<Vec3>, irradiance: Option<f32>) -> anyhow::Result<()> {
+    if let Some(e) = irradiance {
+        anyhow::ensure!(
+            e.is_finite() && e >= 0.0,
+            "--light-irradiance must be finite and >= 0, got {e}"
+        );
+    }
+    let mut lights = world.query::<(Entity, &mut DirectionalLight)>();
+    if let Some(e) = irradiance {
+        for (_, mut light) in lights.iter_mut(world) {
+            light.irradiance = e;
+        }
+    }
+    let Some(to_light) = to_light else {
+        return Ok(());
+    };
+    anyhow::ensure!(to_light.length() > 1e-6, "--light-dir must not be the zero vector");
+    let existing: Vec<(Entity, DirectionalLight)> = lights.iter(world).map(|(e, l)| (e, *l)).collect();
+    let template = existing.first().map_or(
+        DirectionalLight {
+            irradiance: irradiance.unwrap_or(3.0),
+            color: Vec3::ONE,
+        },
+        |(_, l)| *l,
+    );
+    for (entity, _) in existing {
+        world.entity_mut(entity).remove::<DirectionalLight>();
+    }
+    world.spawn((
+        Transform::looking_at(to_light.normalize(), Vec3::ZERO, Vec3::Y),
+        template,
+    ));
+    Ok(())
+}
+
+/// Moves the main camera to `position` looking at `target` (or along its current view),
+/// and sets its vertical field of view in degrees.
+pub fn set_camera(
+    world: &mut World,
+    description: &SceneDescription,
+    position: Option<Vec3>,
+    target: Option<Vec3>,
+    fov_degrees: Option<f32>,
+) -> anyhow::Result<()> {
+    if let Some(fov) = fov_degrees {
+        anyhow::ensure!(
+            fov.is_finite() && fov > 0.0 && fov < 179.0,
+            "--fov must be in (0, 179) degrees, got {fov}"
+        );
+    }
+    let mut cameras = world.query_filtered::<(Entity, &Camera), With<MainCamera>>();
+    let Some((entity, camera)) = cameras.iter(world).next().map(|(e, c)| (e, *c)) else {
+        anyhow::bail!("the scene has no camera to move");
+    };
+    let camera = Camera {
+        vertical_fov: fov_degrees.map_or(camera.vertical_fov, f32::to_radians),
+    };
+    if position.is_none() && target.is_none() {
+        world.entity_mut(entity).insert(camera);
+        return Ok(());
+    }
+    // The camera's current placement, from the import (it has not moved yet).
+    let current = description
+        .objects
+        .iter()
+        .find(|o| matches!(o.kind, engine::import::ObjectKind::Camera(_)))
+        .map(|o| o.world)
+        .unwrap_or_default();
+    let eye = position.unwrap_or(current.translation.into());
+    let target = target.unwrap_or(eye - Vec3::from(current.matrix3.z_axis));
+    anyhow::ensure!(
+        eye.distance(target) > 1e-6,
+        "--camera-target must differ from the camera position"
+    );
+    world.entity_mut(entity).remove::<MainCamera>();
+    world.spawn((Transform::looking_at(eye, target, Vec3::Y), camera, MainCamera));
+    Ok(())
+}

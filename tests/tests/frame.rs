@@ -1,0 +1,126 @@
+//! The frame schedule end to end: stage order within one frame, motion, bad transforms
+//! at run time, and determinism across thread counts.
+
+use std::f32::consts::PI;
+
+use engine::geometry::shapes;
+use engine::prelude::*;
+use glam::{Quat, Vec3};
+use system_tests::{add_camera, add_light, add_mesh, assets_dir, diffuse, runtime};
+
+/// Where a point on the floor plane y = 0 lands in the top-down test camera's image.
+fn pixel_of(p: Vec3, size: u32, half_width: f32) -> (u32, u32) {
+    // The camera at (0, 10, 0) looks down -Y with up = +Z (see `add_camera`), so image
+    // right is forward x up = -X and image top is +Z.
+    let u = 0.5 - p.x / (2.0 * half_width);
+    let v = 0.5 - p.z / (2.0 * half_width);
+    ((u * size as f32) as u32, (v * size as f32) as u32)
+}
+
+/// Motion, propagation, the acceleration update and the trace run in that order within
+/// one frame: the image of frame n shows the object where frame n's motion put it.
+#[test]
+fn each_frame_traces_the_pose_its_motion_produced() {
+    let size = 64;
+    let mut rt = runtime(size, size);
+    add_mesh(&mut rt, shapes::floor("floor", 20.0), diffuse(0.2), Transform::IDENTITY);
+    let marker = add_mesh(
+        &mut rt,
+        shapes::cuboid("marker", Vec3::splat(0.3)),
+        diffuse(0.9),
+        Transform::IDENTITY,
+    );
+    let step = rt.world.resource::<FrameClock>().step_seconds;
+    // A quarter turn per frame around the vertical axis, radius 2.
+    rt.world.entity_mut(marker).insert(Orbit {
+        center: Vec3::new(0.0, 0.3, 0.0),
+        axis: Vec3::Y,
+        start_offset: Vec3::new(2.0, 0.0, 0.0),
+        radians_per_second: PI / 2.0 / step,
+    });
+    add_light(&mut rt, Vec3::Y, 3.0);
+    let fov = 40f32;
+    add_camera(&mut rt, Vec3::new(0.0, 10.0, 0.0), Vec3::ZERO, fov);
+    let half_width = 10.0 * (fov.to_radians() * 0.5).tan();
+    for frame in 1..=4u64 {
+        rt.run_frame();
+        let clock = *rt.world.resource::<FrameClock>();
+        assert_eq!(clock.frame, frame);
+        assert_eq!(rt.framebuffer().frame, frame, "the image belongs to this frame");
+        let expected = Quat::from_rotation_y(frame as f32 * PI / 2.0) * Vec3::new(2.0, 0.0, 0.0);
+        let scene = rt.world.resource::<RenderScene>();
+        let placed = scene
+            .instances
+            .iter()
+            .find(|i| i.entity == marker)
+            .map(|i| Vec3::from(i.world_from_local.translation))
+            .expect("marker instance");
+        assert!(
+            (placed - (expected + Vec3::Y * 0.3)).length() < 1e-4,
+            "frame {frame}: marker at {placed}, expected {expected}"
+        );
+        let (x, y) = pixel_of(expected, size, half_width);
+        let lit_marker = 0.9 / PI * 3.0;
+        let seen = rt.framebuffer().pixel(x, y).x;
+        assert!(
+            (seen - lit_marker).abs() < 0.01,
+            "frame {frame}: pixel ({x},{y}) = {seen}, marker top is {lit_marker}"
+        );
+    }
+}
+
+/// A NaN transform at run time drops that object from the frame, not the frame.
+#[test]
+fn non_finite_transform_skips_the_object_and_keeps_the_image_finite() {
+    let mut rt = runtime(32, 32);
+    add_mesh(&mut rt, shapes::floor("floor", 20.0), diffuse(0.5), Transform::IDENTITY);
+    add_mesh(
+        &mut rt,
+        shapes::cuboid("bad", Vec3::ONE),
+        diffuse(0.5),
+        Transform::from_translation(Vec3::NAN),
+    );
+    add_light(&mut rt, Vec3::Y, 1.0);
+    add_camera(&mut rt, Vec3::new(0.0, 5.0, 5.0), Vec3::ZERO, 40.0);
+    rt.run_frame();
+    let scene = rt.world.resource::<RenderScene>();
+    assert_eq!(scene.skipped_instances, 1);
+    assert_eq!(scene.instances.len(), 1);
+    assert!(
+        rt.framebuffer().pixels.iter().all(|p| p.is_finite()),
+        "NaN or Inf pixel"
+    );
+}
+
+fn render_with_threads(threads: usize, scene: &str) -> Vec<Vec3> {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .expect("thread pool");
+    pool.install(|| {
+        let mut rt = runtime(96, 96);
+        rt.load_gltf(&assets_dir().join(scene)).expect("asset scene imports");
+        rt.run_frame();
+        rt.framebuffer().pixels.clone()
+    })
+}
+
+/// The same frame is bit-identical on 1 and 2 threads.
+#[test]
+fn images_are_identical_for_one_and_two_threads() {
+    for scene in ["sphere.glb", "ring.glb"] {
+        let one = render_with_threads(1, scene);
+        let two = render_with_threads(2, scene);
+        assert_eq!(one.len(), two.len());
+        let differing = one
+            .iter()
+            .zip(&two)
+            .filter(|(a, b)| a.to_array().map(f32::to_bits) != b.to_array().map(f32::to_bits))
+            .count();
+        assert_eq!(
+            differing, 0,
+            "{scene}: {differing} pixels differ between 1 and 2 threads"
+        );
+        assert!(one.iter().any(|p| p.max_element() > 0.1), "{scene}: the image is black");
+    }
+}

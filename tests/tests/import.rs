@@ -1,0 +1,331 @@
+//! glTF import: a generated scene round-trips to the expected entities and values, and
+//! malformed files give the expected typed error (never a panic).
+
+use std::path::Path;
+
+use base64::Engine as _;
+use bevy_ecs::prelude::*;
+use engine::export::{ExportObject, ExportScene};
+use engine::geometry::shapes;
+use engine::import::{ImportError, ObjectKind, import_gltf, import_gltf_slice};
+use engine::prelude::*;
+use glam::{Quat, Vec3};
+use serde_json::{Value, json};
+use system_tests::{runtime, write_temp_glb};
+
+fn round_trip_scene() -> ExportScene {
+    let glass = ExportObject {
+        name: "Lens".into(),
+        mesh: shapes::cuboid("Lens", Vec3::new(0.5, 0.25, 0.5)),
+        material: Material::Dielectric {
+            ior: 1.45,
+            absorption: Vec3::new(0.1, 0.2, 0.3),
+        },
+        transform: Transform {
+            translation: Vec3::new(1.0, 2.0, -3.0),
+            rotation: Quat::from_rotation_y(0.7),
+            scale: Vec3::splat(2.0),
+        },
+    };
+    let mirror = ExportObject {
+        name: "Mirror".into(),
+        mesh: shapes::icosphere("Mirror", 0.5, 2),
+        material: Material::Metal {
+            reflectance: Vec3::new(0.9, 0.8, 0.7),
+        },
+        transform: Transform::from_translation(Vec3::new(-2.0, 0.5, 0.0)),
+    };
+    ExportScene {
+        objects: vec![glass, mirror],
+        camera: Some((
+            Transform::looking_at(Vec3::new(0.0, 2.0, 8.0), Vec3::ZERO, Vec3::Y),
+            50f32.to_radians(),
+        )),
+        lights: vec![(
+            Transform::looking_at(Vec3::new(0.0, 1.0, 1.0).normalize(), Vec3::ZERO, Vec3::Y),
+            DirectionalLight {
+                irradiance: 2.5,
+                color: Vec3::new(1.0, 0.9, 0.8),
+            },
+        )],
+    }
+}
+
+#[test]
+fn generated_glb_imports_to_the_expected_entities_and_values() {
+    let (_dir, path) = write_temp_glb(&round_trip_scene());
+    let description = import_gltf(&path).expect("the generated glb imports");
+    assert!(
+        description.warnings.is_empty(),
+        "unexpected warnings: {:?}",
+        description.warnings
+    );
+    assert_eq!(description.meshes.len(), 2);
+    assert_eq!(description.meshes[0].mesh.triangles.len(), 12, "cuboid triangles");
+
+    let mesh_objects: Vec<_> = description
+        .objects
+        .iter()
+        .filter_map(|o| match o.kind {
+            ObjectKind::Mesh { material, .. } => Some((o, description.materials[material].material)),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(mesh_objects.len(), 2);
+    let (lens, lens_material) = mesh_objects[0];
+    match lens_material {
+        Material::Dielectric { ior, absorption } => {
+            assert!((ior - 1.45).abs() < 1e-6, "ior {ior}");
+            assert!(
+                (absorption - Vec3::new(0.1, 0.2, 0.3)).abs().max_element() < 1e-4,
+                "absorption {absorption}"
+            );
+        }
+        other => panic!("the lens should be a dielectric, got {other:?}"),
+    }
+    assert!((Vec3::from(lens.world.translation) - Vec3::new(1.0, 2.0, -3.0)).length() < 1e-5);
+    let scale = Vec3::from(lens.world.matrix3.x_axis).length();
+    assert!((scale - 2.0).abs() < 1e-5, "lens scale {scale}");
+    assert_eq!(
+        mesh_objects[1].1,
+        Material::Metal {
+            reflectance: Vec3::new(0.9, 0.8, 0.7)
+        }
+    );
+
+    let camera = description
+        .objects
+        .iter()
+        .find_map(|o| match o.kind {
+            ObjectKind::Camera(c) => Some(c),
+            _ => None,
+        })
+        .expect("a camera");
+    assert!((camera.vertical_fov - 50f32.to_radians()).abs() < 1e-6);
+    let (light_object, light) = description
+        .objects
+        .iter()
+        .find_map(|o| match o.kind {
+            ObjectKind::Light(l) => Some((o, l)),
+            _ => None,
+        })
+        .expect("a light");
+    assert_eq!(light.irradiance, 2.5);
+    assert_eq!(light.color, Vec3::new(1.0, 0.9, 0.8));
+    let to_light = Vec3::from(light_object.world.matrix3.z_axis);
+    assert!(
+        (to_light - Vec3::new(0.0, 1.0, 1.0).normalize()).length() < 1e-5,
+        "light direction {to_light}"
+    );
+
+    // Spawned and run: two renderable entities, one main camera, one light.
+    let mut rt = runtime(16, 16);
+    rt.spawn(&description);
+    rt.run_frame();
+    let world = &mut rt.world;
+    assert_eq!(world.query::<&MeshRef>().iter(world).count(), 2);
+    assert_eq!(world.query_filtered::<(), With<MainCamera>>().iter(world).count(), 1);
+    assert_eq!(world.query::<&DirectionalLight>().iter(world).count(), 1);
+    let scene = world.resource::<RenderScene>();
+    assert_eq!(scene.instances.len(), 2);
+    assert_eq!(scene.lights.len(), 1);
+    let lens_instance = scene
+        .instances
+        .iter()
+        .find(|i| matches!(i.material, Material::Dielectric { .. }))
+        .expect("the lens is an instance");
+    let placed = Vec3::from(lens_instance.world_from_local.translation);
+    assert!(
+        (placed - Vec3::new(1.0, 2.0, -3.0)).length() < 1e-5,
+        "lens instance at {placed}"
+    );
+}
+
+/// A one-triangle document with its buffer as a data URI; tests break parts of it.
+fn triangle_document(indices: [u16; 3]) -> Value {
+    let mut bytes = Vec::new();
+    for p in [[0.0f32, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]] {
+        for c in p {
+            bytes.extend_from_slice(&c.to_le_bytes());
+        }
+    }
+    for i in indices {
+        bytes.extend_from_slice(&i.to_le_bytes());
+    }
+    bytes.extend_from_slice(&[0, 0]);
+    let uri = format!(
+        "data:application/octet-stream;base64,{}",
+        base64::engine::general_purpose::STANDARD.encode(&bytes)
+    );
+    json!({
+        "asset": {"version": "2.0"},
+        "scene": 0,
+        "scenes": [{"nodes": [0]}],
+        "nodes": [{"mesh": 0}],
+        "meshes": [{"primitives": [{"attributes": {"POSITION": 0}, "indices": 1, "mode": 4}]}],
+        "accessors": [
+            {"bufferView": 0, "componentType": 5126, "count": 3, "type": "VEC3", "min": [0.0, 0.0, 0.0], "max": [1.0, 1.0, 0.0]},
+            {"bufferView": 1, "componentType": 5123, "count": 3, "type": "SCALAR"}
+        ],
+        "bufferViews": [
+            {"buffer": 0, "byteOffset": 0, "byteLength": 36},
+            {"buffer": 0, "byteOffset": 36, "byteLength": 6}
+        ],
+        "buffers": [{"byteLength": 44, "uri": uri}]
+    })
+}
+
+fn import_json(document: &Value, base_dir: Option<&Path>) -> Result<SceneDescription, ImportError> {
+    import_gltf_slice(document.to_string().as_bytes(), base_dir, Path::new("test.gltf"))
+}
+
+#[test]
+fn valid_triangle_document_imports_with_defaults_announced() {
+    let description = import_json(&triangle_document([0, 1, 2]), None).expect("valid");
+    assert_eq!(description.meshes[0].mesh.triangles, vec![[0, 1, 2]]);
+    // No camera and no light in the file: both defaulted, and said so.
+    assert!(
+        description.warnings.iter().any(|w| w.contains("no camera")),
+        "{:?}",
+        description.warnings
+    );
+    assert!(
+        description.warnings.iter().any(|w| w.contains("no directional light")),
+        "{:?}",
+        description.warnings
+    );
+    // No normals in the file: flat normals, as glTF requires.
+    assert!(
+        description.meshes[0]
+            .mesh
+            .normals
+            .iter()
+            .all(|n| (*n - Vec3::Z).length() < 1e-6)
+    );
+}
+
+#[test]
+fn truncated_file_is_a_document_error() {
+    let (_dir, path) = write_temp_glb(&round_trip_scene());
+    let bytes = std::fs::read(&path).expect("read");
+    for cut in [0, 3, 11, 20, bytes.len() / 2, bytes.len() - 1] {
+        let err = import_gltf_slice(&bytes[..cut], None, &path).expect_err("truncated file must fail");
+        assert!(matches!(err, ImportError::Document { .. }), "cut at {cut}: {err}");
+        assert!(err.to_string().contains("scene.glb"), "error names the file: {err}");
+    }
+}
+
+#[test]
+fn out_of_range_index_names_mesh_and_primitive() {
+    let err = import_json(&triangle_document([0, 1, 7]), None).expect_err("index 7 of 3 vertices");
+    match &err {
+        ImportError::Mesh { mesh, primitive, .. } => assert_eq!((*mesh, *primitive), (0, 0)),
+        other => panic!("expected a mesh error, got {other}"),
+    }
+    assert!(
+        err.to_string().contains("vertex") && err.to_string().contains('7'),
+        "{err}"
+    );
+}
+
+#[test]
+fn missing_external_buffer_names_the_buffer_and_the_file() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let mut document = triangle_document([0, 1, 2]);
+    document["buffers"][0]["uri"] = json!("missing.bin");
+    let err = import_json(&document, Some(dir.path())).expect_err("missing.bin does not exist");
+    assert!(matches!(err, ImportError::Buffer { buffer: 0, .. }), "{err}");
+    assert!(err.to_string().contains("missing.bin"), "{err}");
+}
+
+#[test]
+fn short_buffer_and_overlong_accessor_are_refused() {
+    let mut document = triangle_document([0, 1, 2]);
+    document["buffers"][0]["byteLength"] = json!(4000);
+    let err = import_json(&document, None).expect_err("buffer shorter than declared");
+    assert!(matches!(err, ImportError::Buffer { .. }), "{err}");
+
+    let mut document = triangle_document([0, 1, 2]);
+    document["accessors"][0]["count"] = json!(1_000_000);
+    let err = import_json(&document, None).expect_err("accessor beyond its view");
+    assert!(
+        matches!(
+            err,
+            ImportError::Accessor {
+                accessor: 0,
+                role: "POSITION",
+                ..
+            }
+        ),
+        "{err}"
+    );
+}
+
+#[test]
+fn non_finite_matrix_names_the_node() {
+    let mut document = triangle_document([0, 1, 2]);
+    // 1e39 does not fit in an f32: it reads as infinity.
+    document["nodes"][0]["matrix"] = json!([1e39, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1]);
+    let err = import_json(&document, None).expect_err("infinite matrix");
+    assert!(matches!(err, ImportError::Node { node: 0, .. }), "{err}");
+    assert!(err.to_string().contains("non-finite"), "{err}");
+}
+
+#[test]
+fn node_cycles_are_refused() {
+    let mut document = triangle_document([0, 1, 2]);
+    document["nodes"] = json!([{"mesh": 0, "children": [1]}, {"children": [0]}]);
+    match import_json(&document, None) {
+        Err(ImportError::Node { message, .. }) => assert!(message.contains("cycle"), "{message}"),
+        Err(ImportError::Document { .. }) => {} // The parser's own validation may catch it first.
+        other => panic!("a cyclic node graph must be refused, got {other:?}"),
+    }
+}
+
+#[test]
+fn line_primitives_are_skipped_with_a_warning() {
+    let mut document = triangle_document([0, 1, 2]);
+    let triangles = document["meshes"][0]["primitives"][0].clone();
+    let mut lines = triangles.clone();
+    lines["mode"] = json!(1);
+    document["meshes"][0]["primitives"] = json!([triangles, lines]);
+    let description = import_json(&document, None).expect("the triangle primitive still imports");
+    assert!(
+        description
+            .warnings
+            .iter()
+            .any(|w| w.starts_with("1 primitive(s) skipped")),
+        "{:?}",
+        description.warnings
+    );
+    // Lines alone leave nothing to render.
+    let mut document = triangle_document([0, 1, 2]);
+    document["meshes"][0]["primitives"][0]["mode"] = json!(1);
+    assert!(matches!(
+        import_json(&document, None),
+        Err(ImportError::NoGeometry { .. })
+    ));
+}
+
+#[test]
+fn degenerate_triangles_are_removed_and_counted() {
+    let mut document = triangle_document([0, 1, 1]);
+    let err = import_json(&document, None).expect_err("only a degenerate triangle: nothing left");
+    assert!(matches!(err, ImportError::Mesh { .. }), "{err}");
+    document["meshes"][0]["primitives"][0]["mode"] = json!(5); // strip 0,1,1: also degenerate
+    assert!(import_json(&document, None).is_err());
+}
+
+#[test]
+fn garbage_bytes_are_a_document_error() {
+    for bytes in [
+        &b""[..],
+        b"{",
+        b"glTF\x02\0\0\0\xff\xff\xff\xff",
+        b"\x00\x01\x02 not json",
+        b"{\"asset\": 3}",
+    ] {
+        let err = import_gltf_slice(bytes, None, Path::new("junk.glb")).expect_err("garbage must fail");
+        assert!(matches!(err, ImportError::Document { .. }), "{err}");
+    }
+}
