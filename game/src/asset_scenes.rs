@@ -1,7 +1,8 @@
 //! The paper's scenes as glTF, generated (never hand-edited) by `game make-assets`:
 //! a glass sphere, a glass cube, a glass triangular prism, a polished metal ring and
 //! the Stanford bunny in glass (Loop-subdivided twice to 58,784 triangles), each on a
-//! diffuse floor with a camera and a directional light.
+//! checkered diffuse floor with a camera and a directional light. Objects float 1 cm
+//! above the floor: a face lying exactly in the floor plane would z-fight with it.
 
 use std::f32::consts::PI;
 use std::path::Path;
@@ -17,20 +18,31 @@ const GLASS: Material = Material::Dielectric {
     ior: 1.5,
     absorption: Vec3::ZERO,
 };
-/// The floor every scene stands on.
-const FLOOR_ALBEDO: Vec3 = Vec3::splat(0.8);
+/// The floor's two checker albedos: light and dark squares of 1 m.
+const FLOOR_ALBEDOS: [f32; 2] = [0.8, 0.6];
+/// Gap between an object's lowest point and the floor (m).
+const LIFT: f32 = 0.01;
 /// Irradiance of each scene's sun, W/m^2.
 const SUN_IRRADIANCE: f32 = 3.0;
 
 fn staged(object: ExportObject, eye: Vec3, target: Vec3, to_light: Vec3) -> ExportScene {
-    let floor = ExportObject {
-        name: "Floor".into(),
-        mesh: shapes::floor("Floor", 10.0),
-        material: Material::Diffuse { albedo: FLOOR_ALBEDO },
+    let floor = |parity: u32| ExportObject {
+        name: format!("Floor {parity}"),
+        mesh: shapes::checker_floor(&format!("Floor {parity}"), 10.0, 20, parity),
+        material: Material::Diffuse {
+            albedo: Vec3::splat(FLOOR_ALBEDOS[parity as usize]),
+        },
         transform: Transform::IDENTITY,
     };
+    let object = ExportObject {
+        transform: Transform {
+            translation: object.transform.translation + Vec3::Y * LIFT,
+            ..object.transform
+        },
+        ..object
+    };
     ExportScene {
-        objects: vec![floor, object],
+        objects: vec![floor(0), floor(1), object],
         camera: Some((Transform::looking_at(eye, target, Vec3::Y), 40f32.to_radians())),
         lights: vec![(
             Transform::looking_at(to_light.normalize(), Vec3::ZERO, Vec3::Y),

@@ -232,6 +232,28 @@ pub fn floor(name: &str, half_size: f32) -> Mesh {
     mesh
 }
 
+/// The squares of one colour of a `tiles x tiles` checkerboard covering the square of
+/// [`floor`]: those whose (column + row) parity equals `parity` (0 or 1). The two
+/// parities together tile the floor exactly.
+pub fn checker_floor(name: &str, half_size: f32, tiles: u32, parity: u32) -> Mesh {
+    let mut mesh = Mesh {
+        name: name.to_owned(),
+        ..Mesh::default()
+    };
+    let tile = 2.0 * half_size / tiles as f32;
+    for row in 0..tiles {
+        for column in (0..tiles).filter(|c| (c + row) % 2 == parity % 2) {
+            let (x0, z0) = (-half_size + column as f32 * tile, -half_size + row as f32 * tile);
+            let (x1, z1) = (x0 + tile, z0 + tile);
+            push_flat_polygon(
+                &mut mesh,
+                &[Vec3::new(x0, 0.0, z1), Vec3::new(x1, 0.0, z1), Vec3::new(x1, 0.0, z0), Vec3::new(x0, 0.0, z0)],
+            );
+        }
+    }
+    mesh
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -271,7 +293,7 @@ mod tests {
 
     #[test]
     fn flat_normals_agree_with_winding() {
-        for mesh in [cuboid("c", Vec3::ONE), triangular_prism("p", 1.0, 1.0), floor("f", 1.0)] {
+        for mesh in [cuboid("c", Vec3::ONE), triangular_prism("p", 1.0, 1.0), floor("f", 1.0), checker_floor("k", 1.0, 4, 1)] {
             for &[a, b, c] in &mesh.triangles {
                 let [pa, pb, pc] = [a, b, c].map(|i| mesh.positions[i as usize]);
                 let face = (pb - pa).cross(pc - pa).normalize();
