@@ -247,7 +247,12 @@ pub fn checker_floor(name: &str, half_size: f32, tiles: u32, parity: u32) -> Mes
             let (x1, z1) = (x0 + tile, z0 + tile);
             push_flat_polygon(
                 &mut mesh,
-                &[Vec3::new(x0, 0.0, z1), Vec3::new(x1, 0.0, z1), Vec3::new(x1, 0.0, z0), Vec3::new(x0, 0.0, z0)],
+                &[
+                    Vec3::new(x0, 0.0, z1),
+                    Vec3::new(x1, 0.0, z1),
+                    Vec3::new(x1, 0.0, z0),
+                    Vec3::new(x0, 0.0, z0),
+                ],
             );
         }
     }
@@ -293,7 +298,12 @@ mod tests {
 
     #[test]
     fn flat_normals_agree_with_winding() {
-        for mesh in [cuboid("c", Vec3::ONE), triangular_prism("p", 1.0, 1.0), floor("f", 1.0), checker_floor("k", 1.0, 4, 1)] {
+        for mesh in [
+            cuboid("c", Vec3::ONE),
+            triangular_prism("p", 1.0, 1.0),
+            floor("f", 1.0),
+            checker_floor("k", 1.0, 4, 1),
+        ] {
             for &[a, b, c] in &mesh.triangles {
                 let [pa, pb, pc] = [a, b, c].map(|i| mesh.positions[i as usize]);
                 let face = (pb - pa).cross(pc - pa).normalize();
