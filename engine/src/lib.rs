@@ -11,10 +11,13 @@
 //! - [`scene`]: components, resources, transform propagation, motion, spawning.
 //! - [`schedule`]: the frame's system sets and their order, in one place.
 //! - [`render`]: BVHs (obvhs), the prepared scene, the integrators, the pixel loop, film.
+//! - [`caustics`]: light-sample geodesics, volume layouts, the photon bake, the
+//!   `CausticVolume` asset and its content-hash cache (paper sec. 3 and 4).
 //! - [`optics`]: reflection, refraction, Fresnel, Beer: one copy for every code path.
 //! - [`geometry`]: meshes and procedural shapes; [`export`]: the GLB writer.
 //! - [`Runtime`]: a world plus the schedule, driven by the demo, the CLI and the tests.
 
+pub mod caustics;
 pub mod export;
 pub mod geometry;
 pub mod import;

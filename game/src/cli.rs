@@ -27,6 +27,9 @@ pub enum Command {
         /// The .gltf or .glb file.
         scene: PathBuf,
     },
+    /// Bake (or load from the cache) the caustic volume of every glass and metal
+    /// object of a scene, with a progress bar, and print what it cost.
+    Bake(BakeArgs),
     /// Measure performance.
     #[command(subcommand)]
     Bench(BenchCommand),
@@ -79,6 +82,66 @@ pub struct PlayArgs {
     /// Where --frames saves the image (PNG).
     #[arg(long, requires = "frames")]
     pub screenshot: Option<PathBuf>,
+}
+
+/// Symmetry the light samples exploit.
+#[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SymmetryArg {
+    /// A geodesic sphere of light directions (see --level).
+    None,
+    /// One sample: the object looks the same from every direction (a sphere).
+    Sphere,
+    /// Polar angles only: the object is symmetric about its +Y axis (see --axial-count).
+    Axial,
+}
+
+/// Volume layout.
+#[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LayoutArg {
+    /// Uniform grid (see --resolution).
+    Grid,
+    /// Concentric shells (see --shells and --directions-level).
+    Shells,
+}
+
+/// Options of `bake`; each overrides the model's `.bake.toml` sidecar (or the default).
+#[derive(Args, Debug)]
+pub struct BakeArgs {
+    /// The .gltf or .glb file.
+    pub scene: PathBuf,
+    /// Bake even when the cache holds a valid volume.
+    #[arg(long)]
+    pub force: bool,
+    /// Photons per light sample (1000 to 10^9).
+    #[arg(long)]
+    pub photons: Option<u64>,
+    /// Light-direction symmetry.
+    #[arg(long, value_enum)]
+    pub symmetry: Option<SymmetryArg>,
+    /// Geodesic level of the light samples, 0 to 6 (12 to 40962 directions).
+    #[arg(long)]
+    pub level: Option<u32>,
+    /// Polar angles baked with --symmetry axial.
+    #[arg(long)]
+    pub axial_count: Option<u32>,
+    /// Volume layout.
+    #[arg(long, value_enum)]
+    pub layout: Option<LayoutArg>,
+    /// Grid cells per axis.
+    #[arg(long)]
+    pub resolution: Option<u32>,
+    /// Number of shells.
+    #[arg(long)]
+    pub shells: Option<u32>,
+    /// Geodesic level of each shell's directions.
+    #[arg(long)]
+    pub directions_level: Option<u32>,
+    /// Volume radius R as a multiple of the object's bounding radius.
+    #[arg(long)]
+    pub radius_factor: Option<f32>,
+    /// Longest specular chain per photon.
+    #[arg(long)]
+    pub max_bounces: Option<u32>,
 }
 
 /// Light-transport algorithm.

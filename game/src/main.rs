@@ -3,6 +3,7 @@
 
 mod app;
 mod asset_scenes;
+mod bake;
 mod cli;
 mod commands;
 mod overrides;
@@ -23,6 +24,7 @@ fn main() -> ExitCode {
         Command::Play(args) => app::run(&args),
         Command::Render(args) => commands::render(&args),
         Command::Inspect { scene } => commands::inspect(&scene),
+        Command::Bake(args) => bake::bake(&args),
         Command::Bench(BenchCommand::Rays(args)) => commands::bench_rays(&args),
         Command::Bench(BenchCommand::Frame(args)) => commands::bench_frame(&args),
         Command::MakeAssets { out_dir, bunny_obj } => {

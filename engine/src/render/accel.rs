@@ -22,6 +22,15 @@ use super::scene::{Instance, PreparedLight, RenderScene};
 use crate::geometry::Mesh;
 use crate::scene::{Camera, DirectionalLight, GlobalTransform, MainCamera, Material, MeshId, MeshRef, MeshStore};
 
+/// A ray for obvhs traversal. obvhs orders a node's children by `direction < 0.0` but
+/// inverts the direction with `signum`, and the two disagree for -0.0 (e.g. the
+/// `(-0, -1, -0)` of a negated axis): such a ray misses everything. Adding +0.0 turns
+/// every -0.0 into +0.0 and leaves all other values unchanged.
+#[inline(always)]
+pub(crate) fn traversal_ray(origin: Vec3A, direction: Vec3A, t_min: f32, t_max: f32) -> Ray {
+    Ray::new(origin, direction + Vec3A::ZERO, t_min, t_max)
+}
+
 /// A mesh's bottom-level BVH, with its triangles reordered into the BVH's leaf order
 /// so a hit needs no indirection through `primitive_indices`.
 pub struct MeshBvh {
@@ -36,7 +45,7 @@ pub struct MeshBvh {
 
 /// A hit in a mesh's local frame.
 #[derive(Clone, Copy, Debug)]
-pub(super) struct LocalHit {
+pub(crate) struct LocalHit {
     pub t: f32,
     pub triangle: u32,
     pub barycentric: Vec2,
@@ -87,7 +96,7 @@ impl MeshBvh {
 
     /// Closest hit of a local-space ray within `[ray.tmin, ray.tmax]`.
     #[inline]
-    pub(super) fn intersect(&self, ray: Ray) -> Option<LocalHit> {
+    pub(crate) fn intersect(&self, ray: Ray) -> Option<LocalHit> {
         let mut hit = RayHit::none();
         if self
             .bvh
@@ -108,7 +117,7 @@ impl MeshBvh {
 
     /// True when a local-space ray hits anything within `[ray.tmin, ray.tmax]`.
     #[inline]
-    pub(super) fn occluded(&self, ray: Ray) -> bool {
+    pub(crate) fn occluded(&self, ray: Ray) -> bool {
         !self
             .bvh
             .ray_traverse_miss(ray, |ray, id| self.triangles[id].intersect(ray))
@@ -117,7 +126,7 @@ impl MeshBvh {
     /// Local geometric normal (unit, outward for counter-clockwise winding) and
     /// interpolated shading normal of a hit.
     #[inline]
-    pub(super) fn normals(&self, hit: &LocalHit) -> (Vec3A, Vec3A) {
+    pub(crate) fn normals(&self, hit: &LocalHit) -> (Vec3A, Vec3A) {
         let geometric = self.triangles[hit.triangle as usize].compute_normal();
         let [a, b, c] = self.corners[hit.triangle as usize];
         let normals = &self.mesh.normals;
@@ -249,6 +258,18 @@ pub fn update_acceleration(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn negative_zero_directions_still_hit() {
+        let bvh = MeshBvh::build(Arc::new(crate::geometry::shapes::icosphere("s", 1.0, 2)));
+        let down = -Vec3A::Y; // (-0, -1, -0)
+        assert!(down.x.is_sign_negative(), "the test needs a negative zero");
+        let hit = bvh.intersect(traversal_ray(Vec3A::new(0.1, 3.0, 0.2), down, 0.0, f32::INFINITY));
+        assert!(
+            hit.is_some_and(|h| (h.t - 2.0).abs() < 0.05),
+            "a ray straight down must hit the sphere: {hit:?}"
+        );
+    }
 
     #[test]
     fn barycentrics_weight_the_second_and_third_vertex() {

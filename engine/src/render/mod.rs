@@ -9,6 +9,7 @@ mod scene;
 mod specular_path;
 mod tracer;
 
+pub(crate) use accel::traversal_ray;
 pub use accel::{BlasCache, MeshBvh, update_acceleration};
 pub use camera::PreparedCamera;
 pub use integrators::{Integrator, IntegratorKind};

@@ -9,9 +9,9 @@ use bevy_ecs::prelude::*;
 use glam::{Affine3A, Mat3A, Vec3, Vec3A};
 use obvhs::aabb::Aabb;
 use obvhs::cwbvh::CwBvh;
-use obvhs::ray::{Ray, RayHit};
+use obvhs::ray::RayHit;
 
-use super::accel::{LocalHit, MeshBvh};
+use super::accel::{LocalHit, MeshBvh, traversal_ray};
 use super::camera::PreparedCamera;
 use crate::scene::Material;
 
@@ -79,14 +79,14 @@ impl RenderScene {
     /// Closest hit along `origin + t * direction`, for `t` in `[0, t_max]`.
     pub fn intersect(&self, origin: Vec3A, direction: Vec3A, t_max: f32) -> Option<SurfaceHit> {
         let tlas = self.tlas.as_ref()?;
-        let world_ray = Ray::new(origin, direction, 0.0, t_max);
+        let world_ray = traversal_ray(origin, direction, 0.0, t_max);
         let mut best: Option<(u32, LocalHit)> = None;
         let mut top_hit = RayHit::none();
         tlas.ray_traverse(world_ray, &mut top_hit, |ray, id| {
             let index = tlas.primitive_indices[id];
             let instance = &self.instances[index as usize];
             // The local direction is not renormalised, so t means the same in both frames.
-            let local_ray = Ray::new(
+            let local_ray = traversal_ray(
                 instance.local_from_world.transform_point3a(ray.origin),
                 instance.local_from_world.transform_vector3a(ray.direction),
                 0.0,
@@ -122,10 +122,10 @@ impl RenderScene {
         let Some(tlas) = self.tlas.as_ref() else {
             return false;
         };
-        let world_ray = Ray::new(origin, direction, 0.0, t_max);
+        let world_ray = traversal_ray(origin, direction, 0.0, t_max);
         !tlas.ray_traverse_miss(world_ray, |ray, id| {
             let instance = &self.instances[tlas.primitive_indices[id] as usize];
-            let local_ray = Ray::new(
+            let local_ray = traversal_ray(
                 instance.local_from_world.transform_point3a(ray.origin),
                 instance.local_from_world.transform_vector3a(ray.direction),
                 0.0,

@@ -1,0 +1,414 @@
+//! Baking a caustic volume by shooting photons (Wyman, Hansen and Shirley 2004, sec. 4.2).
+//!
+//! For each light sample `L`: photons leave a disk perpendicular to `L` that covers the
+//! object's bounding sphere, in stratified row-major order (coherent rays keep BVH nodes
+//! in cache), each carrying `E * area / N` for unit irradiance E. They are traced
+//! through the object with the shared optics: mirror reflection tinted by a metal's
+//! reflectance; Fresnel-weighted reflection or refraction for dielectrics, chosen by a
+//! deterministic Russian roulette, with total internal reflection and Beer absorption.
+//! Once a photon has bounced, every segment it travels deposits into the cells it
+//! crosses with the track-length estimator `Phi l max(0, -w . N_fixed) / V`.
+//!
+//! Deposits are summed in 64-bit fixed point: each parallel task fills its own integer
+//! table and the tables are added up. Integer sums do not depend on the order or the
+//! grouping, so the bytes are identical for any thread count. (Atomic adds on one
+//! shared table were 20x slower: 18 contended read-modify-writes per shell step.)
+
+use std::sync::Arc;
+
+use glam::{Vec3, Vec3A};
+use rayon::prelude::*;
+
+use super::layout::{ShellLayout, VolumeLayout};
+use super::settings::{BakeSettings, DepositQuantity, LayoutSettings, SettingsError};
+use super::volume::{CausticVolume, LayoutDescription, VolumeError, VolumeHeader};
+use crate::geometry::Mesh;
+use crate::optics::{beer_transmittance, fresnel_dielectric, reflect, refract};
+use crate::render::{MeshBvh, traversal_ray};
+use crate::scene::Material;
+
+/// Photons per parallel work item: large enough to amortise scheduling, small enough
+/// to balance two cores.
+const PHOTONS_PER_CHUNK: u64 = 4096;
+
+/// Why a volume could not be baked.
+#[derive(Debug, thiserror::Error)]
+pub enum BakeError {
+    /// The settings are out of range.
+    #[error(transparent)]
+    Settings(#[from] SettingsError),
+    /// The mesh is unusable.
+    #[error("mesh '{name}': {source}")]
+    Mesh {
+        /// Mesh name.
+        name: String,
+        /// What is wrong.
+        source: crate::geometry::MeshError,
+    },
+    /// Diffuse objects cast no caustics.
+    #[error("mesh '{0}' has a diffuse material: nothing to bake")]
+    NotSpecular(String),
+    /// The volume could not be assembled.
+    #[error(transparent)]
+    Volume(#[from] VolumeError),
+}
+
+/// Progress of a bake, reported after each light sample.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct BakeProgress {
+    /// Light samples finished.
+    pub samples_done: usize,
+    /// Light samples in all.
+    pub samples_total: usize,
+    /// Photon paths traced so far.
+    pub photons_done: u64,
+}
+
+/// The bounding sphere `(centre, radius)` used by the bake: the bounds' centre and the
+/// farthest vertex from it.
+pub fn bounding_sphere(mesh: &Mesh) -> (Vec3A, f32) {
+    let (lo, hi) = mesh.bounds().unwrap_or((Vec3::ZERO, Vec3::ZERO));
+    let centre = Vec3A::from((lo + hi) * 0.5);
+    let radius = mesh
+        .positions
+        .iter()
+        .map(|&p| (Vec3A::from(p) - centre).length())
+        .fold(0.0, f32::max);
+    (centre, radius.max(1e-6))
+}
+
+/// A 32-bit hash of three integers (PCG-style), for deterministic per-photon randomness.
+fn hash(a: u32, b: u32, c: u32) -> u32 {
+    let mut h = a.wrapping_mul(0x9E37_79B9) ^ b.wrapping_mul(0x85EB_CA6B) ^ c.wrapping_mul(0xC2B2_AE35);
+    h ^= h >> 16;
+    h = h.wrapping_mul(0x7FEB_352D);
+    h ^= h >> 15;
+    h = h.wrapping_mul(0x846C_A68B);
+    h ^ (h >> 16)
+}
+
+fn unit_float(h: u32) -> f32 {
+    (h >> 8) as f32 / (1u32 << 24) as f32
+}
+
+/// Shirley-Chiu concentric map of the unit square onto the unit disk (area preserving).
+fn concentric_disk(u: f32, v: f32) -> (f32, f32) {
+    let (a, b) = (2.0 * u - 1.0, 2.0 * v - 1.0);
+    if a == 0.0 && b == 0.0 {
+        return (0.0, 0.0);
+    }
+    let (r, phi) = if a.abs() > b.abs() {
+        (a, std::f32::consts::FRAC_PI_4 * (b / a))
+    } else {
+        (b, std::f32::consts::FRAC_PI_2 - std::f32::consts::FRAC_PI_4 * (a / b))
+    };
+    (r * phi.cos(), r * phi.sin())
+}
+
+/// Everything one light sample's photons share.
+struct PhotonSource<'a> {
+    bvh: &'a MeshBvh,
+    material: Material,
+    layout: &'a VolumeLayout,
+    quantity: DepositQuantity,
+    /// Unit vectors from the centre to each cell's sample point.
+    outward: &'a [Vec3A],
+    centre: Vec3A,
+    radius: f32,
+    max_bounces: u32,
+    /// Fixed-point quantum of the accumulators.
+    quantum: f32,
+}
+
+impl PhotonSource<'_> {
+    fn deposit(&self, start: Vec3A, end: Vec3A, direction: Vec3A, power: Vec3, table: &mut [u64]) {
+        self.layout
+            .deposit_segment(start - self.centre, end - self.centre, |cell, weight| {
+                let cosine = match self.quantity {
+                    DepositQuantity::FacingCentre => direction.dot(self.outward[cell]).max(0.0),
+                    DepositQuantity::Fluence => 1.0,
+                };
+                if cosine <= 0.0 {
+                    return;
+                }
+                let value = power * (weight * cosine / self.quantum);
+                for (channel, v) in value.to_array().into_iter().enumerate() {
+                    table[cell * 3 + channel] += (v + 0.5) as u64;
+                }
+            });
+    }
+
+    /// Traces one photon and deposits its path after the first bounce.
+    fn trace(&self, mut origin: Vec3A, mut direction: Vec3A, mut power: Vec3, seed: (u32, u32), table: &mut [u64]) {
+        let eps = 1e-4 * self.radius;
+        let far = 4.0 * self.layout.radius() + (origin - self.centre).length();
+        let mut bounced = false;
+        for bounce in 0..=self.max_bounces {
+            let Some(hit) = self.bvh.intersect(traversal_ray(origin, direction, 0.0, f32::INFINITY)) else {
+                if bounced {
+                    self.deposit(origin, origin + direction * far, direction, power, table);
+                }
+                return;
+            };
+            let position = origin + direction * hit.t;
+            if bounced {
+                self.deposit(origin, position, direction, power, table);
+            }
+            if bounce == self.max_bounces {
+                return;
+            }
+            let (geometric, shading) = self.bvh.normals(&hit);
+            let front = direction.dot(geometric) < 0.0;
+            let (geometric, normal) = if front {
+                (geometric, shading)
+            } else {
+                (-geometric, -shading)
+            };
+            match self.material {
+                Material::Diffuse { .. } => return,
+                Material::Metal { reflectance } => {
+                    direction = reflect(direction, normal);
+                    power *= reflectance;
+                    origin = position + geometric * eps;
+                }
+                Material::Dielectric { ior, absorption } => {
+                    if !front {
+                        power *= beer_transmittance(absorption, hit.t);
+                    }
+                    let eta = if front { 1.0 / ior } else { ior };
+                    let fresnel = fresnel_dielectric((-direction).dot(normal), eta);
+                    let roulette = unit_float(hash(seed.0, seed.1, bounce));
+                    match refract(direction, normal, eta).filter(|_| roulette >= fresnel) {
+                        Some(refracted) => {
+                            direction = refracted.normalize();
+                            origin = position - geometric * eps;
+                        }
+                        None => {
+                            direction = reflect(direction, normal);
+                            origin = position + geometric * eps;
+                        }
+                    }
+                }
+            }
+            bounced = true;
+        }
+    }
+}
+
+/// What every light sample of one object's bake shares.
+struct Baker<'a> {
+    bvh: &'a MeshBvh,
+    material: Material,
+    settings: &'a BakeSettings,
+    /// Bounding sphere (centre, radius) in the object's frame.
+    sphere: (Vec3A, f32),
+}
+
+impl Baker<'_> {
+    /// Bakes one light sample into fixed-point accumulators; returns values per cell.
+    fn bake_light_sample(
+        &self,
+        layout: &VolumeLayout,
+        outward: &[Vec3A],
+        sample_index: u32,
+        to_light: Vec3A,
+        photons_per_axis: u32,
+    ) -> Vec<[f32; 3]> {
+        let Baker {
+            bvh,
+            material,
+            settings,
+            sphere: (centre, radius),
+        } = *self;
+        let photons = u64::from(photons_per_axis).pow(2);
+        let disk_radius = radius * settings.aperture;
+        let disk_area = std::f32::consts::PI * disk_radius * disk_radius;
+        let photon_power = disk_area / photons as f32;
+        // A typical deposit is Phi * (cell size) / V = Phi / V^(2/3). A quantum of 2^-20 of
+        // the largest typical deposit keeps rounding near 1e-6 of it, while 10^9 photons of
+        // 64 bounces each stay below 2^63.
+        let quantum = photon_power / layout.min_cell_volume().powf(2.0 / 3.0) * 2f32.powi(-20);
+        let source = PhotonSource {
+            bvh,
+            material,
+            layout,
+            quantity: settings.quantity,
+            outward,
+            centre,
+            radius,
+            max_bounces: settings.max_bounces,
+            quantum,
+        };
+        let (tangent, bitangent) = to_light.any_orthonormal_pair();
+        let disk_centre = centre + to_light * (2.0 * radius);
+        let chunks = photons.div_ceil(PHOTONS_PER_CHUNK);
+        let entries = layout.cell_count() * 3;
+        let trace_chunk = |mut table: Vec<u64>, chunk: u64| {
+            let first = chunk * PHOTONS_PER_CHUNK;
+            for photon in first..(first + PHOTONS_PER_CHUNK).min(photons) {
+                let (row, column) = (
+                    (photon / u64::from(photons_per_axis)) as u32,
+                    (photon % u64::from(photons_per_axis)) as u32,
+                );
+                let jitter = hash(sample_index, photon as u32, 0xFFFF_FFFF);
+                let u = (column as f32 + unit_float(jitter)) / photons_per_axis as f32;
+                let v = (row as f32 + unit_float(hash(jitter, 1, 2))) / photons_per_axis as f32;
+                let (x, y) = concentric_disk(u, v);
+                let origin = disk_centre + (tangent * x + bitangent * y) * disk_radius;
+                source.trace(
+                    origin,
+                    -to_light,
+                    Vec3::splat(photon_power),
+                    (sample_index, photon as u32),
+                    &mut table,
+                );
+            }
+            table
+        };
+        let table = (0..chunks)
+            .into_par_iter()
+            .fold(|| vec![0u64; entries], trace_chunk)
+            .reduce(
+                || vec![0u64; entries],
+                |mut sum, part| {
+                    sum.iter_mut().zip(part).for_each(|(s, p)| *s += p);
+                    sum
+                },
+            );
+        table
+            .chunks_exact(3)
+            .map(|c| std::array::from_fn(|i| c[i] as f32 * quantum))
+            .collect()
+    }
+}
+
+/// Places `count` shell radii in (0, R], denser where the caustic of the first light
+/// sample changes fastest along the radius, from a quick pass on 64 uniform shells.
+fn place_shell_radii(baker: &Baker, outer: f32, count: usize, first_light: Vec3A) -> Vec<f32> {
+    const PROBE_SHELLS: usize = 64;
+    let probe_radii: Vec<f32> = (1..=PROBE_SHELLS)
+        .map(|i| outer * i as f32 / PROBE_SHELLS as f32)
+        .collect();
+    let Ok(probe) = ShellLayout::new(probe_radii.clone(), 2) else {
+        return probe_radii;
+    };
+    let probe = VolumeLayout::Shells(probe);
+    let outward: Vec<Vec3A> = (0..probe.cell_count())
+        .map(|c| probe.sample_position(c).normalize_or(Vec3A::Y))
+        .collect();
+    let photons_per_axis = ((baker.settings.photons_per_sample / 8).max(10_000) as f64)
+        .sqrt()
+        .ceil() as u32;
+    let values = baker.bake_light_sample(&probe, &outward, 0, first_light, photons_per_axis);
+    let m = probe.cell_count() / PROBE_SHELLS;
+    let brightness = |k: usize, j: usize| values[k * m + j].iter().sum::<f32>();
+    // Radial change at each probe shell: the largest difference of its neighbours.
+    let change: Vec<f32> = (0..PROBE_SHELLS)
+        .map(|k| {
+            let (a, b) = (k.saturating_sub(1), (k + 1).min(PROBE_SHELLS - 1));
+            (0..m)
+                .map(|j| (brightness(b, j) - brightness(a, j)).abs())
+                .fold(0.0, f32::max)
+        })
+        .collect();
+    let peak = change.iter().copied().fold(0.0, f32::max);
+    // Density: uniform floor plus up to 8x where the caustic changes fastest.
+    let density: Vec<f32> = change
+        .iter()
+        .map(|&c| 1.0 + if peak > 0.0 { 8.0 * c / peak } else { 0.0 })
+        .collect();
+    let total: f32 = density.iter().sum();
+    let mut radii = Vec::with_capacity(count);
+    let mut cumulative = 0.0;
+    let mut k = 0;
+    for i in 1..=count {
+        let target = total * i as f32 / count as f32;
+        while k < PROBE_SHELLS && cumulative + density[k] < target {
+            cumulative += density[k];
+            k += 1;
+        }
+        let fraction = if k < PROBE_SHELLS {
+            (target - cumulative) / density[k]
+        } else {
+            1.0
+        };
+        radii.push(outer * ((k as f32 + fraction) / PROBE_SHELLS as f32).min(1.0));
+    }
+    // Strictly increasing, the last exactly R.
+    for i in 1..radii.len() {
+        radii[i] = radii[i].max(radii[i - 1] + outer * 1e-4);
+    }
+    let last = radii.len() - 1;
+    radii[last] = outer;
+    radii
+}
+
+/// Bakes the caustic volume of a specular mesh (in its local frame) for every light
+/// sample of `settings`, calling `progress` after each one.
+pub fn bake_caustic_volume(
+    mesh: &Mesh,
+    material: Material,
+    settings: &BakeSettings,
+    progress: &(dyn Fn(BakeProgress) + Sync),
+) -> Result<CausticVolume, BakeError> {
+    settings.validate()?;
+    mesh.validate().map_err(|source| BakeError::Mesh {
+        name: mesh.name.clone(),
+        source,
+    })?;
+    if !material.is_specular() {
+        return Err(BakeError::NotSpecular(mesh.name.clone()));
+    }
+    let bvh = MeshBvh::build(Arc::new(mesh.clone()));
+    let (centre, radius) = bounding_sphere(mesh);
+    let baker = Baker {
+        bvh: &bvh,
+        material,
+        settings,
+        sphere: (centre, radius),
+    };
+    let outer = settings.radius_factor * radius;
+    let lights = settings.light_samples.directions();
+    let layout_description = match &settings.layout {
+        LayoutSettings::Grid { resolution } => LayoutDescription::Grid {
+            resolution: *resolution,
+            half_extent: outer,
+        },
+        LayoutSettings::Shells {
+            count,
+            direction_level,
+            radii,
+        } => LayoutDescription::Shells {
+            radii: match radii {
+                Some(fractions) => fractions.iter().map(|f| f * outer).collect(),
+                None => place_shell_radii(&baker, outer, *count as usize, lights[0]),
+            },
+            direction_level: *direction_level,
+        },
+    };
+    let layout = layout_description.build().map_err(VolumeError::Malformed)?;
+    let outward: Vec<Vec3A> = (0..layout.cell_count())
+        .map(|c| layout.sample_position(c).normalize_or(Vec3A::Y))
+        .collect();
+    let photons_per_axis = (settings.photons_per_sample as f64).sqrt().ceil() as u32;
+    let photons = u64::from(photons_per_axis).pow(2);
+    let mut values = Vec::with_capacity(lights.len() * layout.cell_count());
+    for (index, &to_light) in lights.iter().enumerate() {
+        values.extend(baker.bake_light_sample(&layout, &outward, index as u32, to_light, photons_per_axis));
+        progress(BakeProgress {
+            samples_done: index + 1,
+            samples_total: lights.len(),
+            photons_done: photons * (index as u64 + 1),
+        });
+    }
+    let header = VolumeHeader {
+        centre: centre.to_array(),
+        bounding_radius: radius,
+        layout: layout_description,
+        light_samples: settings.light_samples,
+        quantity: settings.quantity,
+        photons_per_sample: photons,
+        max_bounces: settings.max_bounces,
+    };
+    Ok(CausticVolume::new(header, values)?)
+}

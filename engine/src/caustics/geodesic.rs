@@ -1,0 +1,385 @@
+//! Geodesic spheres of light directions (Wyman, Hansen and Shirley 2004, sec. 4.1):
+//! an icosahedron subdivided `n` times with its vertices projected to the unit sphere.
+//!
+//! Vertex sets are nested: the vertices of level `n` are the first `10 * 4^n + 2`
+//! vertices of every finer level, so a denser bake keeps every sample already baked.
+//! Queries never scan the samples: a latitude-longitude table gives a start face near
+//! the query direction, a walk across edges reaches the face that contains it, and a
+//! greedy climb over neighbours finds the nearest sample from there.
+
+use glam::Vec3A;
+
+use crate::geometry::shapes::icosahedron;
+
+/// Finest subdivision level supported (40,962 vertices, 81,920 faces).
+pub const MAX_GEODESIC_LEVEL: u32 = 6;
+
+/// The face containing a direction, with the weights of its three vertices.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SphericalTriangle {
+    /// Index of the face.
+    pub face: u32,
+    /// Its vertex indices (counter-clockwise seen from outside).
+    pub vertices: [u32; 3],
+    /// Barycentric weights of the direction's gnomonic projection onto the face's
+    /// plane: non-negative, summing to 1, 1 at a vertex and 0 on the opposite edge, so
+    /// a blend with them is continuous across edges.
+    pub weights: [f32; 3],
+}
+
+/// A geodesic sphere at one subdivision level.
+#[derive(Clone, Debug)]
+pub struct GeodesicSphere {
+    level: u32,
+    vertices: Vec<Vec3A>,
+    faces: Vec<[u32; 3]>,
+    /// For each face, the face across each edge (edge i runs from vertex i to i+1).
+    face_neighbours: Vec<[u32; 3]>,
+    /// For each vertex, its neighbouring vertices.
+    vertex_neighbours: Vec<Vec<u32>>,
+    /// For each vertex, the faces around it.
+    vertex_faces: Vec<Vec<u32>>,
+    /// Unit face centres.
+    face_centres: Vec<Vec3A>,
+    /// Lat-long table of start faces: `table_rows x 2 table_rows` cells.
+    table_rows: usize,
+    start_faces: Vec<u32>,
+}
+
+impl GeodesicSphere {
+    /// The geodesic sphere of `level` subdivisions (clamped to [`MAX_GEODESIC_LEVEL`]).
+    pub fn new(level: u32) -> Self {
+        let level = level.min(MAX_GEODESIC_LEVEL);
+        let (positions, mut faces) = icosahedron();
+        let mut vertices: Vec<Vec3A> = positions.into_iter().map(Vec3A::from).collect();
+        for _ in 0..level {
+            let mut midpoints = std::collections::HashMap::new();
+            let mut next = Vec::with_capacity(faces.len() * 4);
+            for [a, b, c] in faces {
+                let mut midpoint = |i: u32, j: u32| {
+                    *midpoints.entry((i.min(j), i.max(j))).or_insert_with(|| {
+                        vertices.push((vertices[i as usize] + vertices[j as usize]).normalize());
+                        vertices.len() as u32 - 1
+                    })
+                };
+                let (ab, bc, ca) = (midpoint(a, b), midpoint(b, c), midpoint(c, a));
+                next.extend([[a, ab, ca], [ab, b, bc], [ca, bc, c], [ab, bc, ca]]);
+            }
+            faces = next;
+        }
+        let mut edge_faces = std::collections::HashMap::new();
+        for (f, face) in faces.iter().enumerate() {
+            for i in 0..3 {
+                edge_faces.insert((face[i], face[(i + 1) % 3]), f as u32);
+            }
+        }
+        let face_neighbours = faces
+            .iter()
+            .map(|face| std::array::from_fn(|i| edge_faces[&(face[(i + 1) % 3], face[i])]))
+            .collect();
+        let mut vertex_neighbours = vec![Vec::new(); vertices.len()];
+        for face in &faces {
+            for i in 0..3 {
+                let (a, b) = (face[i], face[(i + 1) % 3]);
+                if !vertex_neighbours[a as usize].contains(&b) {
+                    vertex_neighbours[a as usize].push(b);
+                }
+                if !vertex_neighbours[b as usize].contains(&a) {
+                    vertex_neighbours[b as usize].push(a);
+                }
+            }
+        }
+        let mut vertex_faces = vec![Vec::new(); vertices.len()];
+        for (f, face) in faces.iter().enumerate() {
+            for &v in face {
+                vertex_faces[v as usize].push(f as u32);
+            }
+        }
+        let face_centres = faces
+            .iter()
+            .map(|f| (vertices[f[0] as usize] + vertices[f[1] as usize] + vertices[f[2] as usize]).normalize())
+            .collect();
+        let mut sphere = Self {
+            level,
+            vertices,
+            faces,
+            face_neighbours,
+            vertex_neighbours,
+            vertex_faces,
+            face_centres,
+            table_rows: 0,
+            start_faces: Vec::new(),
+        };
+        sphere.build_start_table();
+        sphere
+    }
+
+    fn build_start_table(&mut self) {
+        // About two table cells per face keeps the walks to a step or two.
+        let rows = ((self.faces.len() as f32).sqrt().ceil() as usize).max(4);
+        let mut start_faces = Vec::with_capacity(rows * rows * 2);
+        let mut face = 0;
+        for row in 0..rows {
+            for column in 0..2 * rows {
+                face = self.walk(face, lat_long_direction(row, column, rows));
+                start_faces.push(face);
+            }
+            face = start_faces[row * 2 * rows];
+        }
+        self.table_rows = rows;
+        self.start_faces = start_faces;
+    }
+
+    /// The subdivision level.
+    pub fn level(&self) -> u32 {
+        self.level
+    }
+
+    /// Unit vertex directions; the first `10 * 4^k + 2` are level `k`'s.
+    pub fn vertices(&self) -> &[Vec3A] {
+        &self.vertices
+    }
+
+    /// Faces as counter-clockwise vertex triples.
+    pub fn faces(&self) -> &[[u32; 3]] {
+        &self.faces
+    }
+
+    /// Unit face centres.
+    pub fn face_centres(&self) -> &[Vec3A] {
+        &self.face_centres
+    }
+
+    /// Vertex count of level `level`: 12, 42, 162, 642, 2562, 10242, 40962.
+    pub fn vertex_count(level: u32) -> usize {
+        10 * 4usize.pow(level) + 2
+    }
+
+    /// Face count of level `level`: 20 * 4^level.
+    pub fn face_count(level: u32) -> usize {
+        20 * 4usize.pow(level)
+    }
+
+    fn inside_edge(&self, face: u32, edge: usize, direction: Vec3A) -> bool {
+        let f = self.faces[face as usize];
+        let (a, b) = (
+            self.vertices[f[edge] as usize],
+            self.vertices[f[(edge + 1) % 3] as usize],
+        );
+        a.cross(b).dot(direction) >= 0.0
+    }
+
+    /// Walks from `face` across edges toward `direction` until the face contains it.
+    fn walk(&self, mut face: u32, direction: Vec3A) -> u32 {
+        // A walk on a sphere triangulation is short; the cap only guards against
+        // rounding making it oscillate on an edge, where either face is correct.
+        for step in 0..4 * self.faces.len() {
+            let rotate = step % 3; // Vary the first edge tried so ties cannot cycle.
+            let Some(edge) = (0..3)
+                .map(|i| (i + rotate) % 3)
+                .find(|&e| !self.inside_edge(face, e, direction))
+            else {
+                return face;
+            };
+            face = self.face_neighbours[face as usize][edge];
+        }
+        face
+    }
+
+    /// The face containing `direction` (unit), with the blend weights of its vertices.
+    pub fn containing_triangle(&self, direction: Vec3A) -> SphericalTriangle {
+        let (row, column) = lat_long_cell(direction, self.table_rows);
+        self.containing_triangle_from(self.start_faces[row * 2 * self.table_rows + column], direction)
+    }
+
+    /// Same as [`Self::containing_triangle`], walking from `start`, a face near the
+    /// direction (such as the previous answer along a path); any face index works.
+    pub fn containing_triangle_from(&self, start: u32, direction: Vec3A) -> SphericalTriangle {
+        let start = if (start as usize) < self.faces.len() { start } else { 0 };
+        let face = self.walk(start, direction);
+        let vertices = self.faces[face as usize];
+        let [a, b, c] = vertices.map(|v| self.vertices[v as usize]);
+        // Solve direction = wa a + wb b + wc c, then normalise (Cramer's rule).
+        let volume = a.dot(b.cross(c));
+        let raw = [
+            direction.dot(b.cross(c)) / volume,
+            a.dot(direction.cross(c)) / volume,
+            a.dot(b.cross(direction)) / volume,
+        ]
+        .map(|w| w.max(0.0));
+        let sum = raw[0] + raw[1] + raw[2];
+        let weights = if sum > 0.0 {
+            raw.map(|w| w / sum)
+        } else {
+            [1.0, 0.0, 0.0]
+        };
+        SphericalTriangle {
+            face,
+            vertices,
+            weights,
+        }
+    }
+
+    /// Index of the vertex nearest to `direction` (largest dot product).
+    pub fn nearest_vertex(&self, direction: Vec3A) -> u32 {
+        let triangle = self.containing_triangle(direction);
+        let dot = |v: u32| self.vertices[v as usize].dot(direction);
+        let mut best = triangle
+            .vertices
+            .into_iter()
+            .max_by(|&a, &b| dot(a).total_cmp(&dot(b)))
+            .unwrap_or(0);
+        // Greedy climb: on a Delaunay-like triangulation it ends at the nearest vertex.
+        while let Some(better) = self.vertex_neighbours[best as usize]
+            .iter()
+            .copied()
+            .filter(|&n| dot(n) > dot(best))
+            .max_by(|&a, &b| dot(a).total_cmp(&dot(b)))
+        {
+            best = better;
+        }
+        best
+    }
+
+    /// Index of the face whose centre is nearest to `direction`.
+    pub fn nearest_face_centre(&self, direction: Vec3A) -> u32 {
+        let dot = |f: u32| self.face_centres[f as usize].dot(direction);
+        let mut best = self.containing_triangle(direction).face;
+        // Climb over every face sharing a vertex: edge neighbours alone can stall.
+        loop {
+            let around = self.faces[best as usize]
+                .iter()
+                .flat_map(|&v| self.vertex_faces[v as usize].iter().copied());
+            match around
+                .filter(|&f| dot(f) > dot(best))
+                .max_by(|&a, &b| dot(a).total_cmp(&dot(b)))
+            {
+                Some(better) => best = better,
+                None => return best,
+            }
+        }
+    }
+
+    /// Solid angle (sr) each vertex stands for: a third of the spherical area of every
+    /// face around it. Sums to 4 pi; the normaliser of a barycentric splat onto vertices.
+    pub fn vertex_solid_angles(&self) -> Vec<f32> {
+        let mut angles = vec![0.0; self.vertices.len()];
+        for face in &self.faces {
+            let [a, b, c] = face.map(|v| self.vertices[v as usize]);
+            let area = spherical_triangle_area(a, b, c);
+            for v in face {
+                angles[*v as usize] += area / 3.0;
+            }
+        }
+        angles
+    }
+}
+
+/// Area (sr) of the spherical triangle of unit vectors a, b, c (Van Oosterom-Strackee).
+pub fn spherical_triangle_area(a: Vec3A, b: Vec3A, c: Vec3A) -> f32 {
+    let numerator = a.dot(b.cross(c)).abs();
+    let denominator = 1.0 + a.dot(b) + b.dot(c) + c.dot(a);
+    2.0 * numerator.atan2(denominator)
+}
+
+fn lat_long_direction(row: usize, column: usize, rows: usize) -> Vec3A {
+    let theta = (row as f32 + 0.5) / rows as f32 * std::f32::consts::PI;
+    let phi = (column as f32 + 0.5) / (2 * rows) as f32 * std::f32::consts::TAU;
+    Vec3A::new(theta.sin() * phi.cos(), theta.cos(), theta.sin() * phi.sin())
+}
+
+fn lat_long_cell(direction: Vec3A, rows: usize) -> (usize, usize) {
+    let theta = direction.y.clamp(-1.0, 1.0).acos();
+    let phi = direction.z.atan2(direction.x).rem_euclid(std::f32::consts::TAU);
+    let row = ((theta / std::f32::consts::PI * rows as f32) as usize).min(rows - 1);
+    let column = ((phi / std::f32::consts::TAU * (2 * rows) as f32) as usize).min(2 * rows - 1);
+    (row, column)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Deterministic, roughly uniform directions.
+    fn directions(count: usize) -> impl Iterator<Item = Vec3A> {
+        (0..count).map(move |i| {
+            let z = 1.0 - 2.0 * (i as f32 + 0.5) / count as f32;
+            let phi = i as f32 * 2.399_963; // golden angle
+            let s = (1.0 - z * z).sqrt();
+            Vec3A::new(s * phi.cos(), z, s * phi.sin())
+        })
+    }
+
+    #[test]
+    fn counts_and_nesting() {
+        let finest = GeodesicSphere::new(5);
+        for level in 0..=5 {
+            let sphere = GeodesicSphere::new(level);
+            assert_eq!(sphere.vertices().len(), GeodesicSphere::vertex_count(level));
+            assert_eq!(sphere.faces().len(), GeodesicSphere::face_count(level));
+            let n = sphere.vertices().len();
+            assert_eq!(
+                &finest.vertices()[..n],
+                sphere.vertices(),
+                "level {level} is not a prefix of level 5"
+            );
+        }
+        assert_eq!(
+            (0..=5).map(GeodesicSphere::vertex_count).collect::<Vec<_>>(),
+            vec![12, 42, 162, 642, 2562, 10242]
+        );
+    }
+
+    #[test]
+    fn queries_agree_with_brute_force_on_100k_directions() {
+        for level in [0, 2, 4] {
+            let sphere = GeodesicSphere::new(level);
+            for d in directions(100_000) {
+                let nearest = sphere.nearest_vertex(d);
+                let brute = sphere.vertices().iter().map(|v| v.dot(d)).fold(f32::MIN, f32::max);
+                assert!(
+                    sphere.vertices()[nearest as usize].dot(d) >= brute - 1e-6,
+                    "level {level}: nearest vertex wrong for {d}"
+                );
+                let triangle = sphere.containing_triangle(d);
+                for e in 0..3 {
+                    let f = triangle.vertices;
+                    let (a, b) = (
+                        sphere.vertices()[f[e] as usize],
+                        sphere.vertices()[f[(e + 1) % 3] as usize],
+                    );
+                    assert!(
+                        a.cross(b).dot(d) >= -1e-6,
+                        "level {level}: face {} does not contain {d}",
+                        triangle.face
+                    );
+                }
+                let sum: f32 = triangle.weights.iter().sum();
+                assert!((sum - 1.0).abs() < 1e-5 && triangle.weights.iter().all(|&w| w >= 0.0));
+                let centre = sphere.nearest_face_centre(d);
+                let brute = sphere.face_centres().iter().map(|c| c.dot(d)).fold(f32::MIN, f32::max);
+                assert!(
+                    sphere.face_centres()[centre as usize].dot(d) >= brute - 1e-6,
+                    "level {level}: nearest face wrong"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn weights_reproduce_vertices_and_solid_angles_cover_the_sphere() {
+        let sphere = GeodesicSphere::new(3);
+        for (i, &v) in sphere.vertices().iter().enumerate() {
+            let t = sphere.containing_triangle(v);
+            let blended: Vec3A = (0..3)
+                .map(|k| sphere.vertices()[t.vertices[k] as usize] * t.weights[k])
+                .sum();
+            assert!(blended.normalize().dot(v) > 1.0 - 1e-5, "vertex {i} not reproduced");
+        }
+        let total: f32 = sphere.vertex_solid_angles().iter().sum();
+        assert!(
+            (total - 4.0 * std::f32::consts::PI).abs() < 1e-3,
+            "solid angles sum to {total}"
+        );
+    }
+}

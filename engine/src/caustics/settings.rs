@@ -1,0 +1,294 @@
+//! Bake settings: what a caustic volume samples and how hard the bake works. Read from
+//! a TOML sidecar next to the model (`bunny.glb.bake.toml`), with defaults for every
+//! field and a validation that names the valid range of anything out of it.
+
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use super::geodesic::MAX_GEODESIC_LEVEL;
+use super::light_samples::{LightSampleSet, SamplePlacement};
+
+/// How the volume's cells are laid out.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum LayoutSettings {
+    /// `resolution^3` cells over `[-R, R]^3`.
+    Grid {
+        /// Cells per axis, 2 to 256.
+        resolution: u32,
+    },
+    /// `count` shells of `10 * 4^direction_level + 2` directions each.
+    Shells {
+        /// Number of shells, 2 to 512.
+        count: u32,
+        /// Geodesic level of each shell's directions, 0 to 6.
+        direction_level: u32,
+        /// Explicit radii as fractions of R (increasing, last 1); when absent they are
+        /// placed by a coarse pre-pass, denser where the caustic changes fastest.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        radii: Option<Vec<f32>>,
+    },
+}
+
+/// What each cell stores.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum DepositQuantity {
+    /// The paper's quantity: irradiance on a virtual surface at the sample point facing
+    /// the object's centre, `Phi l max(0, -w . N_fixed) / V`.
+    FacingCentre,
+    /// Fluence (scalar irradiance), `Phi l / V`, whatever the direction.
+    Fluence,
+}
+
+/// How stored values are encoded.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ValueEncoding {
+    /// 32-bit float per channel.
+    F32,
+    /// 16-bit float per channel, with a per-volume scale that keeps values in range.
+    F16,
+}
+
+/// Everything that determines a baked volume (and so its cache key).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct BakeSettings {
+    /// Which light directions are baked.
+    pub light_samples: LightSampleSet,
+    /// Cell layout.
+    pub layout: LayoutSettings,
+    /// R as a multiple of the object's bounding radius, above 1 and at most 20.
+    pub radius_factor: f32,
+    /// Photons shot per light sample, 1,000 to 1,000,000,000.
+    pub photons_per_sample: u64,
+    /// Longest specular chain followed per photon, 1 to 64.
+    pub max_bounces: u32,
+    /// What each cell stores.
+    pub quantity: DepositQuantity,
+    /// Value encoding.
+    pub encoding: ValueEncoding,
+    /// Radius of the photon disk as a fraction of the bounding radius, in (0, 1]:
+    /// 1 lights the whole object; smaller values light only the rays near the centre
+    /// line (paraxial rays), as optical checks do.
+    pub aperture: f32,
+}
+
+impl Default for BakeSettings {
+    fn default() -> Self {
+        Self {
+            light_samples: LightSampleSet::Geodesic {
+                level: 2,
+                placement: SamplePlacement::Vertices,
+            },
+            layout: LayoutSettings::Shells {
+                count: 32,
+                direction_level: 3,
+                radii: None,
+            },
+            radius_factor: 3.0,
+            photons_per_sample: 250_000,
+            max_bounces: 8,
+            quantity: DepositQuantity::FacingCentre,
+            encoding: ValueEncoding::F16,
+            aperture: 1.0,
+        }
+    }
+}
+
+/// A setting outside its valid range, or an unreadable sidecar.
+#[derive(Debug, thiserror::Error)]
+pub enum SettingsError {
+    /// A value is out of range.
+    #[error("bake setting {name} = {value} is out of range: {valid}")]
+    OutOfRange {
+        /// The setting.
+        name: &'static str,
+        /// Its value.
+        value: String,
+        /// The valid range.
+        valid: &'static str,
+    },
+    /// The sidecar could not be read or parsed.
+    #[error("{path}: {message}")]
+    Sidecar {
+        /// The sidecar file.
+        path: PathBuf,
+        /// What is wrong.
+        message: String,
+    },
+}
+
+fn check(
+    ok: bool,
+    name: &'static str,
+    value: impl std::fmt::Display,
+    valid: &'static str,
+) -> Result<(), SettingsError> {
+    if ok {
+        Ok(())
+    } else {
+        Err(SettingsError::OutOfRange {
+            name,
+            value: value.to_string(),
+            valid,
+        })
+    }
+}
+
+impl BakeSettings {
+    /// Checks every value against its range.
+    pub fn validate(&self) -> Result<(), SettingsError> {
+        match self.light_samples {
+            LightSampleSet::Geodesic { level, .. } => check(
+                level <= MAX_GEODESIC_LEVEL,
+                "light_samples.level",
+                level,
+                "0 to 6 (12 to 40962 vertices)",
+            )?,
+            LightSampleSet::Axial { count } => {
+                check((2..=4096).contains(&count), "light_samples.count", count, "2 to 4096")?
+            }
+            LightSampleSet::Sphere => {}
+        }
+        match &self.layout {
+            LayoutSettings::Grid { resolution } => check(
+                (2..=256).contains(resolution),
+                "layout.resolution",
+                resolution,
+                "2 to 256",
+            )?,
+            LayoutSettings::Shells {
+                count,
+                direction_level,
+                radii,
+            } => {
+                check((2..=512).contains(count), "layout.count", count, "2 to 512")?;
+                check(
+                    *direction_level <= MAX_GEODESIC_LEVEL,
+                    "layout.direction_level",
+                    direction_level,
+                    "0 to 6",
+                )?;
+                if let Some(radii) = radii {
+                    let increasing = radii.windows(2).all(|w| w[1] > w[0]);
+                    let ok = radii.len() == *count as usize
+                        && increasing
+                        && radii.first().is_some_and(|&r| r > 0.0)
+                        && radii.last().is_some_and(|&r| (r - 1.0).abs() < 1e-6);
+                    check(
+                        ok,
+                        "layout.radii",
+                        format!("{radii:?}"),
+                        "`count` increasing fractions of R in (0, 1], the last one 1",
+                    )?;
+                }
+            }
+        }
+        check(
+            self.radius_factor > 1.0 && self.radius_factor <= 20.0,
+            "radius_factor",
+            self.radius_factor,
+            "above 1 and at most 20",
+        )?;
+        check(
+            (1_000..=1_000_000_000).contains(&self.photons_per_sample),
+            "photons_per_sample",
+            self.photons_per_sample,
+            "1000 to 1000000000",
+        )?;
+        check(
+            (1..=64).contains(&self.max_bounces),
+            "max_bounces",
+            self.max_bounces,
+            "1 to 64",
+        )?;
+        check(
+            self.aperture > 0.0 && self.aperture <= 1.0,
+            "aperture",
+            self.aperture,
+            "above 0 and at most 1",
+        )
+    }
+
+    /// The sidecar path of a model: `MODEL.bake.toml` next to it.
+    pub fn sidecar_path(model: &Path) -> PathBuf {
+        let mut name = model.file_name().map(|n| n.to_os_string()).unwrap_or_default();
+        name.push(".bake.toml");
+        model.with_file_name(name)
+    }
+
+    /// The settings for `model`: its sidecar if there is one (missing fields default),
+    /// else the defaults. Validated.
+    pub fn for_model(model: &Path) -> Result<Self, SettingsError> {
+        let path = Self::sidecar_path(model);
+        let settings = match std::fs::read_to_string(&path) {
+            Ok(text) => toml::from_str::<Self>(&text).map_err(|e| SettingsError::Sidecar {
+                path: path.clone(),
+                message: e.to_string(),
+            })?,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => Self::default(),
+            Err(e) => {
+                return Err(SettingsError::Sidecar {
+                    path,
+                    message: e.to_string(),
+                });
+            }
+        };
+        settings.validate()?;
+        Ok(settings)
+    }
+
+    /// Canonical bytes of the settings, for the cache key.
+    pub fn canonical_bytes(&self) -> Vec<u8> {
+        // serde_json writes fields in declaration order: stable for a given baker version.
+        serde_json::to_vec(self).unwrap_or_default()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sidecar_overrides_defaults_and_bad_values_name_their_range() {
+        let settings: BakeSettings = toml::from_str(
+            "photons_per_sample = 5000\n[light_samples]\nkind = \"sphere\"\n[layout]\nkind = \"grid\"\nresolution = 48\n",
+        )
+        .expect("valid toml");
+        assert_eq!(settings.photons_per_sample, 5000);
+        assert_eq!(settings.light_samples, LightSampleSet::Sphere);
+        assert_eq!(settings.layout, LayoutSettings::Grid { resolution: 48 });
+        assert_eq!(settings.max_bounces, BakeSettings::default().max_bounces);
+        settings.validate().expect("in range");
+
+        let zero = BakeSettings {
+            photons_per_sample: 0,
+            ..BakeSettings::default()
+        };
+        let message = zero.validate().expect_err("zero photons").to_string();
+        assert!(
+            message.contains("photons_per_sample") && message.contains("1000 to"),
+            "{message}"
+        );
+        let deep = BakeSettings {
+            light_samples: LightSampleSet::Geodesic {
+                level: 20,
+                placement: SamplePlacement::Vertices,
+            },
+            ..BakeSettings::default()
+        };
+        assert!(deep.validate().expect_err("level 20").to_string().contains("0 to 6"));
+        let negative = BakeSettings {
+            radius_factor: -1.0,
+            ..BakeSettings::default()
+        };
+        assert!(negative.validate().is_err());
+        assert!(
+            toml::from_str::<BakeSettings>("photon_count = 3\n").is_err(),
+            "unknown fields are refused"
+        );
+    }
+}

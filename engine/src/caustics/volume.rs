@@ -1,0 +1,341 @@
+//! The `CausticVolume` asset (sec. 4.3, full table): for every light sample, the RGB
+//! caustic value of every cell, per unit light irradiance, in the object's local frame.
+//!
+//! File format (little-endian), version [`FORMAT_VERSION`]:
+//!
+//! ```text
+//! "CAUSTVOL"            8 bytes magic
+//! version               u32
+//! header length         u32, then the header as JSON (VolumeHeader: centre and
+//!                       bounding radius in the object frame, layout, light samples and
+//!                       symmetry, deposited quantity, photons, bounces)
+//! encoding              u8 (0 = f32, 1 = f16), 3 bytes zero
+//! scale                 f32: stored value = value / scale
+//! samples, cells        u32, u32
+//! data                  samples * cells * 3 values, sample-major
+//! checksum              32 bytes: BLAKE3 of everything before it
+//! ```
+
+use glam::{Vec3, Vec3A};
+use half::f16;
+use serde::{Deserialize, Serialize};
+
+use super::layout::{GridLayout, ShellLayout, VolumeLayout};
+use super::light_samples::LightSampleSet;
+use super::settings::{DepositQuantity, ValueEncoding};
+
+/// Version of the file format; files of any other version are refused as stale.
+pub const FORMAT_VERSION: u32 = 1;
+const MAGIC: &[u8; 8] = b"CAUSTVOL";
+/// Largest data section accepted (4 GiB), checked before allocating.
+const MAX_DATA_BYTES: u64 = 1 << 32;
+
+/// How the cells are laid out, as stored.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum LayoutDescription {
+    /// A grid of `resolution^3` cells over `[-half_extent, half_extent]^3`.
+    Grid {
+        /// Cells per axis.
+        resolution: u32,
+        /// R (m).
+        half_extent: f32,
+    },
+    /// Shells at `radii` (m) of level-`direction_level` geodesic directions.
+    Shells {
+        /// Radii (m), increasing.
+        radii: Vec<f32>,
+        /// Geodesic level of the directions.
+        direction_level: u32,
+    },
+}
+
+impl LayoutDescription {
+    /// Builds the layout.
+    pub fn build(&self) -> Result<VolumeLayout, String> {
+        match self {
+            LayoutDescription::Grid {
+                resolution,
+                half_extent,
+            } => {
+                if !((2..=256).contains(resolution) && half_extent.is_finite() && *half_extent > 0.0) {
+                    return Err(format!("bad grid {resolution} cells, half extent {half_extent}"));
+                }
+                Ok(VolumeLayout::Grid(GridLayout {
+                    resolution: *resolution,
+                    half_extent: *half_extent,
+                }))
+            }
+            LayoutDescription::Shells { radii, direction_level } => {
+                if *direction_level > super::geodesic::MAX_GEODESIC_LEVEL {
+                    return Err(format!("shell direction level {direction_level} above 6"));
+                }
+                Ok(VolumeLayout::Shells(ShellLayout::new(radii.clone(), *direction_level)?))
+            }
+        }
+    }
+}
+
+/// What a volume is and where it sits.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct VolumeHeader {
+    /// Centre of the object's bounding sphere, in its local frame (m).
+    pub centre: [f32; 3],
+    /// Bounding radius r of the object (m).
+    pub bounding_radius: f32,
+    /// Cell layout (its radius is R).
+    pub layout: LayoutDescription,
+    /// The light directions baked, in the object's frame.
+    pub light_samples: LightSampleSet,
+    /// What each cell stores.
+    pub quantity: DepositQuantity,
+    /// Photons shot per light sample.
+    pub photons_per_sample: u64,
+    /// Longest specular chain followed.
+    pub max_bounces: u32,
+}
+
+/// Why bytes are not a usable volume.
+#[derive(Debug, thiserror::Error, PartialEq, Eq)]
+pub enum VolumeError {
+    /// Not a caustic volume file, or cut short.
+    #[error("not a caustic volume: {0}")]
+    Malformed(String),
+    /// Written by another format version: must be re-baked.
+    #[error("caustic volume format version {found}, this build reads version {FORMAT_VERSION}")]
+    StaleVersion {
+        /// The file's version.
+        found: u32,
+    },
+    /// The checksum does not match: the file is corrupt.
+    #[error("caustic volume checksum mismatch: the file is corrupt")]
+    Corrupt,
+}
+
+/// A baked caustic volume.
+#[derive(Clone, Debug)]
+pub struct CausticVolume {
+    header: VolumeHeader,
+    layout: VolumeLayout,
+    /// `samples * cells` RGB values, sample-major, per unit light irradiance.
+    values: Vec<[f32; 3]>,
+}
+
+struct Reader<'a> {
+    bytes: &'a [u8],
+    at: usize,
+}
+
+impl<'a> Reader<'a> {
+    fn take(&mut self, n: usize) -> Result<&'a [u8], VolumeError> {
+        let end = self.at.checked_add(n).filter(|&e| e <= self.bytes.len());
+        let Some(end) = end else {
+            return Err(VolumeError::Malformed(format!("truncated at byte {}", self.at)));
+        };
+        let slice = &self.bytes[self.at..end];
+        self.at = end;
+        Ok(slice)
+    }
+
+    fn u32(&mut self) -> Result<u32, VolumeError> {
+        let b = self.take(4)?;
+        Ok(u32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+    }
+}
+
+impl CausticVolume {
+    /// A volume from its header and values; checks that they fit together.
+    pub fn new(header: VolumeHeader, values: Vec<[f32; 3]>) -> Result<Self, VolumeError> {
+        let layout = header.layout.build().map_err(VolumeError::Malformed)?;
+        let expected = header.light_samples.len() * layout.cell_count();
+        if values.len() != expected {
+            return Err(VolumeError::Malformed(format!(
+                "{} values, expected {expected}",
+                values.len()
+            )));
+        }
+        Ok(Self { header, layout, values })
+    }
+
+    /// The header.
+    pub fn header(&self) -> &VolumeHeader {
+        &self.header
+    }
+
+    /// The cell layout.
+    pub fn layout(&self) -> &VolumeLayout {
+        &self.layout
+    }
+
+    /// Centre of the volume in the object's frame.
+    pub fn centre(&self) -> Vec3A {
+        Vec3A::from(self.header.centre)
+    }
+
+    /// Number of light samples.
+    pub fn sample_count(&self) -> usize {
+        self.header.light_samples.len()
+    }
+
+    /// The RGB values of light sample `sample`, one per cell.
+    pub fn sample_values(&self, sample: usize) -> &[[f32; 3]] {
+        let cells = self.layout.cell_count();
+        &self.values[sample * cells..(sample + 1) * cells]
+    }
+
+    /// The interpolated value of light sample `sample` at `point` (object frame), per
+    /// unit light irradiance; `None` outside the sampled region.
+    pub fn value_at(&self, sample: usize, point: Vec3A) -> Option<Vec3> {
+        let weights = self.layout.interpolation(point - self.centre())?;
+        let values = self.sample_values(sample);
+        Some(
+            weights
+                .iter()
+                .map(|(cell, w)| Vec3::from(values[cell as usize]) * w)
+                .sum(),
+        )
+    }
+
+    /// Bytes one light sample takes in `encoding`.
+    pub fn bytes_per_sample(&self, encoding: ValueEncoding) -> usize {
+        let width = match encoding {
+            ValueEncoding::F32 => 4,
+            ValueEncoding::F16 => 2,
+        };
+        self.layout.cell_count() * 3 * width
+    }
+
+    /// Encodes the volume in the file format.
+    pub fn encode(&self, encoding: ValueEncoding) -> Vec<u8> {
+        let header = serde_json::to_vec(&self.header).unwrap_or_default();
+        let max = self.values.iter().flatten().fold(0.0f32, |m, &v| m.max(v.abs()));
+        // Keep f16 values below 60000 (its largest finite value is 65504).
+        let scale = match encoding {
+            ValueEncoding::F16 if max > 0.0 => max / 60_000.0,
+            _ => 1.0,
+        };
+        let mut out = Vec::with_capacity(64 + header.len() + self.values.len() * 12);
+        out.extend_from_slice(MAGIC);
+        out.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
+        out.extend_from_slice(&(header.len() as u32).to_le_bytes());
+        out.extend_from_slice(&header);
+        out.extend_from_slice(&[matches!(encoding, ValueEncoding::F16) as u8, 0, 0, 0]);
+        out.extend_from_slice(&scale.to_le_bytes());
+        out.extend_from_slice(&(self.sample_count() as u32).to_le_bytes());
+        out.extend_from_slice(&(self.layout.cell_count() as u32).to_le_bytes());
+        for &v in self.values.iter().flatten() {
+            match encoding {
+                ValueEncoding::F32 => out.extend_from_slice(&v.to_le_bytes()),
+                ValueEncoding::F16 => out.extend_from_slice(&f16::from_f32(v / scale).to_le_bytes()),
+            }
+        }
+        let checksum = blake3::hash(&out);
+        out.extend_from_slice(checksum.as_bytes());
+        out
+    }
+
+    /// Decodes and verifies a volume file.
+    pub fn decode(bytes: &[u8]) -> Result<Self, VolumeError> {
+        if bytes.len() < MAGIC.len() + 4 + 32 || &bytes[..MAGIC.len()] != MAGIC {
+            return Err(VolumeError::Malformed("missing the CAUSTVOL magic".into()));
+        }
+        let version = u32::from_le_bytes([bytes[8], bytes[9], bytes[10], bytes[11]]);
+        if version != FORMAT_VERSION {
+            return Err(VolumeError::StaleVersion { found: version });
+        }
+        let (body, checksum) = bytes.split_at(bytes.len() - 32);
+        if blake3::hash(body).as_bytes() != checksum {
+            return Err(VolumeError::Corrupt);
+        }
+        let mut reader = Reader { bytes: body, at: 12 };
+        let header_length = reader.u32()? as usize;
+        let header: VolumeHeader = serde_json::from_slice(reader.take(header_length)?)
+            .map_err(|e| VolumeError::Malformed(format!("header: {e}")))?;
+        let encoding = reader.take(4)?[0];
+        let scale = f32::from_le_bytes(reader.take(4)?.try_into().unwrap_or_default());
+        let samples = reader.u32()? as u64;
+        let cells = reader.u32()? as u64;
+        let width: u64 = match encoding {
+            0 => 4,
+            1 => 2,
+            other => return Err(VolumeError::Malformed(format!("unknown encoding {other}"))),
+        };
+        let data_bytes = samples * cells * 3 * width;
+        if data_bytes > MAX_DATA_BYTES || data_bytes != (body.len() - reader.at) as u64 || !scale.is_finite() {
+            return Err(VolumeError::Malformed(format!(
+                "{samples} samples of {cells} cells do not match the {} data bytes",
+                body.len() - reader.at
+            )));
+        }
+        let data = reader.take(data_bytes as usize)?;
+        let floats: Vec<f32> = match encoding {
+            0 => data
+                .chunks_exact(4)
+                .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+                .collect(),
+            _ => data
+                .chunks_exact(2)
+                .map(|c| f16::from_le_bytes([c[0], c[1]]).to_f32() * scale)
+                .collect(),
+        };
+        let values = floats.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect();
+        Self::new(header, values)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn small_volume() -> CausticVolume {
+        let header = VolumeHeader {
+            centre: [0.0, 1.0, 0.0],
+            bounding_radius: 1.0,
+            layout: LayoutDescription::Grid {
+                resolution: 4,
+                half_extent: 3.0,
+            },
+            light_samples: LightSampleSet::Axial { count: 2 },
+            quantity: DepositQuantity::FacingCentre,
+            photons_per_sample: 1000,
+            max_bounces: 4,
+        };
+        let values = (0..2 * 64).map(|i| [i as f32 * 0.5, 1e-3 * i as f32, 7.0]).collect();
+        CausticVolume::new(header, values).expect("consistent")
+    }
+
+    #[test]
+    fn round_trips_in_both_encodings() {
+        let volume = small_volume();
+        let exact = CausticVolume::decode(&volume.encode(ValueEncoding::F32)).expect("f32 decodes");
+        assert_eq!(exact.values, volume.values);
+        assert_eq!(exact.header, volume.header);
+        let compact = CausticVolume::decode(&volume.encode(ValueEncoding::F16)).expect("f16 decodes");
+        for (a, b) in compact.values.iter().flatten().zip(volume.values.iter().flatten()) {
+            assert!((a - b).abs() <= 1e-3 * b.abs() + 1e-6, "f16 error: {a} vs {b}");
+        }
+    }
+
+    #[test]
+    fn corruption_truncation_and_other_versions_are_refused() {
+        let bytes = small_volume().encode(ValueEncoding::F16);
+        for position in [20, bytes.len() / 2, bytes.len() - 40] {
+            let mut flipped = bytes.clone();
+            flipped[position] ^= 0x10;
+            assert_eq!(
+                CausticVolume::decode(&flipped).err(),
+                Some(VolumeError::Corrupt),
+                "flip at {position}"
+            );
+        }
+        for cut in [0, 7, 11, 40, bytes.len() - 1] {
+            assert!(CausticVolume::decode(&bytes[..cut]).is_err(), "truncated at {cut}");
+        }
+        let mut old = bytes.clone();
+        old[8..12].copy_from_slice(&0u32.to_le_bytes());
+        assert_eq!(
+            CausticVolume::decode(&old).err(),
+            Some(VolumeError::StaleVersion { found: 0 })
+        );
+    }
+}

@@ -1,0 +1,177 @@
+//! `game bake`: the caustic volumes of a scene's glass and metal objects, with
+//! progress bars (light samples done, photons per second, ETA) and a cost summary.
+
+use std::sync::Mutex;
+
+use anyhow::Result;
+use engine::caustics::{BakeSettings, CacheOutcome, LayoutSettings, LightSampleSet, SamplePlacement, bake_scene};
+use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
+
+use crate::cli::{BakeArgs, LayoutArg, SymmetryArg};
+
+/// The model's settings with the command line's overrides applied, validated.
+fn settings(args: &BakeArgs) -> Result<BakeSettings> {
+    let mut settings = BakeSettings::for_model(&args.scene)?;
+    if let Some(photons) = args.photons {
+        settings.photons_per_sample = photons;
+    }
+    let current = settings.light_samples;
+    let current_level = match current {
+        LightSampleSet::Geodesic { level, .. } => level,
+        _ => 2,
+    };
+    let current_count = match current {
+        LightSampleSet::Axial { count } => count,
+        _ => 32,
+    };
+    settings.light_samples = match (args.symmetry, current) {
+        (Some(SymmetryArg::Sphere), _) => LightSampleSet::Sphere,
+        (Some(SymmetryArg::Axial), _) | (None, LightSampleSet::Axial { .. }) => LightSampleSet::Axial {
+            count: args.axial_count.unwrap_or(current_count),
+        },
+        (Some(SymmetryArg::None), _) => LightSampleSet::Geodesic {
+            level: args.level.unwrap_or(current_level),
+            placement: SamplePlacement::Vertices,
+        },
+        (None, LightSampleSet::Geodesic { placement, .. }) => LightSampleSet::Geodesic {
+            level: args.level.unwrap_or(current_level),
+            placement,
+        },
+        (None, LightSampleSet::Sphere) => LightSampleSet::Sphere,
+    };
+    let (count, direction_level) = match &settings.layout {
+        LayoutSettings::Shells {
+            count, direction_level, ..
+        } => (*count, *direction_level),
+        LayoutSettings::Grid { .. } => (32, 3),
+    };
+    let layout = args
+        .layout
+        .or(match (args.resolution, args.shells.or(args.directions_level)) {
+            (Some(_), _) => Some(LayoutArg::Grid),
+            (None, Some(_)) => Some(LayoutArg::Shells),
+            _ => None,
+        });
+    match layout {
+        Some(LayoutArg::Grid) => {
+            settings.layout = LayoutSettings::Grid {
+                resolution: args.resolution.unwrap_or(match settings.layout {
+                    LayoutSettings::Grid { resolution } => resolution,
+                    _ => 64,
+                }),
+            }
+        }
+        Some(LayoutArg::Shells) => {
+            settings.layout = LayoutSettings::Shells {
+                count: args.shells.unwrap_or(count),
+                direction_level: args.directions_level.unwrap_or(direction_level),
+                radii: None,
+            }
+        }
+        None => {}
+    }
+    if let Some(factor) = args.radius_factor {
+        settings.radius_factor = factor;
+    }
+    if let Some(bounces) = args.max_bounces {
+        settings.max_bounces = bounces;
+    }
+    settings.validate()?;
+    Ok(settings)
+}
+
+/// Runs `game bake`.
+pub fn bake(args: &BakeArgs) -> Result<()> {
+    let settings = settings(args)?;
+    let description = engine::import::import_gltf(&args.scene)?;
+    println!(
+        "baking {}: {} light samples ({:?}), layout {:?}, R = {} r, {} photons per sample, {} bounces, {} threads",
+        args.scene.display(),
+        settings.light_samples.len(),
+        settings.light_samples,
+        settings.layout,
+        settings.radius_factor,
+        settings.photons_per_sample,
+        settings.max_bounces,
+        rayon::current_num_threads()
+    );
+    let bars = MultiProgress::new();
+    let style = ProgressStyle::with_template(
+        "{prefix:>12} [{bar:30}] {pos}/{len} light samples  {msg}  {elapsed_precise} elapsed, ETA {eta_precise}",
+    )?
+    .progress_chars("=> ");
+    let active: Mutex<Vec<ProgressBar>> = Mutex::new(Vec::new());
+    let emitters = bake_scene(
+        &description,
+        &args.scene,
+        &settings,
+        args.force,
+        &|index, total, progress| {
+            let Ok(mut active) = active.lock() else {
+                return;
+            };
+            while active.len() <= index {
+                let bar = bars.add(ProgressBar::new(progress.samples_total as u64));
+                bar.set_style(style.clone());
+                bar.set_prefix(format!("object {}/{total}", active.len() + 1));
+                active.push(bar);
+            }
+            let bar = &active[index];
+            bar.set_position(progress.samples_done as u64);
+            let seconds = bar.elapsed().as_secs_f64().max(1e-9);
+            bar.set_message(format!(
+                "{:.2} M photons/s",
+                progress.photons_done as f64 / seconds / 1e6
+            ));
+            if progress.samples_done == progress.samples_total {
+                bar.finish();
+            }
+        },
+    )?;
+    println!(
+        "| object | triangles | light samples | outcome | seconds | s per light sample | M photons/s | kB per light sample | file MB |"
+    );
+    println!("|---|---|---|---|---|---|---|---|---|");
+    for emitter in &emitters {
+        let names: Vec<&str> = emitter
+            .objects
+            .iter()
+            .map(|&o| description.objects[o].name.as_str())
+            .collect();
+        let volume = &emitter.volume;
+        let samples = volume.sample_count();
+        let photons = volume.header().photons_per_sample * samples as u64;
+        let baked = !matches!(emitter.outcome, CacheOutcome::Hit);
+        let bytes = volume.bytes_per_sample(settings.encoding);
+        let file = std::fs::metadata(engine::caustics::BakeCache::for_model(&args.scene).path(&emitter.key))
+            .map_or(0, |m| m.len());
+        println!(
+            "| {} | {} | {} | {} | {:.2} | {} | {} | {:.1} | {:.2} |",
+            names.join(", "),
+            description.meshes[emitter.mesh].mesh.triangles.len(),
+            samples,
+            match &emitter.outcome {
+                CacheOutcome::Hit => "cache hit".to_owned(),
+                CacheOutcome::Baked => "baked".to_owned(),
+                CacheOutcome::Rebaked { reason } => format!("re-baked ({reason})"),
+            },
+            emitter.seconds,
+            if baked {
+                format!("{:.3}", emitter.seconds / samples as f64)
+            } else {
+                "-".into()
+            },
+            if baked {
+                format!("{:.2}", photons as f64 / emitter.seconds / 1e6)
+            } else {
+                "-".into()
+            },
+            bytes as f64 / 1e3,
+            file as f64 / 1e6,
+        );
+    }
+    if emitters.is_empty() {
+        println!("the scene has no glass or metal object: nothing to bake");
+    }
+    Ok(())
+}
