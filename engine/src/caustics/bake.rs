@@ -116,8 +116,8 @@ struct PhotonSource<'a> {
     centre: Vec3A,
     radius: f32,
     max_bounces: u32,
-    /// Fixed-point quantum of the accumulators.
-    quantum: f32,
+    /// Reciprocal of each cell's fixed-point quantum.
+    inverse_quanta: &'a [f32],
 }
 
 impl PhotonSource<'_> {
@@ -131,7 +131,7 @@ impl PhotonSource<'_> {
                 if cosine <= 0.0 {
                     return;
                 }
-                let value = power * (weight * cosine / self.quantum);
+                let value = power * (weight * cosine * self.inverse_quanta[cell]);
                 for (channel, v) in value.to_array().into_iter().enumerate() {
                     table[cell * 3 + channel] += (v + 0.5) as u64;
                 }
@@ -224,10 +224,14 @@ impl Baker<'_> {
         let disk_radius = radius * settings.aperture;
         let disk_area = std::f32::consts::PI * disk_radius * disk_radius;
         let photon_power = disk_area / photons as f32;
-        // A typical deposit is Phi * (cell size) / V = Phi / V^(2/3). A quantum of 2^-20 of
-        // the largest typical deposit keeps rounding near 1e-6 of it, while 10^9 photons of
-        // 64 bounces each stay below 2^63.
-        let quantum = photon_power / layout.min_cell_volume().powf(2.0 / 3.0) * 2f32.powi(-20);
+        // Each cell has its own quantum, 2^-24 of a typical deposit there, Phi / V^(2/3)
+        // (a track of one cell size): a quantum shared by all cells would round the thin
+        // slivers that shells cut at triangle edges to zero in large outer cells and lose
+        // energy (11% measured). 10^9 photons of 64 bounces each stay far below 2^64.
+        let quanta: Vec<f32> = (0..layout.cell_count())
+            .map(|cell| photon_power / layout.cell_volume(cell).powf(2.0 / 3.0) * 2f32.powi(-24))
+            .collect();
+        let inverse_quanta: Vec<f32> = quanta.iter().map(|q| q.recip()).collect();
         let source = PhotonSource {
             bvh,
             material,
@@ -237,7 +241,7 @@ impl Baker<'_> {
             centre,
             radius,
             max_bounces: settings.max_bounces,
-            quantum,
+            inverse_quanta: &inverse_quanta,
         };
         let (tangent, bitangent) = to_light.any_orthonormal_pair();
         let disk_centre = centre + to_light * (2.0 * radius);
@@ -277,7 +281,8 @@ impl Baker<'_> {
             );
         table
             .chunks_exact(3)
-            .map(|c| std::array::from_fn(|i| c[i] as f32 * quantum))
+            .zip(&quanta)
+            .map(|(c, &quantum)| std::array::from_fn(|i| c[i] as f32 * quantum))
             .collect()
     }
 }

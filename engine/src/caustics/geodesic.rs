@@ -145,6 +145,24 @@ impl GeodesicSphere {
         &self.faces
     }
 
+    /// The face across edge `edge` (from vertex `edge` to `edge + 1`) of `face`.
+    pub fn face_neighbour(&self, face: u32, edge: usize) -> u32 {
+        self.face_neighbours[face as usize][edge]
+    }
+
+    /// Blend weights of `point` (any length, not zero) in `face`: its gnomonic
+    /// barycentric coordinates, clamped to the face and normalised.
+    pub fn face_weights(&self, face: u32, point: Vec3A) -> [f32; 3] {
+        let [a, b, c] = self.faces[face as usize].map(|v| self.vertices[v as usize]);
+        let raw = [point.dot(b.cross(c)), a.dot(point.cross(c)), a.dot(b.cross(point))].map(|w| w.max(0.0));
+        let sum = raw[0] + raw[1] + raw[2];
+        if sum > 0.0 {
+            raw.map(|w| w / sum)
+        } else {
+            [1.0, 0.0, 0.0]
+        }
+    }
+
     /// Unit face centres.
     pub fn face_centres(&self) -> &[Vec3A] {
         &self.face_centres

@@ -73,11 +73,11 @@ impl VolumeLayout {
         }
     }
 
-    /// Smallest cell volume (m^3), which bounds a single deposit.
-    pub fn min_cell_volume(&self) -> f32 {
+    /// Volume (m^3) that cell `cell`'s deposits are divided by.
+    pub fn cell_volume(&self, cell: usize) -> f32 {
         match self {
             VolumeLayout::Grid(g) => g.cell_size().powi(3),
-            VolumeLayout::Shells(s) => s.min_cell_volume(),
+            VolumeLayout::Shells(s) => s.cell_volume(cell),
         }
     }
 

@@ -2,16 +2,23 @@
 //! each sampled at the M vertices of a geodesic sphere. Direction to cell goes through
 //! the geodesic's direction table, never a search.
 //!
-//! Deposits splat each step of a path segment with the same kernel reads interpolate
-//! with (linear between the two shells around the radius, barycentric over the three
-//! directions of the containing triangle), normalised by that kernel's volume, so a
-//! read of a constant field returns it exactly.
+//! Deposits spread a path segment with the same kernel reads interpolate with (linear
+//! between the two shells around the radius, barycentric over the three directions of
+//! the containing triangle), normalised by that kernel's volume, so a read of a
+//! constant field returns it. The segment is cut exactly where it crosses a shell
+//! (ray-sphere roots) or a triangle edge (a great-circle plane through the centre);
+//! inside each piece the six cells are fixed and 2-point Gauss quadrature integrates
+//! the kernel (the midpoint rule read a uniform beam back up to 18% high: along a
+//! chord neither the radius nor the barycentric weights are linear in t). Shell
+//! deposits cost ~10x a grid DDA: a chord near the centre crosses many of the small
+//! triangles there.
 
 use std::sync::Arc;
 
 use glam::Vec3A;
 
 use super::CellWeights;
+
 use crate::caustics::geodesic::GeodesicSphere;
 
 /// Concentric shells of geodesic directions.
@@ -23,8 +30,6 @@ pub struct ShellLayout {
     solid_angles: Vec<f32>,
     /// Radial kernel volume of each shell, `integral w_k(rho) rho^2 drho` (m^3/sr).
     radial_volumes: Vec<f32>,
-    /// Mean angular spacing of the directions (rad).
-    angular_spacing: f32,
 }
 
 /// `integral_a^b w(rho) rho^2 drho` for the ramp rising from 0 at a to 1 at b.
@@ -69,13 +74,11 @@ impl ShellLayout {
                 inner + outer
             })
             .collect();
-        let angular_spacing = (4.0 * std::f32::consts::PI / solid_angles.len() as f32).sqrt();
         Ok(Self {
             radii,
             directions,
             solid_angles,
             radial_volumes,
-            angular_spacing,
         })
     }
 
@@ -110,11 +113,10 @@ impl ShellLayout {
         self.directions.vertices()[cell % m] * self.radii[cell / m]
     }
 
-    /// Smallest kernel volume of any cell (m^3).
-    pub fn min_cell_volume(&self) -> f32 {
-        let radial = self.radial_volumes.iter().copied().fold(f32::INFINITY, f32::min);
-        let angular = self.solid_angles.iter().copied().fold(f32::INFINITY, f32::min);
-        radial * angular
+    /// Kernel volume of cell `cell` (m^3): what its deposits are divided by.
+    pub fn cell_volume(&self, cell: usize) -> f32 {
+        let m = self.solid_angles.len();
+        self.radial_volumes[cell / m] * self.solid_angles[cell % m]
     }
 
     /// The (shell, weight) pairs of radius `rho`, and the radial spacing there.
@@ -132,6 +134,54 @@ impl ShellLayout {
         Some(([(upper - 1, 1.0 - t), (upper, t)], b - a))
     }
 
+    /// The shell interval `rho` lies in: `k` such that `r_k <= rho < r_(k+1)`, or -1
+    /// inside the first shell.
+    fn interval(&self, rho: f32) -> isize {
+        self.radii.partition_point(|&r| r <= rho) as isize - 1
+    }
+
+    /// Radial (shell, weight) pairs of `rho`, known to lie in interval `k`.
+    fn radial_weights_in(&self, k: isize, rho: f32) -> [(usize, f32); 2] {
+        match usize::try_from(k) {
+            Err(_) => [(0, 1.0), (0, 0.0)],
+            Ok(k) if k + 1 >= self.radii.len() => [(k, 1.0), (k, 0.0)],
+            Ok(k) => {
+                let u = ((rho - self.radii[k]) / (self.radii[k + 1] - self.radii[k])).clamp(0.0, 1.0);
+                [(k, 1.0 - u), (k + 1, u)]
+            }
+        }
+    }
+
+    /// Deposits the kernel-weighted length of the piece `[ta, tb]` of the segment
+    /// `start + d t`, which lies in shell interval `k` and triangle `face`.
+    fn deposit_piece(
+        &self,
+        (start, d): (Vec3A, Vec3A),
+        (ta, tb): (f32, f32),
+        (k, face): (isize, u32),
+        deposit: &mut impl FnMut(usize, f32),
+    ) {
+        const GAUSS: [f32; 2] = [0.211_324_87, 0.788_675_1]; // (1 -+ 1/sqrt 3) / 2
+        let m = self.solid_angles.len();
+        let vertices = self.directions.faces()[face as usize];
+        let half = 0.5 * (tb - ta);
+        for node in GAUSS {
+            let point = start + d * (ta + node * (tb - ta));
+            let angular = self.directions.face_weights(face, point);
+            for (shell, wr) in self.radial_weights_in(k, point.length()) {
+                if wr <= 0.0 {
+                    continue;
+                }
+                for (&direction, &wa) in vertices.iter().zip(&angular) {
+                    if wa > 0.0 {
+                        let kernel = self.radial_volumes[shell] * self.solid_angles[direction as usize];
+                        deposit(shell * m + direction as usize, half * wr * wa / kernel);
+                    }
+                }
+            }
+        }
+    }
+
     /// See [`super::VolumeLayout::deposit_segment`].
     pub fn deposit_segment(&self, start: Vec3A, end: Vec3A, mut deposit: impl FnMut(usize, f32)) {
         let delta = end - start;
@@ -143,45 +193,89 @@ impl ShellLayout {
         // Clip to the ball of radius R: |start + t d|^2 = R^2.
         let outer = self.outer_radius();
         let b = start.dot(d);
-        let c = start.length_squared() - outer * outer;
-        let discriminant = b * b - c;
+        let start_squared = start.length_squared();
+        let discriminant = b * b - (start_squared - outer * outer);
         if discriminant <= 0.0 {
             return;
         }
         let root = discriminant.sqrt();
         let (t0, t1) = ((-b - root).max(0.0), (-b + root).min(length));
-        let m = self.solid_angles.len();
+        if t0 >= t1 {
+            return;
+        }
+        // Crossings closer than this to the current t are the one just made.
+        let tiny = 1e-6 * outer;
+        // First t > after + tiny where |start + d t| = radius.
+        let crossing = |radius: f32, after: f32| -> f32 {
+            let disc = b * b - (start_squared - radius * radius);
+            if disc < 0.0 {
+                return f32::INFINITY;
+            }
+            let r = disc.sqrt();
+            [-b - r, -b + r]
+                .into_iter()
+                .filter(|&t| t > after + tiny)
+                .fold(f32::INFINITY, f32::min)
+        };
+        // The state (interval, face) of the segment's first piece, read a little inside
+        // it: at t0 itself a segment entering from outside sits exactly on radius R.
+        let first = start + d * (t0 + (1e-4 * outer).min(0.5 * (t1 - t0)));
+        let mut face = self.directions.containing_triangle(first.normalize_or(Vec3A::Y)).face;
+        let mut k = self.interval(first.length());
         let mut t = t0;
-        let mut face = u32::MAX;
         while t < t1 {
-            let rho = (start + d * t).length();
-            let Some((_, spacing)) = self.radial_weights(rho.min(outer)) else {
-                break;
-            };
-            // Half the local cell size, so each cell sees several quadrature points.
-            let step = (0.5 * spacing.min(rho.max(self.radii[0]) * self.angular_spacing)).min(t1 - t);
-            let point = start + d * (t + 0.5 * step);
-            t += step;
-            let Some((radial, _)) = self.radial_weights(point.length()) else {
-                continue;
-            };
-            let direction = point.normalize_or(Vec3A::Y);
-            // Consecutive steps are close: walking from the last face takes a step or two.
-            let triangle = if face == u32::MAX {
-                self.directions.containing_triangle(direction)
+            // Check the tracked state a little into the piece and repair it by a short
+            // walk: a crossing within `tiny` of another event is skipped, and a state
+            // that is wrong once would stay wrong for the rest of the segment.
+            let probe = start + d * (t + (8.0 * tiny).min(0.5 * (t1 - t)));
+            let corners = self.directions.faces()[face as usize].map(|v| self.directions.vertices()[v as usize]);
+            if (0..3).any(|e| corners[e].cross(corners[(e + 1) % 3]).dot(probe) < 0.0) {
+                face = self
+                    .directions
+                    .containing_triangle_from(face, probe.normalize_or(Vec3A::Y))
+                    .face;
+            }
+            let rho = probe.length();
+            let below = usize::try_from(k).map_or(0.0, |k| self.radii[k]);
+            let above = self.radii.get((k + 1) as usize).copied().unwrap_or(f32::INFINITY);
+            if rho < below || rho >= above {
+                k = self.interval(rho);
+            }
+            let inner = if k >= 0 {
+                crossing(self.radii[k as usize], t)
             } else {
-                self.directions.containing_triangle_from(face, direction)
+                f32::INFINITY
             };
-            face = triangle.face;
-            for (shell, wr) in radial {
-                if wr <= 0.0 {
-                    continue;
-                }
-                for (&direction, &wa) in triangle.vertices.iter().zip(&triangle.weights) {
-                    let kernel = self.radial_volumes[shell] * self.solid_angles[direction as usize];
-                    deposit(shell * m + direction as usize, step * wr * wa / kernel);
+            let outer_next = self
+                .radii
+                .get((k + 1) as usize)
+                .map_or(f32::INFINITY, |&r| crossing(r, t));
+            // Leaving the face: the first edge plane (through the centre) crossed outward.
+            let corners = self.directions.faces()[face as usize].map(|v| self.directions.vertices()[v as usize]);
+            let (mut angular_next, mut exit_edge) = (f32::INFINITY, 0);
+            for edge in 0..3 {
+                let normal = corners[edge].cross(corners[(edge + 1) % 3]);
+                let rate = normal.dot(d);
+                if rate < 0.0 {
+                    let te = -normal.dot(start) / rate;
+                    if te > t + tiny && te < angular_next {
+                        (angular_next, exit_edge) = (te, edge);
+                    }
                 }
             }
+            let next = inner.min(outer_next).min(angular_next).min(t1);
+            self.deposit_piece((start, d), (t, next), (k, face), &mut deposit);
+            if next >= t1 {
+                break;
+            }
+            if angular_next <= inner.min(outer_next) {
+                face = self.directions.face_neighbour(face, exit_edge);
+            } else if inner <= outer_next {
+                k -= 1;
+            } else {
+                k += 1;
+            }
+            t = next;
         }
     }
 
