@@ -170,8 +170,64 @@ pub fn bake(args: &BakeArgs) -> Result<()> {
             file as f64 / 1e6,
         );
     }
+    if let Some(pattern) = &args.slice {
+        for (index, emitter) in emitters.iter().enumerate() {
+            let path = pattern.to_string_lossy().replace("{}", &index.to_string());
+            write_slice(&emitter.volume, std::path::Path::new(&path))?;
+            println!("wrote {path}");
+        }
+    }
     if emitters.is_empty() {
         println!("the scene has no glass or metal object: nothing to bake");
     }
     Ok(())
+}
+
+/// Writes the caustic of the light sample nearest 30 degrees from overhead (from +X; a
+/// light straight down an open ring would show nothing) on the horizontal plane
+/// touching the bottom of the object's bounding sphere, as the renderer would see it
+/// on a floor there (`C * max(0, N_p . N_fixed)`), normalised to its 99.5th percentile.
+fn write_slice(volume: &engine::caustics::CausticVolume, path: &std::path::Path) -> Result<()> {
+    use glam::{Vec3, Vec3A};
+    let size = 256u32;
+    let header = volume.header();
+    let centre = volume.centre();
+    let radius = volume.layout().radius();
+    let plane = centre.y - header.bounding_radius;
+    let wanted = Vec3A::new(0.5, 0.866, 0.0);
+    let sample = header
+        .light_samples
+        .directions()
+        .iter()
+        .enumerate()
+        .max_by(|a, b| a.1.dot(wanted).total_cmp(&b.1.dot(wanted)))
+        .map_or(0, |(i, _)| i);
+    let mut pixels = Vec::with_capacity((size * size) as usize);
+    for row in 0..size {
+        for column in 0..size {
+            let x = centre.x + radius * (2.0 * (column as f32 + 0.5) / size as f32 - 1.0);
+            let z = centre.z + radius * (2.0 * (row as f32 + 0.5) / size as f32 - 1.0);
+            let p = Vec3A::new(x, plane, z);
+            let towards_centre = (centre - p).normalize_or(Vec3A::Y);
+            let value = volume.value_at(sample, p).unwrap_or(Vec3::ZERO) * Vec3A::Y.dot(towards_centre).max(0.0);
+            pixels.push(value);
+        }
+    }
+    let mut sorted: Vec<f32> = pixels.iter().map(|p| p.max_element()).collect();
+    sorted.sort_by(f32::total_cmp);
+    let scale = sorted[(sorted.len() as f32 * 0.995) as usize].max(1e-12);
+    let image = engine::scene::Framebuffer {
+        width: size,
+        height: size,
+        pixels: pixels.into_iter().map(|p| heat(p.max_element() / scale)).collect(),
+        frame: 0,
+    };
+    engine::render::film::write_png(path, &image, 1.0)?;
+    Ok(())
+}
+
+/// A black-red-yellow-white ramp for values in [0, 1], in linear RGB.
+fn heat(t: f32) -> glam::Vec3 {
+    let t = t.clamp(0.0, 1.0);
+    glam::Vec3::new((3.0 * t).min(1.0), (3.0 * t - 1.0).clamp(0.0, 1.0), (3.0 * t - 2.0).clamp(0.0, 1.0))
 }

@@ -142,6 +142,11 @@ pub struct BakeArgs {
     /// Longest specular chain per photon.
     #[arg(long)]
     pub max_bounces: Option<u32>,
+    /// Write a false-colour PNG of each volume's caustic on the plane just under the
+    /// object (for the light sample nearest 30 degrees from overhead); `{}` in the name is replaced by
+    /// the object's index.
+    #[arg(long)]
+    pub slice: Option<PathBuf>,
 }
 
 /// Light-transport algorithm.
