@@ -229,5 +229,9 @@ fn write_slice(volume: &engine::caustics::CausticVolume, path: &std::path::Path)
 /// A black-red-yellow-white ramp for values in [0, 1], in linear RGB.
 fn heat(t: f32) -> glam::Vec3 {
     let t = t.clamp(0.0, 1.0);
-    glam::Vec3::new((3.0 * t).min(1.0), (3.0 * t - 1.0).clamp(0.0, 1.0), (3.0 * t - 2.0).clamp(0.0, 1.0))
+    glam::Vec3::new(
+        (3.0 * t).min(1.0),
+        (3.0 * t - 1.0).clamp(0.0, 1.0),
+        (3.0 * t - 2.0).clamp(0.0, 1.0),
+    )
 }
