@@ -3,13 +3,13 @@
 //! motion -> transform propagation -> acceleration-structure update ->
 //! light-sample selection -> trace.
 //!
-//! Light-sample selection (Wyman, Hansen and Shirley 2004, sec. 5.1 step 1: once per
-//! frame per caustic object, independent of the pixel) has its slot here; its
-//! systems arrive with the caustic-rendering work.
+//! Light-sample selection is Wyman, Hansen and Shirley 2004, sec. 5.1 step 1: once per
+//! frame per caustic object, independent of the pixel.
 
 use bevy_ecs::prelude::*;
 use bevy_ecs::schedule::SingleThreadedExecutor;
 
+use crate::caustics::select_light_samples;
 use crate::render::{trace_frame, update_acceleration};
 use crate::scene::{advance_clock, apply_motion, propagate_transforms};
 
@@ -47,6 +47,7 @@ pub fn frame_schedule() -> Schedule {
         (advance_clock, apply_motion).chain().in_set(FrameSystems::Motion),
         propagate_transforms.in_set(FrameSystems::TransformPropagation),
         update_acceleration.in_set(FrameSystems::AccelerationUpdate),
+        select_light_samples.in_set(FrameSystems::SelectLightSamples),
         trace_frame.in_set(FrameSystems::Trace),
     ));
     schedule

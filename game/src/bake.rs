@@ -80,32 +80,25 @@ fn settings(args: &BakeArgs) -> Result<BakeSettings> {
     Ok(settings)
 }
 
-/// Runs `game bake`.
-pub fn bake(args: &BakeArgs) -> Result<()> {
-    let settings = settings(args)?;
-    let description = engine::import::import_gltf(&args.scene)?;
-    println!(
-        "baking {}: {} light samples ({:?}), layout {:?}, R = {} r, {} photons per sample, {} bounces, {} threads",
-        args.scene.display(),
-        settings.light_samples.len(),
-        settings.light_samples,
-        settings.layout,
-        settings.radius_factor,
-        settings.photons_per_sample,
-        settings.max_bounces,
-        rayon::current_num_threads()
-    );
+/// Gets or bakes every specular object's volume of `description`, with progress bars
+/// (light samples done, photons per second, ETA).
+pub fn bake_with_progress(
+    description: &engine::import::SceneDescription,
+    model: &std::path::Path,
+    settings: &BakeSettings,
+    force: bool,
+) -> Result<Vec<engine::caustics::BakedEmitter>> {
     let bars = MultiProgress::new();
     let style = ProgressStyle::with_template(
         "{prefix:>12} [{bar:30}] {pos}/{len} light samples  {msg}  {elapsed_precise} elapsed, ETA {eta_precise}",
     )?
     .progress_chars("=> ");
     let active: Mutex<Vec<ProgressBar>> = Mutex::new(Vec::new());
-    let emitters = bake_scene(
-        &description,
-        &args.scene,
-        &settings,
-        args.force,
+    Ok(bake_scene(
+        description,
+        model,
+        settings,
+        force,
         &|index, total, progress| {
             let Ok(mut active) = active.lock() else {
                 return;
@@ -127,7 +120,25 @@ pub fn bake(args: &BakeArgs) -> Result<()> {
                 bar.finish();
             }
         },
-    )?;
+    )?)
+}
+
+/// Runs `game bake`.
+pub fn bake(args: &BakeArgs) -> Result<()> {
+    let settings = settings(args)?;
+    let description = engine::import::import_gltf(&args.scene)?;
+    println!(
+        "baking {}: {} light samples ({:?}), layout {:?}, R = {} r, {} photons per sample, {} bounces, {} threads",
+        args.scene.display(),
+        settings.light_samples.len(),
+        settings.light_samples,
+        settings.layout,
+        settings.radius_factor,
+        settings.photons_per_sample,
+        settings.max_bounces,
+        rayon::current_num_threads()
+    );
+    let emitters = bake_with_progress(&description, &args.scene, &settings, args.force)?;
     println!(
         "| object | triangles | light samples | outcome | seconds | s per light sample | M photons/s | kB per light sample | file MB |"
     );

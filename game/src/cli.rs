@@ -203,6 +203,44 @@ pub struct RenderArgs {
     /// Light-transport algorithm.
     #[arg(long, value_enum, default_value_t = IntegratorArg::Whitted)]
     pub integrator: IntegratorArg,
+    /// Add the baked caustics (baked through the cache first when needed).
+    #[arg(long, value_enum, default_value_t = Switch::On)]
+    pub caustics: Switch,
+    /// How light samples around the light direction are combined.
+    #[arg(long, value_enum, default_value_t = InterpolationArg::Blend)]
+    pub interp: InterpolationArg,
+    /// Points outside a volume's region: use its outermost samples, or fade out over 10% of R.
+    #[arg(long, value_enum, default_value_t = OutsideArg::Fade)]
+    pub outside: OutsideArg,
+}
+
+/// On or off.
+#[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Switch {
+    /// Enabled.
+    On,
+    /// Disabled.
+    Off,
+}
+
+/// Light-sample interpolation (paper sec. 5.2).
+#[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum InterpolationArg {
+    /// The nearest light sample.
+    Nearest,
+    /// Barycentric blend of three samples.
+    Blend,
+    /// Blend with rotational alignment.
+    Aligned,
+}
+
+/// Outside-region policy.
+#[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum OutsideArg {
+    /// The outermost samples.
+    Clamp,
+    /// Fade to zero over 10% of R.
+    Fade,
 }
 
 /// Parses "x,y,z" into a finite vector.

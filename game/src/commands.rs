@@ -11,7 +11,7 @@ use engine::render::film::{write_hdr, write_png};
 use glam::Vec3A;
 use rayon::prelude::*;
 
-use crate::cli::{BenchArgs, IntegratorArg, RenderArgs};
+use crate::cli::{BenchArgs, IntegratorArg, InterpolationArg, OutsideArg, RenderArgs, Switch};
 use crate::overrides::{set_camera, set_light};
 
 /// Imports `path` into a fresh runtime with `settings`.
@@ -20,6 +20,39 @@ fn load(path: &Path, settings: RenderSettings) -> Result<(Runtime, SceneDescript
     let description = runtime.load_gltf(path)?;
     for warning in &description.warnings {
         eprintln!("warning: {}: {warning}", path.display());
+    }
+    Ok((runtime, description))
+}
+
+/// Imports `path` into a fresh runtime with `settings` and, when `caustics` is on,
+/// gives every glass and metal object its baked volume (baking through the cache first
+/// where needed, with progress bars).
+fn load_with_caustics(
+    path: &Path,
+    settings: RenderSettings,
+    caustics: Switch,
+    interpolation: InterpolationArg,
+    outside: OutsideArg,
+) -> Result<(Runtime, SceneDescription)> {
+    let mut runtime = Runtime::new(settings);
+    let description = engine::import::import_gltf(path)?;
+    for warning in &description.warnings {
+        eprintln!("warning: {}: {warning}", path.display());
+    }
+    let spawned = runtime.spawn(&description);
+    if caustics == Switch::On {
+        let bake_settings = engine::caustics::BakeSettings::for_model(path)?;
+        let emitters = crate::bake::bake_with_progress(&description, path, &bake_settings, false)?;
+        let interpolation = match interpolation {
+            InterpolationArg::Nearest => engine::caustics::LightInterpolation::Nearest,
+            InterpolationArg::Blend => engine::caustics::LightInterpolation::Blend,
+            InterpolationArg::Aligned => engine::caustics::LightInterpolation::Aligned,
+        };
+        let outside = match outside {
+            OutsideArg::Clamp => engine::caustics::OutsidePolicy::Clamp,
+            OutsideArg::Fade => engine::caustics::OutsidePolicy::Fade { margin: 0.1 },
+        };
+        engine::caustics::attach_emitters(&mut runtime.world, &spawned, &emitters, interpolation, outside);
     }
     Ok((runtime, description))
 }
@@ -42,7 +75,8 @@ pub fn render(args: &RenderArgs) -> Result<()> {
         },
         ..RenderSettings::default()
     };
-    let (mut runtime, description) = load(&args.scene, settings)?;
+    let (mut runtime, description) =
+        load_with_caustics(&args.scene, settings, args.caustics, args.interp, args.outside)?;
     set_light(&mut runtime.world, args.light_dir, args.light_irradiance)?;
     set_camera(
         &mut runtime.world,
@@ -64,12 +98,13 @@ pub fn render(args: &RenderArgs) -> Result<()> {
         write_hdr(hdr, image)?;
     }
     println!(
-        "rendered {} at {}x{} in {:.1} ms on {} threads (first frame, BVH build included) -> {}{}",
+        "rendered {} at {}x{} in {:.1} ms on {} threads (first frame, BVH build included; caustics {}) -> {}{}",
         args.scene.display(),
         args.width,
         args.height,
         elapsed.as_secs_f64() * 1e3,
         rayon::current_num_threads(),
+        if args.caustics == Switch::On { "on" } else { "off" },
         args.out.display(),
         args.hdr
             .as_ref()
@@ -233,7 +268,8 @@ pub fn bench_rays(args: &BenchArgs) -> Result<()> {
     Ok(())
 }
 
-/// `game bench frame`: frame time of the full schedule.
+/// `game bench frame`: frame time of the full schedule, with and without caustics in
+/// the same run (caustic volumes must bake first if they are not cached).
 pub fn bench_frame(args: &BenchArgs) -> Result<()> {
     println!(
         "frame time at {}x{}, median of {} frames after one warm-up frame, {} threads",
@@ -242,15 +278,16 @@ pub fn bench_frame(args: &BenchArgs) -> Result<()> {
         args.runs,
         rayon::current_num_threads()
     );
-    println!("| scene | triangles | first frame ms (BVH build) | median frame ms | fps |");
-    println!("|---|---|---|---|---|");
-    for path in &args.scenes {
+    println!("| scene | triangles | caustics | first frame ms (BVH build) | median frame ms | fps |");
+    println!("|---|---|---|---|---|---|");
+    for (path, caustics) in args.scenes.iter().flat_map(|p| [(p, Switch::Off), (p, Switch::On)]) {
         let settings = RenderSettings {
             width: args.width,
             height: args.height,
             ..RenderSettings::default()
         };
-        let (mut runtime, description) = load(path, settings)?;
+        let (mut runtime, description) =
+            load_with_caustics(path, settings, caustics, InterpolationArg::Blend, OutsideArg::Fade)?;
         let start = Instant::now();
         runtime.run_frame();
         let first = start.elapsed().as_secs_f64();
@@ -263,9 +300,10 @@ pub fn bench_frame(args: &BenchArgs) -> Result<()> {
             .collect();
         let frame = median(times);
         println!(
-            "| {} | {} | {:.1} | {:.2} | {:.1} |",
+            "| {} | {} | {} | {:.1} | {:.2} | {:.1} |",
             path.display(),
             description.instanced_triangle_count(),
+            if caustics == Switch::On { "on" } else { "off" },
             first * 1e3,
             frame * 1e3,
             1.0 / frame

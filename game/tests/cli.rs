@@ -44,7 +44,10 @@ fn inspect_and_render_refuse_bad_files_with_exit_1() {
     std::fs::write(&junk, b"glTF\x02\0\0\0\x10\0\0\0garbage").expect("write junk");
     let junk = junk.to_string_lossy().into_owned();
     assert_clean_failure(&game(&["inspect", &junk]), "junk.glb");
-    assert_clean_failure(&game(&["render", &junk, "--out", "/dev/null"]), "junk.glb");
+    assert_clean_failure(
+        &game(&["render", &junk, "--caustics", "off", "--out", "/dev/null"]),
+        "junk.glb",
+    );
     assert_clean_failure(&game(&["inspect", "no/such/file.glb"]), "no/such/file.glb");
 }
 
@@ -89,6 +92,8 @@ fn render_writes_png_pfm_and_exr() {
             "-0.3,1,0.2",
             "--camera-pos",
             "0,2,5",
+            "--caustics",
+            "off",
             "--out",
             &out("img.png").to_string_lossy(),
             "--hdr",

@@ -1,19 +1,27 @@
 //! Precomputed local caustics (Wyman, Hansen and Shirley 2004): light-direction
 //! sampling (sec. 4.1), volume layouts and photon shooting (sec. 4.2), the baked
-//! volume asset (sec. 4.3) and its content-hash cache.
+//! volume asset (sec. 4.3) and its content-hash cache; the emitter component, the
+//! once-per-frame light-sample selection and the per-hit lookup (sec. 5).
 
 mod bake;
 mod cache;
+mod emitter;
 pub mod geodesic;
 pub mod layout;
 mod light_samples;
+mod lookup;
 mod scene_bake;
 mod settings;
 mod volume;
 
 pub use bake::{BakeError, BakeProgress, bake_caustic_volume, bounding_sphere};
 pub use cache::{BAKER_VERSION, BakeCache, CacheError, CacheOutcome, bake_key};
+pub use emitter::{
+    CausticEmitter, LightInterpolation, LightSampleSelection, OutsidePolicy, SelectedSamples, WeightedSample,
+    select_light_samples,
+};
 pub use light_samples::{LightSampleSet, SamplePlacement};
-pub use scene_bake::{BakedEmitter, bake_scene};
+pub use lookup::PreparedEmitter;
+pub use scene_bake::{BakedEmitter, attach_emitters, bake_scene};
 pub use settings::{BakeSettings, DepositQuantity, LayoutSettings, SettingsError, ValueEncoding};
 pub use volume::{CausticVolume, FORMAT_VERSION, LayoutDescription, VolumeError, VolumeHeader};

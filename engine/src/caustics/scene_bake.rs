@@ -3,14 +3,18 @@
 //! Objects sharing a mesh and material share one volume.
 
 use std::path::Path;
+
+use bevy_ecs::prelude::*;
 use std::sync::Arc;
 use std::time::Instant;
 
 use super::bake::BakeProgress;
 use super::cache::{BakeCache, CacheError, CacheOutcome, bake_key};
+use super::emitter::{CausticEmitter, LightInterpolation, OutsidePolicy};
 use super::settings::BakeSettings;
 use super::volume::CausticVolume;
 use crate::import::{ObjectKind, SceneDescription};
+use crate::scene::SpawnedScene;
 
 /// The volume of one specular mesh of a scene.
 #[derive(Clone, Debug)]
@@ -80,4 +84,26 @@ pub fn bake_scene(
         });
     }
     Ok(emitters)
+}
+
+/// Gives every entity of `spawned` that a baked emitter covers a [`CausticEmitter`]
+/// reading that volume with `interpolation` and `outside`.
+pub fn attach_emitters(
+    world: &mut World,
+    spawned: &SpawnedScene,
+    emitters: &[BakedEmitter],
+    interpolation: LightInterpolation,
+    outside: OutsidePolicy,
+) {
+    for emitter in emitters {
+        for &object in &emitter.objects {
+            let Some(&entity) = spawned.entities.get(object) else {
+                continue;
+            };
+            let mut component = CausticEmitter::new(emitter.volume.clone());
+            component.interpolation = interpolation;
+            component.outside = outside;
+            world.entity_mut(entity).insert(component);
+        }
+    }
 }

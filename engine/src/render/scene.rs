@@ -73,6 +73,9 @@ pub struct RenderScene {
     pub lights: Vec<PreparedLight>,
     /// Offset (m) applied to secondary ray origins to avoid self-intersection.
     pub ray_epsilon: f32,
+    /// Caustic emitters with this frame's light-sample selections (empty when
+    /// caustics are off).
+    pub caustics: Vec<crate::caustics::PreparedEmitter>,
 }
 
 impl RenderScene {

@@ -57,6 +57,8 @@ pub struct RenderSettings {
     pub samples_per_axis: u32,
     /// Which light-transport algorithm shades the rays.
     pub integrator: IntegratorKind,
+    /// Whether baked caustics are added at diffuse hits.
+    pub caustics: bool,
 }
 
 impl Default for RenderSettings {
@@ -68,6 +70,7 @@ impl Default for RenderSettings {
             background: Vec3::new(0.03, 0.035, 0.045),
             samples_per_axis: 1,
             integrator: IntegratorKind::Whitted,
+            caustics: true,
         }
     }
 }

@@ -4,8 +4,8 @@
 //!
 //! This is the "ray tracer renders normally" part of Wyman, Hansen and Shirley 2004,
 //! sec. 5: shadows of specular objects come from the shadow rays (every object is
-//! opaque to them); the light those objects focus, the caustic, is added by the
-//! caustic lookup at diffuse hits (a later stage), not by this integrator.
+//! opaque to them); the light those objects focus, the caustic, comes from the baked
+//! caustic volumes looked up at diffuse hits.
 
 use std::f32::consts::FRAC_1_PI;
 
@@ -43,7 +43,11 @@ impl WhittedIntegrator {
             (-hit.geometric_normal, -hit.shading_normal)
         };
         match scene.material(&hit) {
-            Material::Diffuse { albedo } => albedo * FRAC_1_PI * direct_irradiance(scene, &hit, geometric, shading),
+            Material::Diffuse { albedo } => {
+                let irradiance =
+                    direct_irradiance(scene, &hit, geometric, shading) + caustic_irradiance(scene, &hit, shading);
+                albedo * FRAC_1_PI * irradiance
+            }
             Material::Metal { reflectance } => {
                 if depth >= self.max_depth || weight < MIN_PATH_WEIGHT {
                     return Vec3::ZERO;
@@ -105,6 +109,22 @@ fn direct_irradiance(scene: &RenderScene, hit: &SurfaceHit, geometric: Vec3A, sh
             let cos = shading.dot(to_light);
             let lit_side = geometric.dot(to_light) > 0.0;
             (cos > 0.0 && lit_side && !scene.occluded(origin, to_light, f32::INFINITY)).then(|| light.irradiance * cos)
+        })
+        .sum()
+}
+
+/// Irradiance (W/m^2) the baked caustics of every emitter add at a diffuse hit, from
+/// every light (paper sec. 5: the table lookup replaces tracing light through glass).
+fn caustic_irradiance(scene: &RenderScene, hit: &SurfaceHit, shading: Vec3A) -> Vec3 {
+    scene
+        .caustics
+        .iter()
+        .flat_map(|emitter| {
+            scene
+                .lights
+                .iter()
+                .enumerate()
+                .map(move |(index, light)| emitter.irradiance(index, hit.position, shading, light.irradiance))
         })
         .sum()
 }

@@ -1,0 +1,227 @@
+//! The caustic emitter: a specular entity's baked volume and how it is read (Wyman,
+//! Hansen and Shirley 2004, sec. 5), and the light-sample selection that runs once
+//! per frame per emitter (sec. 5.1 step 1), independent of the pixel.
+
+use std::sync::Arc;
+
+use bevy_ecs::prelude::*;
+use glam::{Quat, Vec3A};
+
+use super::geodesic::GeodesicSphere;
+use super::light_samples::{LightSampleSet, SamplePlacement};
+use super::lookup::PreparedEmitter;
+use super::volume::CausticVolume;
+use crate::render::RenderScene;
+use crate::scene::{FrameClock, GlobalTransform};
+
+/// How the light samples around the light direction are combined (sec. 5.2).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum LightInterpolation {
+    /// The nearest sample: cheapest, pops when the light crosses sample boundaries.
+    Nearest,
+    /// Barycentric blend of the three samples around the light: no popping, ghosting.
+    #[default]
+    Blend,
+    /// Blend with each sample's lookup point rotated by the angle between the light
+    /// and the sample (about their cross product): less ghosting on smooth objects.
+    Aligned,
+}
+
+/// What happens to points outside the sampled region.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum OutsidePolicy {
+    /// Use the outermost samples.
+    Clamp,
+    /// Fade to zero over `margin` times the region radius beyond it.
+    Fade {
+        /// Width of the fade, as a fraction of the region radius.
+        margin: f32,
+    },
+}
+
+/// Makes a specular entity add its baked caustic to the diffuse surfaces around it.
+#[derive(Component, Clone, Debug)]
+#[require(LightSampleSelection)]
+pub struct CausticEmitter {
+    /// The baked volume, in the entity's local frame.
+    pub volume: Arc<CausticVolume>,
+    /// How light samples are combined.
+    pub interpolation: LightInterpolation,
+    /// Points outside the sampled region.
+    pub outside: OutsidePolicy,
+    /// Whether the emitter contributes.
+    pub enabled: bool,
+    /// Index over the light samples for the selection (built once).
+    index: Arc<SampleIndex>,
+}
+
+/// Finds light samples near a direction.
+#[derive(Debug)]
+struct SampleIndex {
+    kind: SampleKind,
+    /// Every sample's direction, for the aligned rotations.
+    directions: Vec<Vec3A>,
+}
+
+#[derive(Debug)]
+enum SampleKind {
+    Geodesic(GeodesicSphere, SamplePlacement),
+    Sphere,
+    Axial(u32),
+}
+
+impl CausticEmitter {
+    /// An emitter reading `volume` with the default blend and a fade of 10% of R.
+    pub fn new(volume: Arc<CausticVolume>) -> Self {
+        let set = volume.header().light_samples;
+        let kind = match set {
+            LightSampleSet::Geodesic { level, placement } => {
+                SampleKind::Geodesic(GeodesicSphere::new(level), placement)
+            }
+            LightSampleSet::Sphere => SampleKind::Sphere,
+            LightSampleSet::Axial { count } => SampleKind::Axial(count.max(2)),
+        };
+        let index = Arc::new(SampleIndex {
+            kind,
+            directions: set.directions(),
+        });
+        Self {
+            volume,
+            interpolation: LightInterpolation::default(),
+            outside: OutsidePolicy::Fade { margin: 0.1 },
+            enabled: true,
+            index,
+        }
+    }
+}
+
+/// One light sample to read: index, weight, and the rotation applied to the lookup
+/// point (identity unless symmetry or alignment rotates it).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct WeightedSample {
+    /// Light sample index.
+    pub sample: u32,
+    /// Blend weight.
+    pub weight: f32,
+    /// Rotation applied to `D_p` (object frame) before the lookup.
+    pub rotation: Quat,
+}
+
+/// The samples chosen for one light this frame (up to three).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct SelectedSamples {
+    /// The samples, weights summing to 1.
+    pub samples: Vec<WeightedSample>,
+}
+
+/// The emitter's light-sample choice for every directional light of the frame, in the
+/// order of [`RenderScene::lights`]. Written by [`select_light_samples`] once per frame.
+#[derive(Component, Clone, Debug, Default, PartialEq)]
+pub struct LightSampleSelection {
+    /// Per light.
+    pub per_light: Vec<SelectedSamples>,
+    /// The frame it was computed for.
+    pub frame: u64,
+    /// How many times it has been computed.
+    pub updates: u64,
+}
+
+/// The rotation about the object's +Y axis that takes `to_light`'s azimuth to 0 (the
+/// XY plane, +X side), where axial samples lie.
+fn azimuth_rotation(to_light: Vec3A) -> Quat {
+    Quat::from_rotation_y(to_light.z.atan2(to_light.x))
+}
+
+impl SampleIndex {
+    /// The samples for a light toward `to_light` (unit, object frame).
+    fn select(&self, to_light: Vec3A, mode: LightInterpolation) -> SelectedSamples {
+        let directions = &self.directions;
+        let aligned = |sample: u32, weight: f32, pre: Quat| {
+            let rotated = pre * to_light;
+            let rotation = match mode {
+                LightInterpolation::Aligned => {
+                    Quat::from_rotation_arc(rotated.into(), directions[sample as usize].into()) * pre
+                }
+                _ => pre,
+            };
+            WeightedSample {
+                sample,
+                weight,
+                rotation,
+            }
+        };
+        let samples = match &self.kind {
+            SampleKind::Sphere => vec![WeightedSample {
+                sample: 0,
+                weight: 1.0,
+                rotation: Quat::from_rotation_arc(to_light.into(), glam::Vec3::Y),
+            }],
+            SampleKind::Geodesic(sphere, placement) => match (mode, placement) {
+                (LightInterpolation::Nearest, SamplePlacement::Vertices) => {
+                    vec![aligned(sphere.nearest_vertex(to_light), 1.0, Quat::IDENTITY)]
+                }
+                (_, SamplePlacement::FaceCentres) => {
+                    vec![aligned(sphere.nearest_face_centre(to_light), 1.0, Quat::IDENTITY)]
+                }
+                (_, SamplePlacement::Vertices) => {
+                    let triangle = sphere.containing_triangle(to_light);
+                    (0..3)
+                        .map(|k| aligned(triangle.vertices[k], triangle.weights[k], Quat::IDENTITY))
+                        .collect()
+                }
+            },
+            SampleKind::Axial(count) => {
+                let pre = azimuth_rotation(to_light);
+                let step = std::f32::consts::PI / (*count - 1) as f32;
+                let position = to_light.y.clamp(-1.0, 1.0).acos() / step;
+                let lower = (position.floor() as u32).min(*count - 2);
+                let t = (position - lower as f32).clamp(0.0, 1.0);
+                match mode {
+                    LightInterpolation::Nearest => vec![aligned(position.round() as u32, 1.0, pre)],
+                    _ => vec![aligned(lower, 1.0 - t, pre), aligned(lower + 1, t, pre)],
+                }
+            }
+        };
+        SelectedSamples {
+            samples: samples.into_iter().filter(|s| s.weight > 0.0).collect(),
+        }
+    }
+}
+
+/// Chooses, once per frame, each emitter's light samples for every light: the light's
+/// direction goes into the emitter's frame (objects turn, so the light direction is
+/// relative to them), then to the nearest sample, the surrounding triangle, or the
+/// aligned triangle. Writes the selection component and the prepared emitters the
+/// trace reads; emitters with a non-finite or singular transform are left out.
+pub fn select_light_samples(
+    clock: Res<FrameClock>,
+    settings: Res<crate::scene::RenderSettings>,
+    mut scene: ResMut<RenderScene>,
+    mut emitters: Query<(Entity, &GlobalTransform, &CausticEmitter, &mut LightSampleSelection)>,
+) {
+    let mut prepared = Vec::new();
+    let mut sorted: Vec<_> = emitters.iter_mut().collect();
+    sorted.sort_by_key(|(entity, ..)| *entity);
+    for (_, global, emitter, mut selection) in sorted {
+        let world_from_local = global.0;
+        if !world_from_local.is_finite() || world_from_local.matrix3.determinant().abs() < 1e-12 {
+            continue;
+        }
+        let local_from_world = world_from_local.inverse();
+        let per_light: Vec<SelectedSamples> = scene
+            .lights
+            .iter()
+            .map(|light| {
+                let to_light = (local_from_world.matrix3 * light.direction_to_light).normalize_or(Vec3A::Y);
+                emitter.index.select(to_light, emitter.interpolation)
+            })
+            .collect();
+        if emitter.enabled && settings.caustics {
+            prepared.push(PreparedEmitter::new(emitter, world_from_local, per_light.clone()));
+        }
+        selection.per_light = per_light;
+        selection.frame = clock.frame;
+        selection.updates += 1;
+    }
+    scene.caustics = prepared;
+}

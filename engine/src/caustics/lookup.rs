@@ -1,0 +1,114 @@
+//! The per-hit caustic lookup (Wyman, Hansen and Shirley 2004, sec. 5.1 step 2 and
+//! 5.2): at a diffuse point `p`, `D_p = p - c` in the emitter's frame, the selected
+//! samples are read (each at its rotated `D_p`) and blended, and the cosine correction
+//! `max(0, N_p . -D_p / |D_p|)` turns the stored centre-facing irradiance into the
+//! receiver's.
+
+use std::sync::Arc;
+
+use glam::{Affine3A, Mat3A, Vec3, Vec3A};
+
+use super::emitter::{CausticEmitter, OutsidePolicy, SelectedSamples};
+use super::layout::VolumeLayout;
+use super::volume::CausticVolume;
+
+/// An emitter as the pixel loop sees it this frame.
+#[derive(Clone, Debug)]
+pub struct PreparedEmitter {
+    volume: Arc<CausticVolume>,
+    local_from_world: Affine3A,
+    /// World normals to the object frame (inverse transpose of the inverse).
+    normal_to_local: Mat3A,
+    outside: OutsidePolicy,
+    /// World-space sphere beyond which the emitter adds nothing (for culling).
+    world_centre: Vec3A,
+    world_reach_squared: f32,
+    /// Selected samples per light, in [`crate::render::RenderScene::lights`] order.
+    selections: Vec<SelectedSamples>,
+}
+
+/// Moves a point outside the region onto its boundary; returns it and how far outside
+/// it was (0 inside), in the layout's own norm (max norm for the grid cube).
+fn clamp_into(layout: &VolumeLayout, d: Vec3A) -> (Vec3A, f32) {
+    let limit = layout.radius() * 0.999;
+    let size = match layout {
+        VolumeLayout::Grid(_) => d.abs().max_element(),
+        VolumeLayout::Shells(_) => d.length(),
+    };
+    if size <= limit {
+        (d, 0.0)
+    } else {
+        (d * (limit / size), size - limit)
+    }
+}
+
+impl PreparedEmitter {
+    /// Prepares `emitter` placed at `world_from_local` with this frame's selections.
+    pub fn new(emitter: &CausticEmitter, world_from_local: Affine3A, selections: Vec<SelectedSamples>) -> Self {
+        let volume = emitter.volume.clone();
+        let scale = world_from_local
+            .matrix3
+            .x_axis
+            .length()
+            .max(world_from_local.matrix3.y_axis.length())
+            .max(world_from_local.matrix3.z_axis.length());
+        let reach = match emitter.outside {
+            OutsidePolicy::Clamp => f32::INFINITY,
+            // The grid's cube corner lies sqrt(3) R from the centre.
+            OutsidePolicy::Fade { margin } => volume.layout().radius() * (3f32.sqrt() + margin) * scale,
+        };
+        Self {
+            local_from_world: world_from_local.inverse(),
+            normal_to_local: world_from_local.matrix3.transpose(),
+            world_centre: world_from_local.transform_point3a(volume.centre()),
+            world_reach_squared: reach * reach,
+            outside: emitter.outside,
+            selections,
+            volume,
+        }
+    }
+
+    /// Caustic irradiance (W/m^2 per channel) at world point `p` on a surface with
+    /// world normal `normal`, from light `light` of irradiance `light_irradiance`.
+    #[inline]
+    pub fn irradiance(&self, light: usize, p: Vec3A, normal: Vec3A, light_irradiance: Vec3) -> Vec3 {
+        if (p - self.world_centre).length_squared() > self.world_reach_squared {
+            return Vec3::ZERO;
+        }
+        let Some(selection) = self.selections.get(light) else {
+            return Vec3::ZERO;
+        };
+        let centre = self.volume.centre();
+        let d = self.local_from_world.transform_point3a(p) - centre;
+        let distance = d.length();
+        if distance <= 0.0 {
+            return Vec3::ZERO;
+        }
+        let local_normal = (self.normal_to_local * normal).normalize_or_zero();
+        let cosine = local_normal.dot(-d / distance);
+        if cosine <= 0.0 {
+            return Vec3::ZERO;
+        }
+        let layout = self.volume.layout();
+        let (inside, excess) = clamp_into(layout, d);
+        let fade = match self.outside {
+            OutsidePolicy::Clamp => 1.0,
+            OutsidePolicy::Fade { margin } => (1.0 - excess / (margin * layout.radius()).max(1e-6)).max(0.0),
+        };
+        if fade <= 0.0 {
+            return Vec3::ZERO;
+        }
+        let value: Vec3 = selection
+            .samples
+            .iter()
+            .map(|s| {
+                let (rotated, _) = clamp_into(layout, Vec3A::from(s.rotation * Vec3::from(inside)));
+                self.volume
+                    .value_at(s.sample as usize, centre + rotated)
+                    .unwrap_or(Vec3::ZERO)
+                    * s.weight
+            })
+            .sum();
+        value * (cosine * fade) * light_irradiance
+    }
+}

@@ -1,0 +1,214 @@
+//! Caustic rendering through the real schedule: the once-per-frame light-sample
+//! selection, the lookup with its frame transform and cosine correction, and caustics
+//! that move and turn with their objects.
+
+use std::f32::consts::PI;
+use std::sync::Arc;
+
+use engine::caustics::{
+    BakeSettings, CausticEmitter, LayoutSettings, LightInterpolation, LightSampleSelection, LightSampleSet,
+    SamplePlacement, ValueEncoding, bake_caustic_volume,
+};
+use engine::geometry::shapes;
+use engine::prelude::*;
+use engine::render::integrators::{Integrator, WhittedIntegrator};
+use glam::{Quat, Vec3, Vec3A};
+use system_tests::{GLASS, add_camera, add_light, add_mesh, diffuse, runtime};
+
+fn bake(
+    mesh: &engine::geometry::Mesh,
+    light_samples: LightSampleSet,
+    resolution: u32,
+    photons: u64,
+) -> Arc<engine::caustics::CausticVolume> {
+    let settings = BakeSettings {
+        light_samples,
+        layout: LayoutSettings::Grid { resolution },
+        photons_per_sample: photons,
+        encoding: ValueEncoding::F32,
+        ..BakeSettings::default()
+    };
+    Arc::new(bake_caustic_volume(mesh, GLASS, &settings, &|_| {}).expect("bake"))
+}
+
+/// The selection is computed once per frame per emitter (not per pixel), follows the
+/// object as it turns, and its nearest sample is the brute-force nearest.
+#[test]
+fn light_samples_are_selected_once_per_frame_and_match_brute_force() {
+    let cube = shapes::cuboid("cube", Vec3::splat(0.5));
+    let volume = bake(
+        &cube,
+        LightSampleSet::Geodesic {
+            level: 1,
+            placement: SamplePlacement::Vertices,
+        },
+        8,
+        1000,
+    );
+    let directions = volume.header().light_samples.directions();
+    let mut rt = runtime(48, 48);
+    add_mesh(&mut rt, shapes::floor("floor", 10.0), diffuse(0.8), Transform::IDENTITY);
+    let object = add_mesh(&mut rt, cube, GLASS, Transform::from_translation(Vec3::Y));
+    let mut emitter = CausticEmitter::new(volume);
+    emitter.interpolation = LightInterpolation::Nearest;
+    rt.world.entity_mut(object).insert((
+        emitter,
+        Spin {
+            axis: Vec3::new(0.3, 1.0, 0.2).normalize(),
+            radians_per_second: 20.0,
+            base_rotation: Quat::IDENTITY,
+        },
+    ));
+    let to_light = Vec3::new(0.4, 1.0, -0.3).normalize();
+    add_light(&mut rt, to_light, 3.0);
+    add_camera(&mut rt, Vec3::new(0.0, 4.0, 5.0), Vec3::Y, 40.0);
+    for frame in 1..=6u64 {
+        rt.run_frame();
+        let selection = rt.world.get::<LightSampleSelection>(object).expect("selection").clone();
+        assert_eq!(selection.frame, frame);
+        assert_eq!(selection.updates, frame, "one selection per frame for 48x48 pixels");
+        let rotation = rt.world.get::<GlobalTransform>(object).expect("global").0.matrix3;
+        let local = (rotation.inverse() * Vec3A::from(to_light)).normalize();
+        let brute =
+            (0..directions.len()).max_by(|&a, &b| directions[a].dot(local).total_cmp(&directions[b].dot(local)));
+        assert_eq!(selection.per_light.len(), 1);
+        assert_eq!(
+            Some(selection.per_light[0].samples[0].sample as usize),
+            brute,
+            "frame {frame}: nearest sample"
+        );
+    }
+    // Blend mode: three samples around the light, weights summing to 1.
+    rt.world
+        .get_mut::<CausticEmitter>(object)
+        .expect("emitter")
+        .interpolation = LightInterpolation::Blend;
+    rt.run_frame();
+    let selection = rt.world.get::<LightSampleSelection>(object).expect("selection");
+    let weights: f32 = selection.per_light[0].samples.iter().map(|s| s.weight).sum();
+    assert!(
+        (weights - 1.0).abs() < 1e-5 && selection.per_light[0].samples.len() <= 3,
+        "{selection:?}"
+    );
+}
+
+/// A glass ball (r = 1) just above a floor, lit from straight above with E = 3: with
+/// caustics off the floor under it is black; with them on it gets the baked value times
+/// the cosine correction and E, shaded by the albedo: brighter than the directly lit
+/// floor, because the ball focuses the light.
+#[test]
+fn the_caustic_fills_the_shadow_of_a_glass_ball() {
+    let ball = shapes::icosphere("ball", 1.0, 4);
+    let volume = bake(&ball, LightSampleSet::Sphere, 48, 400_000);
+    let mut rt = runtime(8, 8);
+    add_mesh(&mut rt, shapes::floor("floor", 10.0), diffuse(0.8), Transform::IDENTITY);
+    let object = add_mesh(
+        &mut rt,
+        ball,
+        GLASS,
+        Transform::from_translation(Vec3::new(0.0, 1.01, 0.0)),
+    );
+    rt.world.entity_mut(object).insert(CausticEmitter::new(volume.clone()));
+    add_light(&mut rt, Vec3::Y, 3.0);
+    add_camera(&mut rt, Vec3::new(0.0, 4.0, 5.0), Vec3::Y, 40.0);
+    let whitted = WhittedIntegrator {
+        max_depth: 4,
+        background: Vec3::ZERO,
+    };
+    let under = |rt: &Runtime, x: f32| {
+        let target = Vec3A::new(x, 0.0, 0.0);
+        let origin = target + Vec3A::new(3.0, 0.05, 0.0);
+        whitted.radiance(
+            rt.world.resource::<RenderScene>(),
+            origin,
+            (target - origin).normalize(),
+        )
+    };
+    rt.settings_mut().caustics = false;
+    rt.run_frame();
+    assert!(
+        under(&rt, 0.0).max_element() < 1e-6,
+        "no caustics: the floor under the ball is in shadow"
+    );
+    rt.settings_mut().caustics = true;
+    rt.run_frame();
+    let seen = under(&rt, 0.1);
+    // What the volume holds there: D_p = p - c = (0.1, -1.01, 0), cosine N_p . -D_p/|D_p|.
+    let d = Vec3A::new(0.1, -1.01, 0.0);
+    let cosine = Vec3A::Y.dot(-d.normalize());
+    let expected = 0.8 / PI * 3.0 * cosine * volume.value_at(0, d).expect("inside the volume").x;
+    assert!(
+        (seen.x - expected).abs() < 1e-4 * expected,
+        "lookup {} vs volume {expected}",
+        seen.x
+    );
+    let lit = 0.8 / PI * 3.0;
+    assert!(
+        seen.x > 1.5 * lit,
+        "the focused caustic ({}) should outshine direct light ({lit})",
+        seen.x
+    );
+}
+
+/// Moving the object moves its caustic; turning object and light together leaves the
+/// caustic the same in the object's frame.
+#[test]
+fn the_caustic_moves_and_turns_with_its_object() {
+    let cube = shapes::cuboid("cube", Vec3::splat(0.6));
+    let volume = bake(
+        &cube,
+        LightSampleSet::Geodesic {
+            level: 1,
+            placement: SamplePlacement::Vertices,
+        },
+        24,
+        40_000,
+    );
+    let scene_with = |translation: Vec3, rotation: Quat| {
+        let mut rt = runtime(4, 4);
+        let object = add_mesh(
+            &mut rt,
+            cube.clone(),
+            GLASS,
+            Transform {
+                translation,
+                rotation,
+                scale: Vec3::ONE,
+            },
+        );
+        rt.world.entity_mut(object).insert(CausticEmitter::new(volume.clone()));
+        add_light(&mut rt, rotation * Vec3::new(0.3, 1.0, 0.2).normalize(), 2.0);
+        add_camera(&mut rt, Vec3::new(0.0, 4.0, 5.0), Vec3::ZERO, 40.0);
+        rt.run_frame();
+        rt
+    };
+    let caustic = |rt: &Runtime, p: Vec3A, n: Vec3A| -> Vec3 {
+        let scene = rt.world.resource::<RenderScene>();
+        scene
+            .caustics
+            .iter()
+            .map(|e| e.irradiance(0, p, n, scene.lights[0].irradiance))
+            .sum()
+    };
+    let probe = Vec3A::new(0.2, -1.0, 0.1);
+    let base = scene_with(Vec3::ZERO, Quat::IDENTITY);
+    let reference = caustic(&base, probe, Vec3A::Y);
+    assert!(reference.x > 0.0, "the probe point should be in the caustic");
+    let moved = scene_with(Vec3::new(2.0, 0.0, -1.0), Quat::IDENTITY);
+    let shifted = caustic(&moved, probe + Vec3A::new(2.0, 0.0, -1.0), Vec3A::Y);
+    assert!(
+        (shifted - reference).abs().max_element() < 1e-4 * reference.x,
+        "{shifted} vs {reference}"
+    );
+    let turn = Quat::from_axis_angle(Vec3::new(0.2, 0.1, 1.0).normalize(), 0.7);
+    let turned = scene_with(Vec3::ZERO, turn);
+    let rotated = caustic(
+        &turned,
+        Vec3A::from(turn * Vec3::from(probe)),
+        Vec3A::from(turn * Vec3::Y),
+    );
+    assert!(
+        (rotated - reference).abs().max_element() < 1e-3 * reference.x,
+        "{rotated} vs {reference}"
+    );
+}
