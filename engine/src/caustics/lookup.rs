@@ -9,7 +9,7 @@ use std::sync::Arc;
 use glam::{Affine3A, Mat3A, Vec3, Vec3A};
 
 use super::emitter::{CausticEmitter, OutsidePolicy, SelectedSamples};
-use super::layout::VolumeLayout;
+use super::layout::{CellWeights, VolumeLayout};
 use super::volume::CausticVolume;
 
 /// An emitter as the pixel loop sees it this frame.
@@ -52,10 +52,15 @@ impl PreparedEmitter {
             .length()
             .max(world_from_local.matrix3.y_axis.length())
             .max(world_from_local.matrix3.z_axis.length());
+        // The region's farthest point from the centre: R for shells, the cube's corner
+        // sqrt(3) R for the grid; the fade reaches `margin` R beyond it.
+        let extent = match volume.layout() {
+            VolumeLayout::Grid(_) => 3f32.sqrt(),
+            VolumeLayout::Shells(_) => 1.0,
+        };
         let reach = match emitter.outside {
             OutsidePolicy::Clamp => f32::INFINITY,
-            // The grid's cube corner lies sqrt(3) R from the centre.
-            OutsidePolicy::Fade { margin } => volume.layout().radius() * (3f32.sqrt() + margin) * scale,
+            OutsidePolicy::Fade { margin } => volume.layout().radius() * (extent + margin) * scale,
         };
         Self {
             local_from_world: world_from_local.inverse(),
@@ -98,17 +103,29 @@ impl PreparedEmitter {
         if fade <= 0.0 {
             return Vec3::ZERO;
         }
-        let value: Vec3 = selection
-            .samples
-            .iter()
-            .map(|s| {
-                let (rotated, _) = clamp_into(layout, Vec3A::from(s.rotation * Vec3::from(inside)));
-                self.volume
-                    .value_at(s.sample as usize, centre + rotated)
-                    .unwrap_or(Vec3::ZERO)
-                    * s.weight
-            })
-            .sum();
+        // Samples under the same rotation (all of a geodesic blend, both of an axial
+        // blend) read the same cells: find the cells and weights once.
+        let mut cells: Option<(glam::Quat, CellWeights)> = None;
+        let mut value = Vec3::ZERO;
+        for s in &selection.samples {
+            let weights = match cells {
+                Some((rotation, weights)) if rotation == s.rotation => weights,
+                _ => {
+                    let (rotated, _) = clamp_into(layout, Vec3A::from(s.rotation * Vec3::from(inside)));
+                    let Some(weights) = layout.interpolation(rotated) else {
+                        continue;
+                    };
+                    cells = Some((s.rotation, weights));
+                    weights
+                }
+            };
+            let values = self.volume.sample_values(s.sample as usize);
+            let read: Vec3 = weights
+                .iter()
+                .map(|(cell, w)| Vec3::from(values[cell as usize]) * w)
+                .sum();
+            value += read * s.weight;
+        }
         value * (cosine * fade) * light_irradiance
     }
 }
