@@ -1,7 +1,9 @@
 //! The demo's state without the window: the engine runtime with the current scene,
-//! the scene list, and what input does to them. Ticks one fixed step per frame.
+//! the scene list, what input does to them, and the background bake that brings the
+//! scene's caustics. Ticks one fixed step per frame.
 
 use std::path::{Path, PathBuf};
+use std::sync::mpsc::{Receiver, TryRecvError};
 
 use anyhow::Result;
 use bevy_ecs::prelude::*;
@@ -22,12 +24,20 @@ pub enum GameInput {
     SelectScene(usize),
 }
 
+/// A bake running on a background thread, and where its volumes go when it is done.
+struct PendingBake {
+    result: Receiver<Result<Vec<engine::caustics::BakedEmitter>, String>>,
+    spawned: engine::scene::SpawnedScene,
+}
+
 /// The demo's state.
 pub struct GameState {
     runtime: Runtime,
     scene: PathBuf,
     paused: bool,
     status: String,
+    /// Caustic volumes still loading or baking for the current scene.
+    pending: Option<PendingBake>,
 }
 
 /// The assets folder: `./assets` when run from the repository root, else next to the crate.
@@ -49,23 +59,58 @@ impl GameState {
             scene: scene.clone(),
             paused: false,
             status: String::new(),
+            pending: None,
         };
         state.load(&scene)?;
         Ok(state)
     }
 
+    /// Opens a scene at once; its caustic volumes load from the cache, or bake, on a
+    /// background thread and appear when ready.
     fn load(&mut self, path: &Path) -> Result<()> {
         let mut runtime = Runtime::new(self.runtime.world.resource::<RenderSettings>().clone());
-        let description =
-            anyhow::Context::with_context(runtime.load_gltf(path), || format!("opening {}", path.display()))?;
+        let description = anyhow::Context::with_context(engine::import::import_gltf(path), || {
+            format!("opening {}", path.display())
+        })?;
         for warning in &description.warnings {
             tracing::warn!("{}: {warning}", path.display());
         }
+        let spawned = runtime.spawn(&description);
         spin_lights(&mut runtime.world);
+        let settings = engine::caustics::BakeSettings::for_model(path)?;
+        let (sender, result) = std::sync::mpsc::channel();
+        let model = path.to_owned();
+        std::thread::spawn(move || {
+            let baked = engine::caustics::bake_scene(&description, &model, &settings, false, &|_, _, _| {});
+            // The receiver is gone when another scene was opened meanwhile.
+            sender.send(baked.map_err(|e| e.to_string())).ok();
+        });
+        self.pending = Some(PendingBake { result, spawned });
         self.runtime = runtime;
         self.scene = path.to_owned();
         self.update_status();
         Ok(())
+    }
+
+    /// Attaches the caustic volumes once the background bake has delivered them.
+    fn collect_bake(&mut self) {
+        let Some(pending) = &self.pending else {
+            return;
+        };
+        match pending.result.try_recv() {
+            Err(TryRecvError::Empty) => return,
+            Ok(Ok(emitters)) => engine::caustics::attach_emitters(
+                &mut self.runtime.world,
+                &pending.spawned,
+                &emitters,
+                engine::caustics::LightInterpolation::Blend,
+                engine::caustics::OutsidePolicy::Fade { margin: 0.1 },
+            ),
+            Ok(Err(error)) => tracing::error!("caustics unavailable: {error}"),
+            Err(TryRecvError::Disconnected) => tracing::error!("the caustic bake stopped unexpectedly"),
+        }
+        self.pending = None;
+        self.update_status();
     }
 
     fn update_status(&mut self) {
@@ -113,6 +158,7 @@ impl GameState {
     /// Advances one fixed step and traces the frame (when not paused, or when nothing
     /// has been traced yet).
     pub fn tick(&mut self) {
+        self.collect_bake();
         if !self.paused || self.runtime.framebuffer().pixels.is_empty() {
             self.runtime.run_frame();
         }
