@@ -14,16 +14,6 @@ use rayon::prelude::*;
 use crate::cli::{BenchArgs, IntegratorArg, InterpolationArg, OutsideArg, RenderArgs, Switch};
 use crate::overrides::{set_camera, set_light};
 
-/// Imports `path` into a fresh runtime with `settings`.
-fn load(path: &Path, settings: RenderSettings) -> Result<(Runtime, SceneDescription)> {
-    let mut runtime = Runtime::new(settings);
-    let description = runtime.load_gltf(path)?;
-    for warning in &description.warnings {
-        eprintln!("warning: {}: {warning}", path.display());
-    }
-    Ok((runtime, description))
-}
-
 /// Imports `path` into a fresh runtime with `settings` and, when `caustics` is on,
 /// gives every glass and metal object its baked volume (baking through the cache first
 /// where needed, with progress bars).
@@ -208,7 +198,8 @@ pub fn bench_rays(args: &BenchArgs) -> Result<()> {
             height: args.height,
             ..RenderSettings::default()
         };
-        let (mut runtime, description) = load(path, settings)?;
+        let (mut runtime, description) =
+            load_with_caustics(path, settings, Switch::Off, InterpolationArg::Blend, OutsideArg::Fade)?;
         runtime.run_frame();
         let scene = runtime.world.resource::<RenderScene>();
         let rays = primary_rays(scene, args.width, args.height)?;
