@@ -156,6 +156,8 @@ pub enum IntegratorArg {
     Whitted,
     /// Shading normals as colours.
     Normals,
+    /// Whitted with caustics from a photon map built for the frame (the reference).
+    Photonmap,
 }
 
 /// Options of `render`.
@@ -203,6 +205,12 @@ pub struct RenderArgs {
     /// Light-transport algorithm.
     #[arg(long, value_enum, default_value_t = IntegratorArg::Whitted)]
     pub integrator: IntegratorArg,
+    /// Photons per light for --integrator photonmap.
+    #[arg(long, default_value_t = 4_000_000, value_parser = clap::value_parser!(u64).range(1..=1_000_000_000))]
+    pub photons: u64,
+    /// Radius (m) of the photon map's density estimate.
+    #[arg(long, default_value_t = 0.03)]
+    pub photon_radius: f32,
     /// Add the baked caustics (baked through the cache first when needed).
     #[arg(long, value_enum, default_value_t = Switch::On)]
     pub caustics: Switch,

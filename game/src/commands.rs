@@ -62,11 +62,26 @@ pub fn render(args: &RenderArgs) -> Result<()> {
         integrator: match args.integrator {
             IntegratorArg::Whitted => IntegratorKind::Whitted,
             IntegratorArg::Normals => IntegratorKind::Normals,
+            IntegratorArg::Photonmap => IntegratorKind::PhotonMap(engine::render::PhotonMapSettings {
+                photons_per_light: args.photons,
+                radius: args.photon_radius,
+                max_bounces: args.max_depth.max(1),
+            }),
         },
         ..RenderSettings::default()
     };
-    let (mut runtime, description) =
-        load_with_caustics(&args.scene, settings, args.caustics, args.interp, args.outside)?;
+    anyhow::ensure!(
+        args.photon_radius.is_finite() && args.photon_radius > 0.0,
+        "--photon-radius must be > 0, got {}",
+        args.photon_radius
+    );
+    // The photon map brings its own caustics: no volumes to bake or look up.
+    let caustics = if args.integrator == IntegratorArg::Photonmap {
+        Switch::Off
+    } else {
+        args.caustics
+    };
+    let (mut runtime, description) = load_with_caustics(&args.scene, settings, caustics, args.interp, args.outside)?;
     set_light(&mut runtime.world, args.light_dir, args.light_irradiance)?;
     set_camera(
         &mut runtime.world,

@@ -10,7 +10,7 @@ use engine::geometry::shapes;
 use engine::optics::fresnel_dielectric;
 use engine::prelude::*;
 use glam::{Vec3, Vec3A};
-use system_tests::GLASS;
+use system_tests::{GLASS, analytic_caustic_power};
 
 fn no_progress(_: engine::caustics::BakeProgress) {}
 
@@ -141,77 +141,6 @@ fn ball_lens_focuses_at_the_paraxial_focal_distance() {
             );
         }
     }
-}
-
-/// Power (W, for E = 1) that crosses the disk of radius `disk` in the plane `y = plane`
-/// going down, carried by light that a perfect glass sphere (radius 1, n = 1.5) lit
-/// from +Y has reflected or refracted at least once: an independent analytic trace of
-/// meridional rays with every Fresnel branch followed.
-fn analytic_caustic_power(plane: f64, disk: f64) -> f64 {
-    fn branch(
-        origin: [f64; 2],
-        direction: [f64; 2],
-        weight: f64,
-        inside: bool,
-        depth: u32,
-        plane: f64,
-        disk: f64,
-    ) -> f64 {
-        let [ox, oy] = origin;
-        let [dx, dy] = direction;
-        // Second intersection with the unit circle when inside, first when outside.
-        let b = ox * dx + oy * dy;
-        let c = ox * ox + oy * oy - 1.0;
-        let discriminant = b * b - c;
-        let t = if inside {
-            -b + discriminant.max(0.0).sqrt()
-        } else {
-            -b - discriminant.sqrt()
-        };
-        if !inside && (discriminant <= 0.0 || t <= 1e-9) {
-            // Leaves for good: count it if it crosses the disk going down.
-            if dy >= 0.0 || oy <= plane {
-                return 0.0;
-            }
-            let x = ox + dx * (plane - oy) / dy;
-            return if x.abs() < disk { weight } else { 0.0 };
-        }
-        if depth == 12 || weight < 1e-7 {
-            return 0.0;
-        }
-        let (px, py) = (ox + dx * t, oy + dy * t);
-        let (nx, ny) = if inside { (-px, -py) } else { (px, py) }; // facing the ray
-        let cos_i = -(dx * nx + dy * ny);
-        let eta: f64 = if inside { 1.5 } else { 1.0 / 1.5 };
-        let fresnel = f64::from(fresnel_dielectric(cos_i as f32, eta as f32));
-        let reflected = [dx + 2.0 * cos_i * nx, dy + 2.0 * cos_i * ny];
-        let mut power = branch([px, py], reflected, weight * fresnel, inside, depth + 1, plane, disk);
-        let sin2_t = eta * eta * (1.0 - cos_i * cos_i);
-        if sin2_t < 1.0 {
-            let cos_t = (1.0 - sin2_t).sqrt();
-            let refracted = [
-                eta * dx + (eta * cos_i - cos_t) * nx,
-                eta * dy + (eta * cos_i - cos_t) * ny,
-            ];
-            power += branch(
-                [px, py],
-                refracted,
-                weight * (1.0 - fresnel),
-                !inside,
-                depth + 1,
-                plane,
-                disk,
-            );
-        }
-        power
-    }
-    let rings = 20_000;
-    (0..rings)
-        .map(|k| {
-            let h = (k as f64 + 0.5) / rings as f64;
-            branch([h, 3.0], [0.0, -1.0], 1.0, false, 0, plane, disk) * 2.0 * std::f64::consts::PI * h / rings as f64
-        })
-        .sum()
 }
 
 /// Energy conservation, exactly: every photon that hits the ball leaves it, so the

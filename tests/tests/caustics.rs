@@ -114,6 +114,7 @@ fn the_caustic_fills_the_shadow_of_a_glass_ball() {
     let whitted = WhittedIntegrator {
         max_depth: 4,
         background: Vec3::ZERO,
+        photon_map: None,
     };
     let under = |rt: &Runtime, x: f32| {
         let target = Vec3A::new(x, 0.0, 0.0);
@@ -210,5 +211,75 @@ fn the_caustic_moves_and_turns_with_its_object() {
     assert!(
         (rotated - reference).abs().max_element() < 1e-3 * reference.x,
         "{rotated} vs {reference}"
+    );
+}
+
+/// The photon-map reference against the analytic answer: under a glass ball (r = 1,
+/// centre 2 above the floor) lit from above with E = 1, the caustic power on the floor
+/// disk of radius 3 is the analytic Fresnel trace's 2.698 W. The baked volume with the
+/// paper's cosine correction is measured against the same reference on the same floor.
+#[test]
+fn the_photon_map_reference_matches_the_analytic_floor_power() {
+    let ball = shapes::icosphere("ball", 1.0, 5);
+    let mut rt = runtime(4, 4);
+    add_mesh(&mut rt, shapes::floor("floor", 10.0), diffuse(0.8), Transform::IDENTITY);
+    let object = add_mesh(
+        &mut rt,
+        ball.clone(),
+        GLASS,
+        Transform::from_translation(Vec3::new(0.0, 2.0, 0.0)),
+    );
+    let volume = bake(&ball, LightSampleSet::Sphere, 64, 1_000_000);
+    rt.world.entity_mut(object).insert(CausticEmitter::new(volume));
+    add_light(&mut rt, Vec3::Y, 1.0);
+    add_camera(&mut rt, Vec3::new(0.0, 4.0, 5.0), Vec3::Y, 40.0);
+    rt.run_frame();
+    let scene = rt.world.resource::<RenderScene>();
+    let map = engine::render::CausticPhotonMap::build(
+        scene,
+        &engine::render::PhotonMapSettings {
+            photons_per_light: 2_000_000,
+            radius: 0.03,
+            max_bounces: 8,
+        },
+    );
+    let (steps, disk) = (300, 3.0f32);
+    let cell = 2.0 * disk / steps as f32;
+    let (mut reference, mut baked, mut difference, mut caustic_sum) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
+    let peak = map.irradiance(Vec3A::ZERO, Vec3A::Y).x;
+    for i in 0..steps {
+        for j in 0..steps {
+            let p = Vec3A::new(-disk + (i as f32 + 0.5) * cell, 0.0, -disk + (j as f32 + 0.5) * cell);
+            if p.x * p.x + p.z * p.z >= disk * disk {
+                continue;
+            }
+            let e_ref = map.irradiance(p, Vec3A::Y).x;
+            let e_vol: f32 = scene
+                .caustics
+                .iter()
+                .map(|e| e.irradiance(0, p, Vec3A::Y, Vec3::ONE).x)
+                .sum();
+            reference += f64::from(e_ref * cell * cell);
+            baked += f64::from(e_vol * cell * cell);
+            if e_ref > 0.05 * peak {
+                difference += f64::from((e_vol - e_ref).abs());
+                caustic_sum += f64::from(e_ref);
+            }
+        }
+    }
+    let analytic = system_tests::analytic_caustic_power(-2.0, 3.0);
+    let relative_l1 = difference / caustic_sum;
+    println!(
+        "floor caustic power: photon map {reference:.4} W, baked volume {baked:.4} W, analytic {analytic:.4} W; \
+         baked vs photon map relative L1 on the caustic region {relative_l1:.3}"
+    );
+    assert!(
+        (reference / analytic - 1.0).abs() < 0.03,
+        "photon map {reference:.4} W vs analytic {analytic:.4} W"
+    );
+    // Measured 0.067 (64^3 grid, light from above, floor past the focus).
+    assert!(
+        relative_l1 < 0.15,
+        "baked caustic differs from the reference by {relative_l1:.3} (relative L1)"
     );
 }

@@ -55,6 +55,7 @@ fn opaque_sphere_casts_a_shadow() {
     let whitted = WhittedIntegrator {
         max_depth: 4,
         background: Vec3::ZERO,
+        photon_map: None,
     };
     // Grazing rays from the side that reach the floor without touching the ball.
     let look = |target: Vec3A| {

@@ -78,7 +78,7 @@ pub fn bounding_sphere(mesh: &Mesh) -> (Vec3A, f32) {
 }
 
 /// A 32-bit hash of three integers (PCG-style), for deterministic per-photon randomness.
-fn hash(a: u32, b: u32, c: u32) -> u32 {
+pub(crate) fn hash(a: u32, b: u32, c: u32) -> u32 {
     let mut h = a.wrapping_mul(0x9E37_79B9) ^ b.wrapping_mul(0x85EB_CA6B) ^ c.wrapping_mul(0xC2B2_AE35);
     h ^= h >> 16;
     h = h.wrapping_mul(0x7FEB_352D);
@@ -87,12 +87,12 @@ fn hash(a: u32, b: u32, c: u32) -> u32 {
     h ^ (h >> 16)
 }
 
-fn unit_float(h: u32) -> f32 {
+pub(crate) fn unit_float(h: u32) -> f32 {
     (h >> 8) as f32 / (1u32 << 24) as f32
 }
 
 /// Shirley-Chiu concentric map of the unit square onto the unit disk (area preserving).
-fn concentric_disk(u: f32, v: f32) -> (f32, f32) {
+pub(crate) fn concentric_disk(u: f32, v: f32) -> (f32, f32) {
     let (a, b) = (2.0 * u - 1.0, 2.0 * v - 1.0);
     if a == 0.0 && b == 0.0 {
         return (0.0, 0.0);

@@ -5,8 +5,8 @@ use bevy_ecs::prelude::*;
 use glam::Vec3;
 use rayon::prelude::*;
 
-use super::RenderScene;
 use super::integrators::{Integrator, IntegratorKind, NormalsIntegrator, WhittedIntegrator};
+use super::{CausticPhotonMap, RenderScene};
 use crate::scene::{FrameClock, Framebuffer, RenderSettings};
 
 /// Tile edge in pixels: 256 rays that start together and stay coherent in the BVH.
@@ -76,6 +76,16 @@ pub fn trace_frame(
             let integrator = WhittedIntegrator {
                 max_depth: settings.max_depth,
                 background: settings.background,
+                photon_map: None,
+            };
+            render_image(&integrator, &scene, w, h, n)
+        }
+        IntegratorKind::PhotonMap(photon_settings) => {
+            let map = CausticPhotonMap::build(&scene, &photon_settings);
+            let integrator = WhittedIntegrator {
+                max_depth: settings.max_depth,
+                background: settings.background,
+                photon_map: Some(&map),
             };
             render_image(&integrator, &scene, w, h, n)
         }

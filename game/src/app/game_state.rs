@@ -139,8 +139,8 @@ impl GameState {
             GameInput::ToggleNormals => {
                 let mut settings = self.runtime.settings_mut();
                 settings.integrator = match settings.integrator {
-                    IntegratorKind::Whitted => IntegratorKind::Normals,
                     IntegratorKind::Normals => IntegratorKind::Whitted,
+                    _ => IntegratorKind::Normals,
                 };
             }
             GameInput::SelectScene(index) => {

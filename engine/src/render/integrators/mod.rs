@@ -19,11 +19,14 @@ pub trait Integrator: Sync {
 
 /// The integrators a frame can be traced with (run-time switch in
 /// [`RenderSettings`](crate::scene::RenderSettings)).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub enum IntegratorKind {
-    /// Direct light with shadow rays, mirror reflection and Fresnel refraction.
+    /// Direct light with shadow rays, mirror reflection and Fresnel refraction, plus
+    /// the baked caustics.
     #[default]
     Whitted,
+    /// The same, with caustics from a photon map built for the frame (the reference).
+    PhotonMap(crate::render::PhotonMapSettings),
     /// Debug view: the shading normal mapped to colour.
     Normals,
 }

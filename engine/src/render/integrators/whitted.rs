@@ -13,23 +13,27 @@ use glam::{Vec3, Vec3A};
 
 use super::Integrator;
 use crate::optics::{beer_transmittance, fresnel_dielectric, reflect, refract};
-use crate::render::{RenderScene, SurfaceHit};
+use crate::render::{CausticPhotonMap, RenderScene, SurfaceHit};
 use crate::scene::Material;
 
 /// Branches whose weight falls below this are not traced: deterministic pruning of
 /// the Fresnel tree, invisible at 8-bit output.
 const MIN_PATH_WEIGHT: f32 = 1e-3;
 
-/// Direct light plus specular reflection and refraction up to a depth limit.
+/// Direct light plus specular reflection and refraction up to a depth limit, plus the
+/// caustic at diffuse hits: from the baked volumes, or from a photon map (the
+/// reference).
 #[derive(Clone, Copy, Debug)]
-pub struct WhittedIntegrator {
+pub struct WhittedIntegrator<'a> {
     /// Longest chain of specular bounces followed.
     pub max_depth: u32,
     /// Radiance of rays that leave the scene.
     pub background: Vec3,
+    /// Where caustics come from: `None` for the baked volumes of the scene's emitters.
+    pub photon_map: Option<&'a CausticPhotonMap>,
 }
 
-impl WhittedIntegrator {
+impl WhittedIntegrator<'_> {
     fn trace(&self, scene: &RenderScene, origin: Vec3A, direction: Vec3A, depth: u32, weight: f32) -> Vec3 {
         let Some(hit) = scene.intersect(origin, direction, f32::INFINITY) else {
             return self.background;
@@ -44,8 +48,11 @@ impl WhittedIntegrator {
         };
         match scene.material(&hit) {
             Material::Diffuse { albedo } => {
-                let irradiance =
-                    direct_irradiance(scene, &hit, geometric, shading) + caustic_irradiance(scene, &hit, shading);
+                let caustic = match self.photon_map {
+                    Some(map) => map.irradiance(hit.position, shading),
+                    None => caustic_irradiance(scene, &hit, shading),
+                };
+                let irradiance = direct_irradiance(scene, &hit, geometric, shading) + caustic;
                 albedo * FRAC_1_PI * irradiance
             }
             Material::Metal { reflectance } => {
@@ -129,7 +136,7 @@ fn caustic_irradiance(scene: &RenderScene, hit: &SurfaceHit, shading: Vec3A) -> 
         .sum()
 }
 
-impl Integrator for WhittedIntegrator {
+impl Integrator for WhittedIntegrator<'_> {
     fn radiance(&self, scene: &RenderScene, origin: Vec3A, direction: Vec3A) -> Vec3 {
         self.trace(scene, origin, direction, 0, 1.0)
     }
