@@ -30,6 +30,9 @@ pub enum Command {
     /// Bake (or load from the cache) the caustic volume of every glass and metal
     /// object of a scene, with a progress bar, and print what it cost.
     Bake(BakeArgs),
+    /// Compare two linear HDR images (PFM): RMSE, relative mean absolute error and PSNR,
+    /// over the whole image and over the caustic region.
+    Compare(CompareArgs),
     /// Measure performance.
     #[command(subcommand)]
     Bench(BenchCommand),
@@ -51,6 +54,22 @@ pub enum BenchCommand {
     Rays(BenchArgs),
     /// Whole-frame time of the real schedule (median of several runs).
     Frame(BenchArgs),
+}
+
+/// Options of `compare`.
+#[derive(Args, Debug)]
+pub struct CompareArgs {
+    /// The image to judge (.pfm).
+    pub test: PathBuf,
+    /// The reference (.pfm), e.g. `render --integrator photonmap --hdr ref.pfm`.
+    pub reference: PathBuf,
+    /// The reference rendered with `--caustics off` (.pfm): the caustic region is where
+    /// the reference exceeds it by more than --threshold.
+    #[arg(long)]
+    pub mask: Option<PathBuf>,
+    /// Radiance (W/m^2/sr, channel mean) above which a pixel counts as caustic.
+    #[arg(long, default_value_t = 0.01)]
+    pub threshold: f32,
 }
 
 /// Options shared by the benchmarks.

@@ -11,7 +11,7 @@ use engine::render::film::{write_hdr, write_png};
 use glam::Vec3A;
 use rayon::prelude::*;
 
-use crate::cli::{BenchArgs, IntegratorArg, InterpolationArg, OutsideArg, RenderArgs, Switch};
+use crate::cli::{BenchArgs, CompareArgs, IntegratorArg, InterpolationArg, OutsideArg, RenderArgs, Switch};
 use crate::overrides::{set_camera, set_light};
 
 /// Imports `path` into a fresh runtime with `settings` and, when `caustics` is on,
@@ -314,6 +314,70 @@ pub fn bench_frame(args: &BenchArgs) -> Result<()> {
             frame * 1e3,
             1.0 / frame
         );
+    }
+    Ok(())
+}
+
+/// Image error metrics over a set of pixels.
+struct ErrorMetrics {
+    rmse: f64,
+    relative_mae: f64,
+    psnr: f64,
+    pixels: usize,
+}
+
+fn metrics(test: &[glam::Vec3], reference: &[glam::Vec3], include: impl Fn(usize) -> bool) -> ErrorMetrics {
+    let (mut squared, mut absolute, mut magnitude, mut peak, mut pixels) = (0.0f64, 0.0f64, 0.0f64, 0.0f64, 0);
+    for (_, (a, b)) in test.iter().zip(reference).enumerate().filter(|(i, _)| include(*i)) {
+        for (x, y) in a.to_array().into_iter().zip(b.to_array()) {
+            let d = f64::from(x - y);
+            squared += d * d;
+            absolute += d.abs();
+            magnitude += f64::from(y.abs());
+            peak = peak.max(f64::from(y.abs()));
+        }
+        pixels += 1;
+    }
+    let rmse = (squared / (3 * pixels.max(1)) as f64).sqrt();
+    ErrorMetrics {
+        rmse,
+        relative_mae: absolute / magnitude.max(1e-30),
+        psnr: 20.0 * (peak.max(1e-30) / rmse.max(1e-30)).log10(),
+        pixels,
+    }
+}
+
+/// `game compare`: error of one linear image against a reference.
+pub fn compare(args: &CompareArgs) -> Result<()> {
+    use engine::render::film::read_pfm;
+    let test = read_pfm(&args.test)?;
+    let reference = read_pfm(&args.reference)?;
+    anyhow::ensure!(
+        (test.width, test.height) == (reference.width, reference.height),
+        "{} is {}x{} but {} is {}x{}",
+        args.test.display(),
+        test.width,
+        test.height,
+        args.reference.display(),
+        reference.width,
+        reference.height
+    );
+    let print = |name: &str, m: &ErrorMetrics| {
+        println!(
+            "{name}: {} pixels, RMSE {:.5}, relative MAE {:.4}, PSNR {:.2} dB",
+            m.pixels, m.rmse, m.relative_mae, m.psnr
+        );
+    };
+    print("whole image", &metrics(&test.pixels, &reference.pixels, |_| true));
+    if let Some(mask) = &args.mask {
+        let base = read_pfm(mask)?;
+        anyhow::ensure!(
+            base.pixels.len() == reference.pixels.len(),
+            "{} has another size than the reference",
+            mask.display()
+        );
+        let caustic = |i: usize| (reference.pixels[i] - base.pixels[i]).element_sum() / 3.0 > args.threshold;
+        print("caustic region", &metrics(&test.pixels, &reference.pixels, caustic));
     }
     Ok(())
 }

@@ -25,6 +25,7 @@ fn main() -> ExitCode {
         Command::Render(args) => commands::render(&args),
         Command::Inspect { scene } => commands::inspect(&scene),
         Command::Bake(args) => bake::bake(&args),
+        Command::Compare(args) => commands::compare(&args),
         Command::Bench(BenchCommand::Rays(args)) => commands::bench_rays(&args),
         Command::Bench(BenchCommand::Frame(args)) => commands::bench_frame(&args),
         Command::MakeAssets { out_dir, bunny_obj } => {

@@ -104,6 +104,15 @@ fn render_writes_png_pfm_and_exr() {
     }
     let png = std::fs::read(out("img.png")).expect("png written");
     assert_eq!(&png[1..4], b"PNG");
+    let pfm_path = out("img.pfm").to_string_lossy().into_owned();
+    let same = game(&["compare", &pfm_path, &pfm_path, "--mask", &pfm_path]);
+    assert!(same.status.success(), "compare failed: {}", text(&same.stderr));
+    assert!(
+        text(&same.stdout).contains("whole image: 1200 pixels, RMSE 0.00000"),
+        "{}",
+        text(&same.stdout)
+    );
+    assert_clean_failure(&game(&["compare", "no/such.pfm", &pfm_path]), "no/such.pfm");
     let pfm = std::fs::read(out("img.pfm")).expect("pfm written");
     let header = b"PF\n40 30\n-1.0\n";
     assert_eq!(&pfm[..header.len()], header);

@@ -100,6 +100,67 @@ pub fn write_pfm(path: &Path, image: &Framebuffer) -> Result<(), FilmError> {
     out.flush().map_err(io_error(path))
 }
 
+/// Reads a colour PFM (either byte order) written by any tool; rows are returned top
+/// to bottom like the framebuffer.
+pub fn read_pfm(path: &Path) -> Result<Framebuffer, FilmError> {
+    let bytes = std::fs::read(path).map_err(io_error(path))?;
+    let malformed = |message: &str| FilmError::Encode {
+        path: path.to_owned(),
+        message: format!("not a colour PFM: {message}"),
+    };
+    // Three whitespace-separated header tokens, then one whitespace byte, then data.
+    let mut tokens = Vec::new();
+    let mut at = 0;
+    while tokens.len() < 4 && at < bytes.len().min(256) {
+        while at < bytes.len() && bytes[at].is_ascii_whitespace() {
+            at += 1;
+        }
+        let start = at;
+        while at < bytes.len() && !bytes[at].is_ascii_whitespace() {
+            at += 1;
+        }
+        tokens.push(String::from_utf8_lossy(&bytes[start..at]).into_owned());
+    }
+    let [kind, width, height, scale] = &tokens[..] else {
+        return Err(malformed("truncated header"));
+    };
+    if kind != "PF" {
+        return Err(malformed("expected PF (colour)"));
+    }
+    let parse = |t: &str| t.parse::<u32>().ok().filter(|v| (1..=65_536).contains(v));
+    let (Some(width), Some(height)) = (parse(width), parse(height)) else {
+        return Err(malformed("bad size"));
+    };
+    let scale: f32 = scale.parse().map_err(|_| malformed("bad scale"))?;
+    let data = &bytes[(at + 1).min(bytes.len())..];
+    let count = width as usize * height as usize * 3;
+    if data.len() < count * 4 {
+        return Err(malformed("data shorter than the size says"));
+    }
+    let floats: Vec<f32> = data[..count * 4]
+        .chunks_exact(4)
+        .map(|c| {
+            let b = [c[0], c[1], c[2], c[3]];
+            if scale < 0.0 {
+                f32::from_le_bytes(b)
+            } else {
+                f32::from_be_bytes(b)
+            }
+        })
+        .collect();
+    let mut pixels = Vec::with_capacity(count / 3);
+    for row in (0..height as usize).rev() {
+        let line = &floats[row * width as usize * 3..(row + 1) * width as usize * 3];
+        pixels.extend(line.chunks_exact(3).map(|c| Vec3::new(c[0], c[1], c[2])));
+    }
+    Ok(Framebuffer {
+        width,
+        height,
+        pixels,
+        frame: 0,
+    })
+}
+
 /// Writes linear radiance as an OpenEXR file (32-bit float RGB).
 pub fn write_exr(path: &Path, image: &Framebuffer) -> Result<(), FilmError> {
     let width = image.width as usize;
@@ -148,6 +209,26 @@ mod tests {
         assert_eq!(&bytes[..header.len()], header);
         let first = f32::from_le_bytes(bytes[header.len()..header.len() + 4].try_into().expect("4 bytes"));
         assert_eq!(first, 2.0, "first stored row must be the bottom row");
+        std::fs::remove_dir_all(&dir).ok();
+    }
+
+    #[test]
+    fn pfm_round_trips_and_refuses_garbage() {
+        let image = Framebuffer {
+            width: 3,
+            height: 2,
+            pixels: (0..6).map(|i| Vec3::new(i as f32, 0.5, -1.0)).collect(),
+            frame: 0,
+        };
+        let dir = std::env::temp_dir().join(format!("film-pfm-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).expect("temp dir");
+        let path = dir.join("b.pfm");
+        write_pfm(&path, &image).expect("write");
+        assert_eq!(read_pfm(&path).expect("read").pixels, image.pixels);
+        std::fs::write(&path, b"PF\n3 2\n-1.0\n\x00\x01").expect("write short");
+        assert!(read_pfm(&path).is_err(), "short data must be refused");
+        std::fs::write(&path, b"P6\n3 2\n255\n").expect("write ppm");
+        assert!(read_pfm(&path).is_err(), "not a PFM");
         std::fs::remove_dir_all(&dir).ok();
     }
 
