@@ -46,6 +46,32 @@ pub fn fresnel_dielectric(cos_i: f32, eta: f32) -> f32 {
     0.5 * (r_s * r_s + r_p * r_p)
 }
 
+/// Whether a ray travelling along `direction` hits the front (outward) side of a surface,
+/// and its geometric and shading normals turned toward the side the ray comes from.
+#[inline]
+pub fn orient_normals(direction: Vec3A, geometric: Vec3A, shading: Vec3A) -> (bool, Vec3A, Vec3A) {
+    let front = direction.dot(geometric) < 0.0;
+    if front {
+        (true, geometric, shading)
+    } else {
+        (false, -geometric, -shading)
+    }
+}
+
+/// One stochastic scattering event at a dielectric interface: refraction with
+/// probability `1 - F`, chosen when `u >= F` for `u` in [0, 1), else mirror reflection
+/// (always on total internal reflection). `normal` faces the incident side and `eta` is
+/// n_incident / n_transmitted. Returns the new unit direction and whether it reflected.
+/// `u = 1` always refracts where refraction exists.
+#[inline]
+pub fn scatter_dielectric(direction: Vec3A, normal: Vec3A, eta: f32, u: f32) -> (Vec3A, bool) {
+    let fresnel = fresnel_dielectric((-direction).dot(normal), eta);
+    match refract(direction, normal, eta).filter(|_| u >= fresnel) {
+        Some(refracted) => (refracted.normalize(), false),
+        None => (reflect(direction, normal), true),
+    }
+}
+
 /// Beer-Lambert transmittance over `distance` (m) through a medium with absorption
 /// coefficient `absorption` (1/m per channel).
 #[inline]

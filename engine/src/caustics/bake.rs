@@ -23,7 +23,7 @@ use super::layout::{ShellLayout, VolumeLayout};
 use super::settings::{BakeSettings, DepositQuantity, LayoutSettings, SettingsError};
 use super::volume::{CausticVolume, LayoutDescription, VolumeError, VolumeHeader};
 use crate::geometry::Mesh;
-use crate::optics::{beer_transmittance, fresnel_dielectric, reflect, refract};
+use crate::optics::{beer_transmittance, orient_normals, reflect, scatter_dielectric};
 use crate::render::{MeshBvh, traversal_ray};
 use crate::scene::Material;
 
@@ -158,12 +158,7 @@ impl PhotonSource<'_> {
                 return;
             }
             let (geometric, shading) = self.bvh.normals(&hit);
-            let front = direction.dot(geometric) < 0.0;
-            let (geometric, normal) = if front {
-                (geometric, shading)
-            } else {
-                (-geometric, -shading)
-            };
+            let (front, geometric, normal) = orient_normals(direction, geometric, shading);
             match self.material {
                 Material::Diffuse { .. } => return,
                 Material::Metal { reflectance } => {
@@ -176,18 +171,14 @@ impl PhotonSource<'_> {
                         power *= beer_transmittance(absorption, hit.t);
                     }
                     let eta = if front { 1.0 / ior } else { ior };
-                    let fresnel = fresnel_dielectric((-direction).dot(normal), eta);
                     let roulette = unit_float(hash(seed.0, seed.1, bounce));
-                    match refract(direction, normal, eta).filter(|_| roulette >= fresnel) {
-                        Some(refracted) => {
-                            direction = refracted.normalize();
-                            origin = position - geometric * eps;
-                        }
-                        None => {
-                            direction = reflect(direction, normal);
-                            origin = position + geometric * eps;
-                        }
-                    }
+                    let (scattered, reflected) = scatter_dielectric(direction, normal, eta, roulette);
+                    direction = scattered;
+                    origin = if reflected {
+                        position + geometric * eps
+                    } else {
+                        position - geometric * eps
+                    };
                 }
             }
             bounced = true;

@@ -15,7 +15,7 @@ use rayon::prelude::*;
 
 use super::RenderScene;
 use crate::caustics::{concentric_disk, hash, unit_float};
-use crate::optics::{beer_transmittance, fresnel_dielectric, reflect, refract};
+use crate::optics::{beer_transmittance, orient_normals, reflect, scatter_dielectric};
 use crate::scene::Material;
 
 /// Photons per parallel work item.
@@ -174,12 +174,7 @@ fn trace_photon(
     let eps = scene.ray_epsilon;
     for bounce in 0..=max_bounces {
         let hit = scene.intersect(origin, direction, f32::INFINITY)?;
-        let front = direction.dot(hit.geometric_normal) < 0.0;
-        let (geometric, normal) = if front {
-            (hit.geometric_normal, hit.shading_normal)
-        } else {
-            (-hit.geometric_normal, -hit.shading_normal)
-        };
+        let (front, geometric, normal) = orient_normals(direction, hit.geometric_normal, hit.shading_normal);
         match scene.material(&hit) {
             Material::Diffuse { .. } => {
                 return (bounce > 0).then_some(StoredPhoton {
@@ -198,18 +193,14 @@ fn trace_photon(
                     power *= beer_transmittance(absorption, hit.t);
                 }
                 let eta = if front { 1.0 / ior } else { ior };
-                let fresnel = fresnel_dielectric((-direction).dot(normal), eta);
                 let roulette = unit_float(hash(seed, bounce, 0x5bd1_e995));
-                match refract(direction, normal, eta).filter(|_| roulette >= fresnel) {
-                    Some(refracted) => {
-                        direction = refracted.normalize();
-                        origin = hit.position - geometric * eps;
-                    }
-                    None => {
-                        direction = reflect(direction, normal);
-                        origin = hit.position + geometric * eps;
-                    }
-                }
+                let (scattered, reflected) = scatter_dielectric(direction, normal, eta, roulette);
+                direction = scattered;
+                origin = if reflected {
+                    hit.position + geometric * eps
+                } else {
+                    hit.position - geometric * eps
+                };
             }
         }
     }

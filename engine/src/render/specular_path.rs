@@ -9,7 +9,7 @@
 use glam::Vec3A;
 
 use super::RenderScene;
-use crate::optics::{reflect, refract};
+use crate::optics::{orient_normals, reflect, scatter_dielectric};
 use crate::scene::Material;
 
 /// One event of a specular path.
@@ -40,13 +40,7 @@ pub fn follow_specular_path(
             break;
         };
         let material = scene.material(&hit);
-        let front = direction.dot(hit.geometric_normal) < 0.0;
-        let normal = if front { hit.shading_normal } else { -hit.shading_normal };
-        let geometric = if front {
-            hit.geometric_normal
-        } else {
-            -hit.geometric_normal
-        };
+        let (front, geometric, normal) = orient_normals(direction, hit.geometric_normal, hit.shading_normal);
         let (outgoing, reflected) = match material {
             Material::Diffuse { .. } => {
                 path.push(PathVertex {
@@ -59,11 +53,8 @@ pub fn follow_specular_path(
             }
             Material::Metal { .. } => (reflect(direction, normal), true),
             Material::Dielectric { ior, .. } => {
-                let eta = if front { 1.0 / ior } else { ior };
-                match refract(direction, normal, eta) {
-                    Some(refracted) => (refracted.normalize(), false),
-                    None => (reflect(direction, normal), true),
-                }
+                // u = 1: refract wherever refraction exists, reflect only on TIR.
+                scatter_dielectric(direction, normal, if front { 1.0 / ior } else { ior }, 1.0)
             }
         };
         path.push(PathVertex {

@@ -12,7 +12,7 @@ use std::f32::consts::FRAC_1_PI;
 use glam::{Vec3, Vec3A};
 
 use super::Integrator;
-use crate::optics::{beer_transmittance, fresnel_dielectric, reflect, refract};
+use crate::optics::{beer_transmittance, fresnel_dielectric, orient_normals, reflect, refract};
 use crate::render::{CausticPhotonMap, RenderScene, SurfaceHit};
 use crate::scene::Material;
 
@@ -40,12 +40,7 @@ impl WhittedIntegrator<'_> {
         };
         let eps = scene.ray_epsilon;
         // Normals facing the side the ray arrives from.
-        let front = direction.dot(hit.geometric_normal) < 0.0;
-        let (geometric, shading) = if front {
-            (hit.geometric_normal, hit.shading_normal)
-        } else {
-            (-hit.geometric_normal, -hit.shading_normal)
-        };
+        let (front, geometric, shading) = orient_normals(direction, hit.geometric_normal, hit.shading_normal);
         match scene.material(&hit) {
             Material::Diffuse { albedo } => {
                 let caustic = match self.photon_map {
