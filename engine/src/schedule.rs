@@ -11,7 +11,7 @@ use bevy_ecs::schedule::SingleThreadedExecutor;
 
 use crate::caustics::select_light_samples;
 use crate::render::{trace_frame, update_acceleration};
-use crate::scene::{advance_clock, apply_motion, propagate_transforms};
+use crate::scene::{advance_clock, apply_keyframes, apply_motion, propagate_transforms};
 
 /// The stages of a frame, run in declaration order.
 #[derive(SystemSet, Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -44,7 +44,9 @@ pub fn frame_schedule() -> Schedule {
             .chain(),
     );
     schedule.add_systems((
-        (advance_clock, apply_motion).chain().in_set(FrameSystems::Motion),
+        (advance_clock, apply_motion, apply_keyframes)
+            .chain()
+            .in_set(FrameSystems::Motion),
         propagate_transforms.in_set(FrameSystems::TransformPropagation),
         update_acceleration.in_set(FrameSystems::AccelerationUpdate),
         select_light_samples.in_set(FrameSystems::SelectLightSamples),

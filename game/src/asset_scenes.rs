@@ -1,7 +1,8 @@
 //! The paper's scenes as glTF, generated (never hand-edited) by `game make-assets`:
 //! a glass sphere, a glass cube, a glass triangular prism, a polished metal ring and
 //! the Stanford bunny in glass (Loop-subdivided twice to 58,784 triangles), each on a
-//! checkered diffuse floor with a camera and a directional light. Objects float 1 cm
+//! checkered diffuse floor with a camera and a directional light; and a glass ball over
+//! a fractal terrain. Objects float 1 cm
 //! above the floor: a face lying exactly in the floor plane would z-fight with it.
 
 use std::f32::consts::PI;
@@ -9,8 +10,8 @@ use std::path::Path;
 
 use anyhow::{Context, Result};
 use engine::export::{ExportObject, ExportScene, write_glb};
-use engine::geometry::{Mesh, loop_subdivide, parse_obj, shapes};
-use engine::scene::{DirectionalLight, Material, Transform};
+use engine::geometry::{Mesh, TerrainSettings, heightfield, loop_subdivide, parse_obj, shapes, terrain_height};
+use engine::scene::{DirectionalLight, KeyframeAnimation, KeyframeInterpolation, KeyframeTrack, Material, Transform};
 use glam::{Quat, Vec3};
 
 /// Clear glass, index 1.5.
@@ -33,6 +34,7 @@ fn staged(object: ExportObject, eye: Vec3, target: Vec3, to_light: Vec3) -> Expo
             albedo: Vec3::splat(FLOOR_ALBEDOS[parity as usize]),
         },
         transform: Transform::IDENTITY,
+        animation: None,
     };
     let object = ExportObject {
         transform: Transform {
@@ -60,6 +62,7 @@ fn object(name: &str, mesh: Mesh, material: Material, transform: Transform) -> E
         mesh,
         material,
         transform,
+        animation: None,
     }
 }
 
@@ -160,7 +163,75 @@ pub fn asset_scenes(bunny_source: &Path) -> Result<Vec<(&'static str, ExportScen
                 sun,
             ),
         ),
+        ("terrain", terrain(sun)),
     ])
+}
+
+/// Height of the terrain ball's centre over the ground below it (m).
+const BALL_HOVER: f32 = 1.25;
+
+/// A loop of `keys` positions on a circle (centre `centre`, radius `radius`, in XZ)
+/// hovering over the terrain, one full turn in `seconds` (a glTF animation).
+fn hover_path(settings: &TerrainSettings, centre: Vec3, radius: f32, keys: u32, seconds: f32) -> KeyframeAnimation {
+    let (times, positions): (Vec<f32>, Vec<Vec3>) = (0..=keys)
+        .map(|k| {
+            let angle = 2.0 * PI * k as f32 / keys as f32;
+            let (x, z) = (centre.x + radius * angle.cos(), centre.z + radius * angle.sin());
+            (
+                seconds * k as f32 / keys as f32,
+                Vec3::new(x, terrain_height(settings, x, z) + BALL_HOVER, z),
+            )
+        })
+        .unzip();
+    KeyframeAnimation {
+        translation: Some(
+            KeyframeTrack::new(times, positions, KeyframeInterpolation::Linear).expect("increasing key times"),
+        ),
+        rotation: None,
+        scale: None,
+        duration: seconds,
+    }
+}
+
+/// A fractal heightfield of 115,200 triangles (the paper's figure 9 receiver) with a
+/// glass ball hovering over it on a 20 s loop: its focus crosses slopes and valleys.
+fn terrain(sun: Vec3) -> ExportScene {
+    let settings = TerrainSettings::default();
+    let ball_radius = 0.7;
+    let path = hover_path(&settings, Vec3::new(0.0, 0.0, 0.2), 1.3, 40, 20.0);
+    let ball_centre = path.translation.as_ref().map_or(Vec3::ZERO, |t| t.values()[0]);
+    ExportScene {
+        objects: vec![
+            object(
+                "Terrain",
+                heightfield("Terrain", &settings),
+                Material::Diffuse {
+                    albedo: Vec3::new(0.78, 0.7, 0.55),
+                },
+                Transform::IDENTITY,
+            ),
+            ExportObject {
+                animation: Some(path),
+                ..object(
+                    "Glass ball",
+                    shapes::icosphere("Glass ball", ball_radius, 5),
+                    GLASS,
+                    Transform::from_translation(ball_centre),
+                )
+            },
+        ],
+        camera: Some((
+            Transform::looking_at(Vec3::new(0.0, 4.0, 6.5), Vec3::new(0.3, 0.0, 0.0), Vec3::Y),
+            40f32.to_radians(),
+        )),
+        lights: vec![(
+            Transform::looking_at(sun.normalize(), Vec3::ZERO, Vec3::Y),
+            DirectionalLight {
+                irradiance: SUN_IRRADIANCE,
+                color: Vec3::ONE,
+            },
+        )],
+    }
 }
 
 /// Writes every asset scene into `out_dir` as `NAME.glb`; returns the paths written.

@@ -9,9 +9,45 @@ use engine::export::{ExportObject, ExportScene};
 use engine::geometry::shapes;
 use engine::import::{ImportError, ObjectKind, import_gltf, import_gltf_slice};
 use engine::prelude::*;
+use engine::scene::{KeyframeInterpolation, KeyframeTrack};
 use glam::{Quat, Vec3};
 use serde_json::{Value, json};
 use system_tests::{runtime, write_temp_glb};
+
+/// The mirror's keyframed motion: a linear path and a spline turn, over 2 s.
+fn mirror_motion() -> KeyframeAnimation {
+    KeyframeAnimation {
+        translation: Some(
+            KeyframeTrack::new(
+                vec![0.0, 1.0, 2.0],
+                vec![
+                    Vec3::new(-2.0, 0.5, 0.0),
+                    Vec3::new(0.0, 1.5, 0.0),
+                    Vec3::new(-2.0, 0.5, 0.0),
+                ],
+                KeyframeInterpolation::Linear,
+            )
+            .expect("valid track"),
+        ),
+        rotation: Some(
+            KeyframeTrack::new(
+                vec![0.0, 2.0],
+                vec![
+                    Quat::from_xyzw(0.0, 0.0, 0.0, 0.0),
+                    Quat::IDENTITY,
+                    Quat::from_xyzw(0.0, 0.0, 0.0, 0.0),
+                    Quat::from_xyzw(0.0, 0.0, 0.0, 0.0),
+                    Quat::from_rotation_y(1.0),
+                    Quat::from_xyzw(0.0, 0.0, 0.0, 0.0),
+                ],
+                KeyframeInterpolation::CubicSpline,
+            )
+            .expect("valid track"),
+        ),
+        scale: None,
+        duration: 2.0,
+    }
+}
 
 fn round_trip_scene() -> ExportScene {
     let glass = ExportObject {
@@ -26,6 +62,7 @@ fn round_trip_scene() -> ExportScene {
             rotation: Quat::from_rotation_y(0.7),
             scale: Vec3::splat(2.0),
         },
+        animation: None,
     };
     let mirror = ExportObject {
         name: "Mirror".into(),
@@ -34,6 +71,7 @@ fn round_trip_scene() -> ExportScene {
             reflectance: Vec3::new(0.9, 0.8, 0.7),
         },
         transform: Transform::from_translation(Vec3::new(-2.0, 0.5, 0.0)),
+        animation: Some(mirror_motion()),
     };
     ExportScene {
         objects: vec![glass, mirror],
@@ -139,6 +177,95 @@ fn generated_glb_imports_to_the_expected_entities_and_values() {
         (placed - Vec3::new(1.0, 2.0, -3.0)).length() < 1e-5,
         "lens instance at {placed}"
     );
+}
+
+/// The glTF animation plays: the imported mirror follows its keyframes through the real
+/// schedule (0.5 s: halfway along the first linear segment; 2.5 s: looped to 0.5 s).
+#[test]
+fn keyframed_motion_round_trips_and_plays() {
+    let (_dir, path) = write_temp_glb(&round_trip_scene());
+    let description = import_gltf(&path).expect("imports");
+    let animated: Vec<_> = description
+        .objects
+        .iter()
+        .filter_map(|o| o.animation.as_ref())
+        .collect();
+    assert_eq!(animated.len(), 1, "only the mirror moves");
+    assert_eq!(animated[0], &mirror_motion());
+    let mut rt = runtime(8, 8);
+    rt.world.resource_mut::<FrameClock>().step_seconds = 0.5;
+    let spawned = rt.spawn(&description);
+    let mirror = description
+        .objects
+        .iter()
+        .position(|o| o.animation.is_some())
+        .map(|i| spawned.entities[i])
+        .expect("mirror entity");
+    let expected = Vec3::new(-1.0, 1.0, 0.0);
+    for frame in 1..=5 {
+        rt.run_frame();
+        let at = Vec3::from(rt.world.get::<GlobalTransform>(mirror).expect("placed").0.translation);
+        if frame == 1 || frame == 5 {
+            assert!((at - expected).length() < 1e-5, "frame {frame}: {at}");
+        }
+    }
+}
+
+/// A POSITION index past the accessor list (which made gltf-json 1.4.1 panic in its
+/// validation; found by the property tests) is an error naming the primitive.
+#[test]
+fn position_accessor_out_of_range_is_an_error_not_a_panic() {
+    let mut document = triangle_document([0, 1, 2]);
+    document["meshes"][0]["primitives"][0]["attributes"]["POSITION"] = json!(7);
+    let message = import_json(&document, None)
+        .expect_err("bad POSITION index")
+        .to_string();
+    assert!(message.contains("POSITION refers to accessor 7"), "{message}");
+}
+
+/// Broken animation data is an error naming the animation and the channel.
+#[test]
+fn bad_keyframes_name_the_channel() {
+    let mut document = triangle_document([0, 1, 2]);
+    // Times 1, 0 (decreasing) as a second buffer; values reuse the vertex positions.
+    let times: Vec<u8> = [1.0f32, 0.0].iter().flat_map(|t| t.to_le_bytes()).collect();
+    document["buffers"].as_array_mut().expect("buffers").push(json!({
+        "byteLength": 8,
+        "uri": format!("data:application/octet-stream;base64,{}", base64::engine::general_purpose::STANDARD.encode(&times)),
+    }));
+    document["bufferViews"]
+        .as_array_mut()
+        .expect("views")
+        .push(json!({"buffer": 1, "byteOffset": 0, "byteLength": 8}));
+    document["accessors"].as_array_mut().expect("accessors").extend([
+        json!({"bufferView": 2, "componentType": 5126, "count": 2, "type": "SCALAR", "min": [0.0], "max": [1.0]}),
+        json!({"bufferView": 0, "componentType": 5126, "count": 2, "type": "VEC3"}),
+    ]);
+    document["animations"] = json!([{"samplers": [{"input": 2, "output": 3}], "channels": [{"sampler": 0, "target": {"node": 0, "path": "translation"}}]}]);
+    let error = import_json(&document, None).expect_err("decreasing key times");
+    let message = error.to_string();
+    assert!(
+        message.contains("animation 0 channel 0") && message.contains("increase"),
+        "{message}"
+    );
+    // Rotation values that are not VEC4 floats.
+    document["animations"][0]["channels"][0]["target"]["path"] = json!("rotation");
+    let message = import_json(&document, None).expect_err("VEC3 rotations").to_string();
+    assert!(
+        message.contains("animation 0 channel 0") && message.contains("Vec4"),
+        "{message}"
+    );
+    // An unknown path (the gltf crate's validation lets it through and its getter
+    // panics; found by fuzzing) and an unknown interpolation.
+    document["animations"][0]["channels"][0]["target"]["path"] = json!("translatiom");
+    let message = import_json(&document, None).expect_err("unknown path").to_string();
+    assert!(message.contains("unknown target path"), "{message}");
+    document["animations"][0]["channels"][0]["target"]["path"] = json!("translation");
+    document["animations"][0]["samplers"][0]["interpolation"] = json!("SPLINE");
+    let message = import_json(&document, None)
+        .expect_err("unknown interpolation")
+        .to_string();
+    assert!(message.contains("interpolation"), "{message}");
 }
 
 /// A one-triangle document with its buffer as a data URI; tests break parts of it.

@@ -1,5 +1,5 @@
-//! A `.glb` writer for meshes with our materials, one perspective camera and
-//! directional lights (`KHR_lights_punctual`), with glass as
+//! A `.glb` writer for meshes with our materials and keyframed motion (one glTF
+//! animation), one perspective camera and directional lights (`KHR_lights_punctual`), with glass as
 //! `KHR_materials_transmission` + `KHR_materials_ior` + `KHR_materials_volume`.
 
 use glam::Vec3;
@@ -7,7 +7,7 @@ use gltf::json::Value;
 use serde_json::json;
 
 use crate::geometry::Mesh;
-use crate::scene::{DirectionalLight, Material, Transform};
+use crate::scene::{DirectionalLight, KeyframeAnimation, KeyframeInterpolation, Material, Transform};
 
 /// A mesh placed in the exported scene.
 #[derive(Clone, Debug)]
@@ -20,6 +20,8 @@ pub struct ExportObject {
     pub material: Material,
     /// Its placement.
     pub transform: Transform,
+    /// Keyframed motion, written as channels of the file's one animation.
+    pub animation: Option<KeyframeAnimation>,
 }
 
 /// A scene to write.
@@ -82,10 +84,15 @@ pub fn write_glb(scene: &ExportScene) -> Vec<u8> {
         while !bin.len().is_multiple_of(4) {
             bin.push(0);
         }
-        views.push(json!({"buffer": 0, "byteOffset": offset, "byteLength": bytes.len(), "target": target}));
+        let mut view = json!({"buffer": 0, "byteOffset": offset, "byteLength": bytes.len()});
+        if target != 0 {
+            view["target"] = json!(target);
+        }
+        views.push(view);
         views.len() - 1
     };
     let (mut meshes, mut materials, mut nodes) = (Vec::new(), Vec::new(), Vec::new());
+    let (mut samplers, mut channels) = (Vec::new(), Vec::new());
     for object in &scene.objects {
         let mesh = &object.mesh;
         let floats = |v: &[Vec3]| {
@@ -113,6 +120,54 @@ pub fn write_glb(scene: &ExportScene) -> Vec<u8> {
         node["name"] = json!(object.name);
         node["mesh"] = json!(meshes.len() - 1);
         nodes.push(node);
+        let Some(animation) = &object.animation else {
+            continue;
+        };
+        let node = nodes.len() - 1;
+        let tracks: [(&str, Option<(&[f32], Vec<f32>, KeyframeInterpolation, &str)>); 3] = [
+            (
+                "translation",
+                animation.translation.as_ref().map(|t| {
+                    let values = t.values().iter().flat_map(|v| v.to_array()).collect();
+                    (t.times(), values, t.interpolation(), "VEC3")
+                }),
+            ),
+            (
+                "rotation",
+                animation.rotation.as_ref().map(|t| {
+                    let values = t.values().iter().flat_map(|v| v.to_array()).collect();
+                    (t.times(), values, t.interpolation(), "VEC4")
+                }),
+            ),
+            (
+                "scale",
+                animation.scale.as_ref().map(|t| {
+                    let values = t.values().iter().flat_map(|v| v.to_array()).collect();
+                    (t.times(), values, t.interpolation(), "VEC3")
+                }),
+            ),
+        ];
+        for (path, track) in tracks {
+            let Some((times, values, interpolation, kind)) = track else {
+                continue;
+            };
+            let bytes = |v: &[f32]| v.iter().flat_map(|x| x.to_le_bytes()).collect::<Vec<u8>>();
+            let time_view = push_view(&mut bin, &bytes(times), 0);
+            let value_view = push_view(&mut bin, &bytes(&values), 0);
+            let (first, last) = (times[0], times[times.len() - 1]);
+            accessors.push(json!({"bufferView": time_view, "componentType": 5126, "count": times.len(), "type": "SCALAR", "min": [first], "max": [last]}));
+            let per_value = if kind == "VEC4" { 4 } else { 3 };
+            accessors.push(json!({"bufferView": value_view, "componentType": 5126, "count": values.len() / per_value, "type": kind}));
+            let interpolation = match interpolation {
+                KeyframeInterpolation::Step => "STEP",
+                KeyframeInterpolation::Linear => "LINEAR",
+                KeyframeInterpolation::CubicSpline => "CUBICSPLINE",
+            };
+            samplers.push(
+                json!({"input": accessors.len() - 2, "output": accessors.len() - 1, "interpolation": interpolation}),
+            );
+            channels.push(json!({"sampler": samplers.len() - 1, "target": {"node": node, "path": path}}));
+        }
     }
     let mut root = json!({
         "asset": {"version": "2.0", "generator": "caustics engine asset writer"},
@@ -138,6 +193,9 @@ pub fn write_glb(scene: &ExportScene) -> Vec<u8> {
             node["extensions"] = json!({"KHR_lights_punctual": {"light": i}});
             nodes.push(node);
         }
+    }
+    if !channels.is_empty() {
+        root["animations"] = json!([{"name": "Motion", "samplers": samplers, "channels": channels}]);
     }
     root["scene"] = json!(0);
     root["scenes"] = json!([{"nodes": (0..nodes.len()).collect::<Vec<_>>()}]);

@@ -1,10 +1,12 @@
-//! Triangle meshes and the procedural shapes the asset generator and tests build.
+//! Triangle meshes and the procedural shapes and terrain the asset generator and tests build.
 
 mod mesh;
 mod obj;
 pub mod shapes;
 mod subdivide;
+mod terrain;
 
 pub use mesh::{Mesh, MeshError};
 pub use obj::{ObjError, parse_obj};
 pub use subdivide::loop_subdivide;
+pub use terrain::{TerrainSettings, heightfield, terrain_height};

@@ -100,6 +100,23 @@ pub(super) fn read_vec3(accessor: &gltf::Accessor, buffers: &[Vec<u8>]) -> Resul
         .collect())
 }
 
+/// Reads a SCALAR accessor of f32 (keyframe times).
+pub(super) fn read_scalars(accessor: &gltf::Accessor, buffers: &[Vec<u8>]) -> Result<Vec<f32>, String> {
+    let elements = elements(accessor, buffers, &[DataType::F32], Dimensions::Scalar)?;
+    Ok((0..elements.count).map(|i| f32_at(elements.element(i), 0)).collect())
+}
+
+/// Reads a VEC4 of f32 accessor (rotation keyframes as x, y, z, w).
+pub(super) fn read_vec4(accessor: &gltf::Accessor, buffers: &[Vec<u8>]) -> Result<Vec<glam::Vec4>, String> {
+    let elements = elements(accessor, buffers, &[DataType::F32], Dimensions::Vec4)?;
+    Ok((0..elements.count)
+        .map(|i| {
+            let e = elements.element(i);
+            glam::Vec4::new(f32_at(e, 0), f32_at(e, 4), f32_at(e, 8), f32_at(e, 12))
+        })
+        .collect())
+}
+
 /// Reads a SCALAR accessor of u8, u16 or u32 indices.
 pub(super) fn read_indices(accessor: &gltf::Accessor, buffers: &[Vec<u8>]) -> Result<Vec<u32>, String> {
     let elements = elements(

@@ -7,7 +7,7 @@ use std::path::PathBuf;
 use glam::Affine3A;
 
 use crate::geometry::Mesh;
-use crate::scene::{Camera, DirectionalLight, Material, Transform};
+use crate::scene::{Camera, DirectionalLight, KeyframeAnimation, Material, Transform};
 
 /// A triangle mesh read from one glTF primitive.
 #[derive(Clone, Debug)]
@@ -63,6 +63,8 @@ pub struct ObjectDescription {
     pub world: Affine3A,
     /// What it is.
     pub kind: ObjectKind,
+    /// Keyframed motion from the file's first animation, if it moves this node.
+    pub animation: Option<KeyframeAnimation>,
 }
 
 /// Everything an import produced.

@@ -69,6 +69,19 @@ pub enum ImportError {
         /// What is wrong.
         message: String,
     },
+    /// An animation channel is unreadable (bad accessor, times not increasing, counts
+    /// that do not match).
+    #[error("{file}: animation {animation} channel {channel}: {message}")]
+    Animation {
+        /// The file.
+        file: String,
+        /// Index of the animation.
+        animation: usize,
+        /// Index of the channel.
+        channel: usize,
+        /// What is wrong.
+        message: String,
+    },
     /// A material has values outside their range.
     #[error("{file}: material {material}: {message}")]
     Material {

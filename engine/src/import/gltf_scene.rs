@@ -8,6 +8,7 @@ use glam::{Affine3A, Mat4, Quat, Vec3};
 use gltf::mesh::Mode;
 
 use super::accessor::{read_indices, read_vec3};
+use super::animation::read_animations;
 use super::buffers::load_buffers;
 use super::description::{MaterialDescription, MeshDescription, ObjectDescription, ObjectKind, SceneDescription};
 use super::{ImportError, MAX_NODE_DEPTH, MAX_SCENE_TRIANGLES};
@@ -42,6 +43,7 @@ pub fn import_gltf_slice(
         message,
     };
     check_glb_header(bytes).map_err(document_error)?;
+    check_position_accessors(bytes).map_err(document_error)?;
     let gltf::Gltf { document, blob } = gltf::Gltf::from_slice(bytes).map_err(|e| document_error(e.to_string()))?;
     let buffers = load_buffers(&document, blob, base_dir, &file)?;
     let mut importer = Importer {
@@ -57,6 +59,7 @@ pub fn import_gltf_slice(
         degenerate_triangles: 0,
         skipped_lights: 0,
         skipped_cameras: 0,
+        node_objects: HashMap::new(),
     };
     let roots: Vec<gltf::Node> = match document.default_scene().or_else(|| document.scenes().next()) {
         Some(scene) => scene.nodes().collect(),
@@ -77,6 +80,13 @@ pub fn import_gltf_slice(
     let mut on_path = vec![false; document.nodes().len()];
     for root in roots {
         importer.visit_node(&root, None, Affine3A::IDENTITY, 0, &mut on_path)?;
+    }
+    let (animations, warnings) = read_animations(&document, &importer.buffers, &file)?;
+    importer.description.warnings.extend(warnings);
+    for (node, animation) in animations {
+        if let Some(&object) = importer.node_objects.get(&node) {
+            importer.description.objects[object].animation = Some(animation);
+        }
     }
     importer.finish()
 }
@@ -99,6 +109,36 @@ fn check_glb_header(bytes: &[u8]) -> Result<(), String> {
     Ok(())
 }
 
+/// gltf-json 1.4.1 validates a primitive by indexing the accessor list with its
+/// POSITION index before that index is checked, and panics on a bad one (found by the
+/// property tests): check those indices first.
+fn check_position_accessors(bytes: &[u8]) -> Result<(), String> {
+    let json = if bytes.starts_with(b"glTF") {
+        gltf::Glb::from_slice(bytes).map_err(|e| e.to_string())?.json
+    } else {
+        std::borrow::Cow::Borrowed(bytes)
+    };
+    // A document that does not deserialise is reported by the real parse.
+    let Ok(root) = gltf::json::Root::from_slice(&json) else {
+        return Ok(());
+    };
+    let positions = gltf::json::validation::Checked::Valid(gltf::json::mesh::Semantic::Positions);
+    for (m, mesh) in root.meshes.iter().enumerate() {
+        for (p, primitive) in mesh.primitives.iter().enumerate() {
+            if let Some(index) = primitive.attributes.get(&positions)
+                && index.value() >= root.accessors.len()
+            {
+                return Err(format!(
+                    "mesh {m} primitive {p}: POSITION refers to accessor {}, but the file has {} accessor(s)",
+                    index.value(),
+                    root.accessors.len()
+                ));
+            }
+        }
+    }
+    Ok(())
+}
+
 struct Importer {
     file: String,
     buffers: Vec<Vec<u8>>,
@@ -111,6 +151,8 @@ struct Importer {
     degenerate_triangles: usize,
     skipped_lights: usize,
     skipped_cameras: usize,
+    /// glTF node index -> index of its object in `description.objects`.
+    node_objects: HashMap<usize, usize>,
 }
 
 fn label(kind: &str, index: usize, name: Option<&str>) -> String {
@@ -156,7 +198,9 @@ impl Importer {
             transform,
             world,
             kind: ObjectKind::Group,
+            animation: None,
         });
+        self.node_objects.entry(node.index()).or_insert(this);
         if let Some(mesh) = node.mesh() {
             for primitive in mesh.primitives() {
                 let Some(mesh_index) = self.mesh_for(&mesh, &primitive)? else {
@@ -173,6 +217,7 @@ impl Importer {
                         mesh: mesh_index,
                         material,
                     },
+                    animation: None,
                 });
             }
         }
@@ -188,6 +233,7 @@ impl Importer {
                         transform: Transform::IDENTITY,
                         world,
                         kind: ObjectKind::Camera(Camera { vertical_fov: p.yfov() }),
+                        animation: None,
                     });
                 }
                 _ => self.skipped_cameras += 1,
@@ -209,6 +255,7 @@ impl Importer {
                         irradiance: light.intensity(),
                         color: Vec3::from(light.color()),
                     }),
+                    animation: None,
                 });
             } else {
                 self.skipped_lights += 1;
@@ -393,6 +440,7 @@ impl Importer {
                 world: transform.to_affine(),
                 transform,
                 kind: ObjectKind::Camera(camera),
+                animation: None,
             });
         }
         if !has_light {
@@ -413,6 +461,7 @@ impl Importer {
                 world: transform.to_affine(),
                 transform,
                 kind: ObjectKind::Light(light),
+                animation: None,
             });
         }
         Ok(self.description)

@@ -9,6 +9,7 @@
 //! colour; everything else is Lambertian with the base colour as albedo.
 
 mod accessor;
+mod animation;
 mod buffers;
 mod description;
 mod error;

@@ -1,14 +1,18 @@
 //! The scene as ECS data: transforms and their propagation, what an entity renders
-//! as (mesh and material), cameras, directional lights, motion, and the resources that
+//! as (mesh and material), cameras, directional lights, motion (procedural and keyframed), and the resources that
 //! hold meshes, settings, the frame clock and the framebuffer.
 
 mod components;
+mod keyframes;
 mod motion;
 mod resources;
 mod spawn;
 mod transform;
 
 pub use components::{Camera, DirectionalLight, MainCamera, Material, MeshRef, SourceElement};
+pub use keyframes::{
+    KeyframeAnimation, KeyframeInterpolation, KeyframeTrack, KeyframeValue, MAX_KEYFRAMES, apply_keyframes,
+};
 pub use motion::{Orbit, Spin, advance_clock, apply_motion};
 pub use resources::{FrameClock, Framebuffer, MeshId, MeshStore, RenderSettings};
 pub use spawn::{SpawnedScene, spawn_scene};

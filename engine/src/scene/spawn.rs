@@ -35,6 +35,9 @@ pub fn spawn_scene(world: &mut World, description: &SceneDescription) -> Spawned
             Name::new(object.name.clone()),
             SourceElement(object.origin.clone()),
         ));
+        if let Some(animation) = &object.animation {
+            entity.insert(animation.clone());
+        }
         if let Some(parent) = object.parent {
             entity.insert(ChildOf(entities[parent]));
         }

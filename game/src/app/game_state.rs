@@ -11,7 +11,7 @@ use engine::prelude::*;
 use glam::Vec3;
 
 /// The scenes the number keys pick, in order.
-const SCENES: [&str; 5] = ["sphere", "cube", "prism", "ring", "bunny"];
+const SCENES: [&str; 6] = ["sphere", "cube", "prism", "ring", "bunny", "terrain"];
 
 /// What the player can ask for.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
