@@ -223,5 +223,7 @@ pub fn select_light_samples(
         selection.frame = clock.frame;
         selection.updates += 1;
     }
+    let regions: Vec<_> = prepared.iter().map(PreparedEmitter::region).collect();
+    scene.caustic_regions = super::region_index::EmitterRegions::build(&regions);
     scene.caustics = prepared;
 }

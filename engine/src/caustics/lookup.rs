@@ -73,6 +73,14 @@ impl PreparedEmitter {
         }
     }
 
+    /// The world-space sphere (centre, radius) outside which the emitter adds nothing,
+    /// or `None` when it reaches everywhere (the clamp policy).
+    pub fn region(&self) -> Option<(Vec3A, f32)> {
+        self.world_reach_squared
+            .is_finite()
+            .then(|| (self.world_centre, self.world_reach_squared.sqrt()))
+    }
+
     /// Caustic irradiance (W/m^2 per channel) at world point `p` on a surface with
     /// world normal `normal`, from light `light` of irradiance `light_irradiance`.
     #[inline]
@@ -111,7 +119,11 @@ impl PreparedEmitter {
             let weights = match cells {
                 Some((rotation, weights)) if rotation == s.rotation => weights,
                 _ => {
-                    let (rotated, _) = clamp_into(layout, Vec3A::from(s.rotation * Vec3::from(inside)));
+                    let rotated = if s.rotation == glam::Quat::IDENTITY {
+                        inside
+                    } else {
+                        clamp_into(layout, Vec3A::from(s.rotation * Vec3::from(inside))).0
+                    };
                     let Some(weights) = layout.interpolation(rotated) else {
                         continue;
                     };

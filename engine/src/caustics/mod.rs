@@ -11,6 +11,7 @@ pub mod geodesic;
 pub mod layout;
 mod light_samples;
 mod lookup;
+mod region_index;
 mod scene_bake;
 mod settings;
 mod volume;
@@ -23,6 +24,7 @@ pub use emitter::{
 };
 pub use light_samples::{LightSampleSet, SamplePlacement};
 pub use lookup::PreparedEmitter;
+pub use region_index::EmitterRegions;
 pub use scene_bake::{BakedEmitter, attach_emitters, bake_scene};
 pub use settings::{BakeSettings, DepositQuantity, LayoutSettings, SettingsError, ValueEncoding};
 pub use volume::{CausticVolume, FORMAT_VERSION, LayoutDescription, VolumeError, VolumeHeader};

@@ -76,6 +76,8 @@ pub struct RenderScene {
     /// Caustic emitters with this frame's light-sample selections (empty when
     /// caustics are off).
     pub caustics: Vec<crate::caustics::PreparedEmitter>,
+    /// Which of `caustics` may light a given point.
+    pub caustic_regions: crate::caustics::EmitterRegions,
 }
 
 impl RenderScene {

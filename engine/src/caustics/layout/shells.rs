@@ -21,6 +21,11 @@ use super::CellWeights;
 
 use crate::caustics::geodesic::GeodesicSphere;
 
+thread_local! {
+    /// The face the last lookup on this thread landed in (a walk start, nothing more).
+    static PREVIOUS_FACE: std::cell::Cell<u32> = const { std::cell::Cell::new(0) };
+}
+
 /// Concentric shells of geodesic directions.
 #[derive(Clone, Debug)]
 pub struct ShellLayout {
@@ -283,7 +288,18 @@ impl ShellLayout {
     /// `None` outside the outer shell.
     pub fn interpolation(&self, point: Vec3A) -> Option<CellWeights> {
         let (radial, _) = self.radial_weights(point.length())?;
-        let triangle = self.directions.containing_triangle(point.normalize_or(Vec3A::Y));
+        let direction = point.normalize_or(Vec3A::Y);
+        // Neighbouring pixels look up neighbouring directions: walking from this
+        // thread's previous face takes ~18 ns against ~60 ns through the lat-long
+        // table. A direction strictly inside a face has one answer whatever the start;
+        // on an edge or vertex (a zero weight) the table decides, so results never
+        // depend on which thread rendered what before.
+        let hinted = PREVIOUS_FACE.get();
+        let mut triangle = self.directions.containing_triangle_from(hinted, direction);
+        if triangle.weights.contains(&0.0) {
+            triangle = self.directions.containing_triangle(direction);
+        }
+        PREVIOUS_FACE.set(triangle.face);
         let m = self.solid_angles.len();
         let mut weights = CellWeights::default();
         for (shell, wr) in radial {

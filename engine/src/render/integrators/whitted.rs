@@ -117,10 +117,12 @@ fn direct_irradiance(scene: &RenderScene, hit: &SurfaceHit, geometric: Vec3A, sh
 
 /// Irradiance (W/m^2) the baked caustics of every emitter add at a diffuse hit, from
 /// every light (paper sec. 5: the table lookup replaces tracing light through glass).
+/// Only the emitters whose region may contain the hit are asked.
 fn caustic_irradiance(scene: &RenderScene, hit: &SurfaceHit, shading: Vec3A) -> Vec3 {
     scene
-        .caustics
-        .iter()
+        .caustic_regions
+        .candidates(hit.position)
+        .map(|index| &scene.caustics[index as usize])
         .flat_map(|emitter| {
             scene
                 .lights

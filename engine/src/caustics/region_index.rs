@@ -1,0 +1,156 @@
+//! Which emitters can light a point: a uniform grid over the emitters' regions (each
+//! a sphere of the region's reach plus its fade margin), rebuilt once per frame, so a
+//! diffuse hit only runs the lookups (paper sec. 5.1 step 2) of emitters whose region
+//! contains it. Emitters without a bound (the clamp policy reaches everywhere) are
+//! listed for every point.
+
+use glam::{UVec3, Vec3A};
+
+/// Cells per axis at most.
+const MAX_CELLS_PER_AXIS: u32 = 32;
+
+/// The per-frame spatial index of the emitter regions.
+#[derive(Clone, Debug, Default)]
+pub struct EmitterRegions {
+    /// Lower corner of the grid.
+    origin: Vec3A,
+    /// Side of a cell per axis.
+    cell: Vec3A,
+    /// Cells per axis (zero when no emitter is bounded).
+    dims: UVec3,
+    /// Entries of cell `i` are `entries[starts[i]..starts[i + 1]]`.
+    starts: Vec<u32>,
+    /// Emitter indices, grouped by cell.
+    entries: Vec<u32>,
+    /// Emitters that reach everywhere.
+    everywhere: Vec<u32>,
+}
+
+impl EmitterRegions {
+    /// Indexes emitters given as `Some((centre, reach))` for a bounded region, `None`
+    /// for one that reaches everywhere; indices refer to the slice order.
+    pub fn build(regions: &[Option<(Vec3A, f32)>]) -> Self {
+        let everywhere: Vec<u32> = (0..regions.len() as u32)
+            .filter(|&i| !regions[i as usize].is_some_and(|(c, r)| c.is_finite() && r.is_finite()))
+            .collect();
+        let bounded: Vec<(u32, Vec3A, f32)> = regions
+            .iter()
+            .enumerate()
+            .filter_map(|(i, region)| region.map(|(c, r)| (i as u32, c, r)))
+            .filter(|(_, c, r)| c.is_finite() && r.is_finite())
+            .collect();
+        if bounded.is_empty() {
+            return Self {
+                everywhere,
+                ..Self::default()
+            };
+        }
+        let lower = bounded.iter().fold(Vec3A::INFINITY, |m, (_, c, r)| m.min(*c - *r));
+        let upper = bounded.iter().fold(Vec3A::NEG_INFINITY, |m, (_, c, r)| m.max(*c + *r));
+        let smallest_reach = bounded.iter().map(|(_, _, r)| *r).fold(f32::INFINITY, f32::min);
+        let extent = (upper - lower).max(Vec3A::splat(1e-6));
+        // Cells about the size of the smallest region, at most 32 per axis.
+        let per_axis = (extent / smallest_reach.max(1e-6))
+            .ceil()
+            .clamp(Vec3A::ONE, Vec3A::splat(MAX_CELLS_PER_AXIS as f32));
+        let dims = per_axis.as_uvec3();
+        let cell = extent / per_axis;
+        let cell_of = |p: Vec3A| {
+            ((p - lower) / cell)
+                .floor()
+                .as_ivec3()
+                .clamp(glam::IVec3::ZERO, dims.as_ivec3() - 1)
+        };
+        let count = (dims.x * dims.y * dims.z) as usize;
+        let flat = |x: i32, y: i32, z: i32| (x as u32 + dims.x * (y as u32 + dims.y * z as u32)) as usize;
+        let mut lists: Vec<Vec<u32>> = vec![Vec::new(); count];
+        for &(index, centre, reach) in &bounded {
+            let (lo, hi) = (cell_of(centre - reach), cell_of(centre + reach));
+            for z in lo.z..=hi.z {
+                for y in lo.y..=hi.y {
+                    for x in lo.x..=hi.x {
+                        lists[flat(x, y, z)].push(index);
+                    }
+                }
+            }
+        }
+        let mut starts = Vec::with_capacity(count + 1);
+        let mut entries = Vec::new();
+        for list in lists {
+            starts.push(entries.len() as u32);
+            entries.extend(list);
+        }
+        starts.push(entries.len() as u32);
+        Self {
+            origin: lower,
+            cell,
+            dims,
+            starts,
+            entries,
+            everywhere,
+        }
+    }
+
+    /// The emitters whose region may contain `p` (a superset of those that do).
+    pub fn candidates(&self, p: Vec3A) -> impl Iterator<Item = u32> + '_ {
+        let local = ((p - self.origin) / self.cell).floor();
+        let inside = self.dims.x > 0
+            && local.cmpge(Vec3A::ZERO).all()
+            && local.cmplt(self.dims.as_vec3a()).all()
+            && local.is_finite();
+        let cell = if inside {
+            let c = local.as_uvec3();
+            let i = (c.x + self.dims.x * (c.y + self.dims.y * c.z)) as usize;
+            &self.entries[self.starts[i] as usize..self.starts[i + 1] as usize]
+        } else {
+            &[]
+        };
+        self.everywhere.iter().chain(cell).copied()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn candidates_hold_every_emitter_whose_region_contains_the_point() {
+        let regions: Vec<Option<(Vec3A, f32)>> = (0..20)
+            .map(|i| {
+                let t = i as f32;
+                Some((
+                    Vec3A::new((t * 1.7).sin() * 8.0, 0.5 * t, (t * 2.3).cos() * 8.0),
+                    0.5 + (t % 3.0),
+                ))
+            })
+            .chain([None])
+            .collect();
+        let index = EmitterRegions::build(&regions);
+        let mut tested = 0;
+        for k in 0..4000 {
+            let t = k as f32;
+            let p = Vec3A::new((t * 0.37).sin() * 12.0, (t * 0.011) % 12.0, (t * 0.53).cos() * 12.0);
+            let found: Vec<u32> = index.candidates(p).collect();
+            assert!(found.contains(&20), "the unbounded emitter is everywhere");
+            for (i, region) in regions.iter().enumerate() {
+                if let Some((c, r)) = region
+                    && p.distance(*c) <= *r
+                {
+                    assert!(found.contains(&(i as u32)), "point {p} misses emitter {i}");
+                    tested += 1;
+                }
+            }
+            // Far fewer candidates than emitters: the index prunes.
+            assert!(found.len() < 10, "{} candidates at {p}", found.len());
+        }
+        assert!(tested > 100, "the points must fall in regions: {tested}");
+        assert_eq!(index.candidates(Vec3A::splat(1e6)).collect::<Vec<_>>(), vec![20]);
+        assert_eq!(index.candidates(Vec3A::NAN).collect::<Vec<_>>(), vec![20]);
+    }
+
+    #[test]
+    fn no_emitters_means_no_candidates() {
+        let index = EmitterRegions::build(&[]);
+        assert_eq!(index.candidates(Vec3A::ZERO).count(), 0);
+    }
+}
