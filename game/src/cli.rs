@@ -33,6 +33,10 @@ pub enum Command {
     /// Compare two linear HDR images (PFM): RMSE, relative mean absolute error and PSNR,
     /// over the whole image and over the caustic region.
     Compare(CompareArgs),
+    /// The paper's figure 8 for a scene: photon-map reference, no caustics, and the
+    /// shell and grid layouts in each interpolation mode, as one PNG with error heat
+    /// maps, and the errors as a table.
+    Strip(StripArgs),
     /// Measure performance.
     #[command(subcommand)]
     Bench(BenchCommand),
@@ -70,6 +74,44 @@ pub struct CompareArgs {
     /// Radiance (W/m^2/sr, channel mean) above which a pixel counts as caustic.
     #[arg(long, default_value_t = 0.01)]
     pub threshold: f32,
+}
+
+/// Options of `strip`.
+#[derive(Args, Debug)]
+pub struct StripArgs {
+    /// The .gltf or .glb file.
+    pub scene: PathBuf,
+    /// Where to write the strip (PNG).
+    #[arg(long, default_value = "strip.png")]
+    pub out: PathBuf,
+    /// Width and height of each panel in pixels.
+    #[arg(long, default_value_t = 240, value_parser = clap::value_parser!(u32).range(16..=2048))]
+    pub size: u32,
+    /// Cells per axis of the grid layout (the shells come from the model's sidecar).
+    #[arg(long, default_value_t = 64)]
+    pub grid_resolution: u32,
+    /// Photons per light of the reference.
+    #[arg(long, default_value_t = 4_000_000, value_parser = clap::value_parser!(u64).range(1..=1_000_000_000))]
+    pub photons: u64,
+    /// Radius (m) of the reference's density estimate.
+    #[arg(long, default_value_t = 0.03)]
+    pub photon_radius: f32,
+    /// Radiance (W/m^2/sr, channel mean) of the reference's caustic above which a pixel
+    /// counts as caustic.
+    #[arg(long, default_value_t = 0.01)]
+    pub threshold: f32,
+    /// PNG exposure.
+    #[arg(long, default_value_t = 1.0)]
+    pub exposure: f32,
+    /// Replace the scene's lights by one toward this direction, e.g. 0.3,1,0.2.
+    #[arg(long, value_parser = parse_vec3, allow_hyphen_values = true)]
+    pub light_dir: Option<Vec3>,
+    /// Camera position (replaces the scene's camera).
+    #[arg(long, value_parser = parse_vec3, allow_hyphen_values = true)]
+    pub camera_pos: Option<Vec3>,
+    /// Point the camera looks at.
+    #[arg(long, value_parser = parse_vec3, allow_hyphen_values = true)]
+    pub camera_target: Option<Vec3>,
 }
 
 /// Options shared by the benchmarks.

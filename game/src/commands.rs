@@ -157,8 +157,13 @@ pub fn inspect(path: &Path) -> Result<()> {
                 glam::Vec3::from(object.world.matrix3.z_axis).normalize_or_zero()
             ),
         };
+        let motion = object
+            .animation
+            .as_ref()
+            .map(|a| format!(", keyframed ({} s loop)", a.duration))
+            .unwrap_or_default();
         println!(
-            "{indent}[{i}] {} ({}): {what}, at {:.3}",
+            "{indent}[{i}] {} ({}): {what}, at {:.3}{motion}",
             object.name, object.origin, object.world.translation
         );
     }
@@ -318,34 +323,7 @@ pub fn bench_frame(args: &BenchArgs) -> Result<()> {
     Ok(())
 }
 
-/// Image error metrics over a set of pixels.
-struct ErrorMetrics {
-    rmse: f64,
-    relative_mae: f64,
-    psnr: f64,
-    pixels: usize,
-}
-
-fn metrics(test: &[glam::Vec3], reference: &[glam::Vec3], include: impl Fn(usize) -> bool) -> ErrorMetrics {
-    let (mut squared, mut absolute, mut magnitude, mut peak, mut pixels) = (0.0f64, 0.0f64, 0.0f64, 0.0f64, 0);
-    for (_, (a, b)) in test.iter().zip(reference).enumerate().filter(|(i, _)| include(*i)) {
-        for (x, y) in a.to_array().into_iter().zip(b.to_array()) {
-            let d = f64::from(x - y);
-            squared += d * d;
-            absolute += d.abs();
-            magnitude += f64::from(y.abs());
-            peak = peak.max(f64::from(y.abs()));
-        }
-        pixels += 1;
-    }
-    let rmse = (squared / (3 * pixels.max(1)) as f64).sqrt();
-    ErrorMetrics {
-        rmse,
-        relative_mae: absolute / magnitude.max(1e-30),
-        psnr: 20.0 * (peak.max(1e-30) / rmse.max(1e-30)).log10(),
-        pixels,
-    }
-}
+use crate::metrics::{ErrorMetrics, metrics};
 
 /// `game compare`: error of one linear image against a reference.
 pub fn compare(args: &CompareArgs) -> Result<()> {

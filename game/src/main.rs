@@ -1,12 +1,14 @@
 //! The `game` binary: the demo window by default, and the headless CLI
-//! (`render`, `inspect`, `bench`, `make-assets`). `game --help` lists everything.
+//! (`render`, `inspect`, `bake`, `compare`, `strip`, `bench`, `make-assets`). `game --help` lists everything.
 
 mod app;
 mod asset_scenes;
 mod bake;
 mod cli;
 mod commands;
+mod metrics;
 mod overrides;
+mod strip;
 
 use std::process::ExitCode;
 
@@ -26,6 +28,7 @@ fn main() -> ExitCode {
         Command::Inspect { scene } => commands::inspect(&scene),
         Command::Bake(args) => bake::bake(&args),
         Command::Compare(args) => commands::compare(&args),
+        Command::Strip(args) => strip::strip(&args),
         Command::Bench(BenchCommand::Rays(args)) => commands::bench_rays(&args),
         Command::Bench(BenchCommand::Frame(args)) => commands::bench_frame(&args),
         Command::MakeAssets { out_dir, bunny_obj } => {

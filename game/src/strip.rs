@@ -1,0 +1,250 @@
+//! `game strip`: the paper's figure 8 for one scene and view. The photon-map reference,
+//! the image without caustics, and the baked caustics with the shell and the grid
+//! layout in each interpolation mode (nearest, blend, aligned), side by side in one PNG,
+//! with an error heat map under each panel and the error numbers printed as a table.
+
+use std::path::Path;
+
+use anyhow::{Context, Result};
+use engine::caustics::{
+    BakeSettings, BakedEmitter, LayoutSettings, LightInterpolation, OutsidePolicy, attach_emitters,
+};
+use engine::import::SceneDescription;
+use engine::prelude::*;
+use engine::render::PhotonMapSettings;
+use engine::render::film::to_srgb8;
+use glam::Vec3;
+
+use crate::cli::StripArgs;
+use crate::metrics::metrics;
+use crate::overrides::{set_camera, set_light};
+
+/// Gap between panels, pixels.
+const GAP: u32 = 4;
+/// Colour of the gaps.
+const GAP_COLOUR: [u8; 3] = [24, 24, 28];
+
+/// One panel: where its caustics come from.
+enum Source<'a> {
+    PhotonMap,
+    Off,
+    Baked(&'a [BakedEmitter], LightInterpolation),
+}
+
+/// Renders the scene's view once with `source` and returns the linear radiance.
+fn render(args: &StripArgs, description: &SceneDescription, source: &Source) -> Result<Vec<Vec3>> {
+    let integrator = match source {
+        Source::PhotonMap => IntegratorKind::PhotonMap(PhotonMapSettings {
+            photons_per_light: args.photons,
+            radius: args.photon_radius,
+            max_bounces: 8,
+        }),
+        _ => IntegratorKind::Whitted,
+    };
+    let mut runtime = Runtime::new(RenderSettings {
+        width: args.size,
+        height: args.size,
+        integrator,
+        ..RenderSettings::default()
+    });
+    let spawned = runtime.spawn(description);
+    if let Source::Baked(emitters, interpolation) = source {
+        attach_emitters(
+            &mut runtime.world,
+            &spawned,
+            emitters,
+            *interpolation,
+            OutsidePolicy::Fade { margin: 0.1 },
+        );
+    }
+    set_light(&mut runtime.world, args.light_dir, None)?;
+    set_camera(
+        &mut runtime.world,
+        description,
+        args.camera_pos,
+        args.camera_target,
+        None,
+    )?;
+    runtime.run_frame();
+    Ok(runtime.framebuffer().pixels.clone())
+}
+
+/// A black-red-yellow-white ramp for `t` in [0, 1].
+fn heat_colour(t: f32) -> [u8; 3] {
+    let t = if t.is_finite() { t.clamp(0.0, 1.0) } else { 1.0 };
+    let channel = |start: f32| ((t - start) * 3.0).clamp(0.0, 1.0);
+    [channel(0.0), channel(1.0 / 3.0), channel(2.0 / 3.0)].map(|c| (c * 255.0 + 0.5) as u8)
+}
+
+/// Copies `panel` (size x size) into `canvas` at panel column `column`, row `row`.
+fn blit(canvas: &mut [u8], canvas_width: u32, size: u32, column: u32, row: u32, panel: &[[u8; 3]]) {
+    let (x0, y0) = (GAP + column * (size + GAP), GAP + row * (size + GAP));
+    for y in 0..size {
+        for x in 0..size {
+            let at = (((y0 + y) * canvas_width + x0 + x) * 3) as usize;
+            canvas[at..at + 3].copy_from_slice(&panel[(y * size + x) as usize]);
+        }
+    }
+}
+
+fn write_rgb8(path: &Path, width: u32, height: u32, bytes: &[u8]) -> Result<()> {
+    let file = std::fs::File::create(path).with_context(|| format!("creating {}", path.display()))?;
+    let mut encoder = png::Encoder::new(std::io::BufWriter::new(file), width, height);
+    encoder.set_color(png::ColorType::Rgb);
+    encoder.set_depth(png::BitDepth::Eight);
+    encoder.set_source_srgb(png::SrgbRenderingIntent::Perceptual);
+    let mut writer = encoder.write_header()?;
+    writer.write_image_data(bytes)?;
+    writer.finish()?;
+    Ok(())
+}
+
+/// The shell layout of the model's sidecar (or the default shells), and a grid.
+fn layouts(scene: &Path, grid_resolution: u32) -> Result<[(&'static str, BakeSettings); 2]> {
+    let sidecar = BakeSettings::for_model(scene)?;
+    let shells = match sidecar.layout {
+        LayoutSettings::Shells { .. } => sidecar.clone(),
+        LayoutSettings::Grid { .. } => BakeSettings {
+            layout: BakeSettings::default().layout,
+            ..sidecar.clone()
+        },
+    };
+    let grid = BakeSettings {
+        layout: LayoutSettings::Grid {
+            resolution: grid_resolution,
+        },
+        ..sidecar
+    };
+    grid.validate()?;
+    Ok([("shells", shells), ("grid", grid)])
+}
+
+/// Runs `game strip`.
+pub fn strip(args: &StripArgs) -> Result<()> {
+    anyhow::ensure!(
+        args.photon_radius.is_finite() && args.photon_radius > 0.0,
+        "--photon-radius must be > 0, got {}",
+        args.photon_radius
+    );
+    anyhow::ensure!(
+        args.exposure.is_finite() && args.exposure > 0.0,
+        "--exposure must be > 0, got {}",
+        args.exposure
+    );
+    let description = engine::import::import_gltf(&args.scene)?;
+    let layouts = layouts(&args.scene, args.grid_resolution)?;
+    let mut baked = Vec::new();
+    for (name, settings) in &layouts {
+        eprintln!("{name} layout: {:?}", settings.layout);
+        baked.push((
+            *name,
+            crate::bake::bake_with_progress(&description, &args.scene, settings, false)?,
+        ));
+    }
+    let modes = [
+        ("nearest", LightInterpolation::Nearest),
+        ("blend", LightInterpolation::Blend),
+        ("aligned", LightInterpolation::Aligned),
+    ];
+    let reference = render(args, &description, &Source::PhotonMap)?;
+    let off = render(args, &description, &Source::Off)?;
+    let mut panels: Vec<(String, Vec<Vec3>)> = vec![("caustics off".into(), off.clone())];
+    for (layout, emitters) in &baked {
+        for (mode, interpolation) in modes {
+            let image = render(args, &description, &Source::Baked(emitters, interpolation))?;
+            panels.push((format!("{layout} {mode}"), image));
+        }
+    }
+
+    // The caustic region: where the reference exceeds the caustics-off image.
+    let caustic_of = |i: usize| (reference[i] - off[i]).element_sum() / 3.0;
+    let region: Vec<bool> = (0..reference.len()).map(|i| caustic_of(i) > args.threshold).collect();
+    let region_pixels = region.iter().filter(|&&r| r).count();
+    anyhow::ensure!(
+        region_pixels > 0,
+        "no pixel of the reference has caustic light above --threshold {}: nothing to compare",
+        args.threshold
+    );
+    let caustic_sum: f64 = (0..reference.len())
+        .filter(|&i| region[i])
+        .map(|i| f64::from(caustic_of(i)))
+        .sum();
+    let heat_scale = (caustic_sum / region_pixels as f64) as f32;
+
+    let size = args.size;
+    let columns = 1 + panels.len() as u32;
+    let (width, height) = (GAP + columns * (size + GAP), GAP + 2 * (size + GAP));
+    let mut canvas: Vec<u8> = GAP_COLOUR
+        .iter()
+        .copied()
+        .cycle()
+        .take((width * height * 3) as usize)
+        .collect();
+    let tone = |image: &[Vec3]| -> Vec<[u8; 3]> { image.iter().map(|&p| to_srgb8(p, args.exposure)).collect() };
+    blit(&mut canvas, width, size, 0, 0, &tone(&reference));
+    let caustic_heat: Vec<[u8; 3]> = (0..reference.len())
+        .map(|i| heat_colour(caustic_of(i) / (4.0 * heat_scale)))
+        .collect();
+    blit(&mut canvas, width, size, 0, 1, &caustic_heat);
+
+    println!(
+        "{} at {size}x{size}: reference = photon map, {} photons per light, radius {} m; caustic region: \
+         {region_pixels} pixels where the reference exceeds the caustics-off image by {}",
+        args.scene.display(),
+        args.photons,
+        args.photon_radius,
+        args.threshold
+    );
+    println!(
+        "| panel | relative L1 of the caustic (region) | relative MAE of the radiance (region) | \
+         PSNR (region, dB) | relative MAE (whole image) | caustic energy / reference |"
+    );
+    println!("|---|---|---|---|---|---|");
+    for (column, (label, image)) in panels.iter().enumerate() {
+        let in_region = metrics(image, &reference, |i| region[i]);
+        let whole = metrics(image, &reference, |_| true);
+        let caustic_l1: f64 = (0..reference.len())
+            .filter(|&i| region[i])
+            .map(|i| f64::from((image[i] - reference[i]).abs().element_sum() / 3.0))
+            .sum::<f64>()
+            / caustic_sum;
+        let energy: f64 = (0..reference.len())
+            .filter(|&i| region[i])
+            .map(|i| f64::from((image[i] - off[i]).element_sum() / 3.0))
+            .sum::<f64>()
+            / caustic_sum;
+        println!(
+            "| {label} | {caustic_l1:.3} | {:.3} | {:.2} | {:.3} | {energy:.3} |",
+            in_region.relative_mae, in_region.psnr, whole.relative_mae
+        );
+        let column = column as u32 + 1;
+        blit(&mut canvas, width, size, column, 0, &tone(image));
+        let heat: Vec<[u8; 3]> = image
+            .iter()
+            .zip(&reference)
+            .map(|(a, b)| heat_colour((*a - *b).abs().element_sum() / 3.0 / heat_scale))
+            .collect();
+        blit(&mut canvas, width, size, column, 1, &heat);
+    }
+    write_rgb8(&args.out, width, height, &canvas)?;
+    println!(
+        "wrote {}: top row reference, {}; bottom row the reference's caustic (scale 4x the region's mean) \
+         and each panel's |error| (black 0, white >= the region's mean caustic {heat_scale:.4} W/m^2/sr)",
+        args.out.display(),
+        panels.iter().map(|(l, _)| l.as_str()).collect::<Vec<_>>().join(", ")
+    );
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::heat_colour;
+
+    #[test]
+    fn heat_ramp_runs_black_to_white() {
+        assert_eq!(heat_colour(0.0), [0, 0, 0]);
+        assert_eq!(heat_colour(1.0), [255, 255, 255]);
+        assert_eq!(heat_colour(f32::NAN), [255, 255, 255]);
+        assert_eq!(heat_colour(1.0 / 3.0), [255, 0, 0]);
+    }
+}

@@ -1,0 +1,280 @@
+//! The baked caustics against the photon-map reference through the real schedule: each
+//! layout with the light from above and at 45 degrees, and the interpolation modes
+//! between light samples (ghosting) and across a sample boundary (popping).
+//!
+//! Every error is the relative L1 of the caustic irradiance on the floor,
+//! `sum |E_baked - E_ref| / sum E_ref` over the floor points where the reference exceeds
+//! 5% of its peak. Bounds are measured values with a margin, and each test also shows
+//! that a wrong lookup (the caustic of another light direction, or no cosine
+//! correction) scores well above its bound.
+
+use std::sync::Arc;
+
+use bevy_ecs::prelude::Entity;
+use engine::caustics::{
+    BakeSettings, CausticEmitter, CausticVolume, LayoutSettings, LightInterpolation, LightSampleSet, SamplePlacement,
+    ValueEncoding, bake_caustic_volume,
+};
+use engine::geometry::shapes;
+use engine::prelude::*;
+use engine::render::{CausticPhotonMap, PhotonMapSettings};
+use glam::{Vec3, Vec3A};
+use system_tests::{GLASS, add_camera, add_light, add_mesh, diffuse, runtime};
+
+/// Height of the ball's centre over the floor (m); the ball has radius 1.
+const CENTRE_HEIGHT: f32 = 2.0;
+
+fn bake(light_samples: LightSampleSet, layout: LayoutSettings, photons: u64) -> Arc<CausticVolume> {
+    let settings = BakeSettings {
+        light_samples,
+        layout,
+        photons_per_sample: photons,
+        encoding: ValueEncoding::F32,
+        // R = 4: the region holds the whole floor caustic at 45 degrees too (the floor
+        // point under the centre line is 2.8 m from the centre and the caustic is wider).
+        radius_factor: 4.0,
+        ..BakeSettings::default()
+    };
+    let ball = shapes::icosphere("ball", 1.0, 4);
+    Arc::new(bake_caustic_volume(&ball, GLASS, &settings, &|_| {}).expect("bake"))
+}
+
+/// A glass ball over a floor, its emitter reading `volume`, lit toward `to_light`;
+/// returns the runtime after one frame and the light.
+fn scene(volume: Arc<CausticVolume>, interpolation: LightInterpolation, to_light: Vec3) -> (Runtime, Entity) {
+    let mut rt = runtime(4, 4);
+    add_mesh(&mut rt, shapes::floor("floor", 12.0), diffuse(0.8), Transform::IDENTITY);
+    let ball_entity = add_mesh(
+        &mut rt,
+        shapes::icosphere("ball", 1.0, 4),
+        GLASS,
+        Transform::from_translation(Vec3::Y * CENTRE_HEIGHT),
+    );
+    let mut emitter = CausticEmitter::new(volume);
+    emitter.interpolation = interpolation;
+    rt.world.entity_mut(ball_entity).insert(emitter);
+    let light = add_light(&mut rt, to_light, 1.0);
+    add_camera(&mut rt, Vec3::new(0.0, 4.0, 6.0), Vec3::Y, 40.0);
+    rt.run_frame();
+    (rt, light)
+}
+
+/// Floor points (a square of side `2 * half` around `centre`, `steps^2` points).
+fn floor_points(centre: Vec3A, half: f32, steps: usize) -> Vec<Vec3A> {
+    let cell = 2.0 * half / steps as f32;
+    (0..steps * steps)
+        .map(|k| {
+            let (i, j) = (k / steps, k % steps);
+            centre + Vec3A::new(-half + (i as f32 + 0.5) * cell, 0.0, -half + (j as f32 + 0.5) * cell)
+        })
+        .collect()
+}
+
+/// The photon map's caustic irradiance at `points`, for the runtime's current frame.
+fn reference(rt: &Runtime, points: &[Vec3A]) -> Vec<f32> {
+    let map = CausticPhotonMap::build(
+        rt.world.resource::<RenderScene>(),
+        &PhotonMapSettings {
+            photons_per_light: 2_000_000,
+            radius: 0.04,
+            max_bounces: 8,
+        },
+    );
+    points.iter().map(|&p| map.irradiance(p, Vec3A::Y).x).collect()
+}
+
+/// The baked caustic irradiance at `points` with floor normal `normal`.
+fn baked(rt: &Runtime, points: &[Vec3A], normal: impl Fn(Vec3A) -> Vec3A) -> Vec<f32> {
+    let scene = rt.world.resource::<RenderScene>();
+    points
+        .iter()
+        .map(|&p| {
+            scene
+                .caustics
+                .iter()
+                .map(|e| e.irradiance(0, p, normal(p), Vec3::ONE).x)
+                .sum()
+        })
+        .collect()
+}
+
+/// Relative L1 error of `test` on the region where `reference` exceeds 5% of its peak.
+fn relative_l1(test: &[f32], reference: &[f32]) -> f32 {
+    let peak = reference.iter().copied().fold(0.0, f32::max);
+    let (mut difference, mut total) = (0.0f64, 0.0f64);
+    for (t, r) in test.iter().zip(reference).filter(|(_, r)| **r > 0.05 * peak) {
+        difference += f64::from((t - r).abs());
+        total += f64::from(*r);
+    }
+    (difference / total) as f32
+}
+
+/// Where the caustic's centre line meets the floor for light toward `to_light`.
+fn caustic_centre(to_light: Vec3) -> Vec3A {
+    let d = -to_light.normalize();
+    Vec3A::from(Vec3::Y * CENTRE_HEIGHT + d * (CENTRE_HEIGHT / -d.y))
+}
+
+/// Shells and grid, light from above and at 45 degrees: bounded error against the photon
+/// map; the caustic of the mirrored light direction and a lookup without the cosine
+/// correction both score far worse at 45 degrees.
+#[test]
+fn each_layout_matches_the_photon_map_from_above_and_at_45_degrees() {
+    let layouts = [
+        ("grid 48^3", LayoutSettings::Grid { resolution: 48 }),
+        (
+            "shells 32 x 2562",
+            LayoutSettings::Shells {
+                count: 32,
+                direction_level: 4,
+                radii: None,
+            },
+        ),
+    ];
+    // Measured: grid 0.111 / 0.095, shells 0.097 / 0.098 (above / 45 degrees); the
+    // caustic energy 1.10-1.12 of the reference from above (the cosine toward the
+    // centre stands in for the true photon directions) and 0.96-1.02 at 45 degrees.
+    let bounds = [[0.16, 0.14], [0.14, 0.14]];
+    for ((name, layout), bound) in layouts.into_iter().zip(bounds) {
+        let volume = bake(LightSampleSet::Sphere, layout, 600_000);
+        for (angle, to_light, bound) in [
+            ("above", Vec3::Y, bound[0]),
+            ("45 deg", Vec3::new(1.0, 1.0, 0.0), bound[1]),
+        ] {
+            let (rt, _) = scene(volume.clone(), LightInterpolation::Blend, to_light);
+            let points = floor_points(caustic_centre(to_light), 2.5, 100);
+            let e_ref = reference(&rt, &points);
+            let error = relative_l1(&baked(&rt, &points, |_| Vec3A::Y), &e_ref);
+            let total_baked: f32 = baked(&rt, &points, |_| Vec3A::Y).iter().sum();
+            let total_ref: f32 = e_ref.iter().sum();
+            println!(
+                "{name}, light {angle}: relative L1 {error:.3}, caustic energy in the square {:.3} of the reference",
+                total_baked / total_ref
+            );
+            assert!(
+                error < bound,
+                "{name}, light {angle}: relative L1 {error:.3} >= {bound}"
+            );
+            assert!(
+                (0.85..1.2).contains(&(total_baked / total_ref)),
+                "{name}, light {angle}: caustic energy {:.3} of the reference",
+                total_baked / total_ref
+            );
+            if angle == "45 deg" {
+                // No cosine correction: the receiver taken to face the centre.
+                let centre = Vec3A::Y * CENTRE_HEIGHT;
+                let facing = baked(&rt, &points, |p| (centre - p).normalize());
+                let no_cosine = relative_l1(&facing, &e_ref);
+                // The frame transform wrong: the mirrored light's caustic.
+                let (mirrored, _) = scene(volume.clone(), LightInterpolation::Blend, Vec3::new(-1.0, 1.0, 0.0));
+                let wrong_frame = relative_l1(&baked(&mirrored, &points, |_| Vec3A::Y), &e_ref);
+                println!("  without the cosine correction {no_cosine:.3}, mirrored light {wrong_frame:.3}");
+                assert!(
+                    no_cosine > 2.0 * error,
+                    "the cosine correction must matter: {no_cosine:.3} vs {error:.3}"
+                );
+                assert!(
+                    wrong_frame > 0.9,
+                    "another light's caustic must not match: {wrong_frame:.3}"
+                );
+            }
+        }
+    }
+}
+
+/// Directions of the geodesic level-1 samples (the emitter's own order).
+fn sample_directions(volume: &CausticVolume) -> Vec<Vec3> {
+    volume
+        .header()
+        .light_samples
+        .directions()
+        .iter()
+        .map(|&d| Vec3::from(d))
+        .collect()
+}
+
+/// 42 light samples (geodesic level 1, about 20 degrees apart) on a ball: with the light
+/// midway between three samples, the aligned blend is closer to the reference than
+/// the plain blend (whose three caustics ghost) and the nearest sample; sweeping the
+/// light across the boundary between two samples, the largest frame-to-frame change of
+/// the caustic is smaller with the blend than with the nearest sample (which pops).
+#[test]
+fn aligned_blend_reduces_ghosting_and_blend_removes_popping() {
+    let volume = bake(
+        LightSampleSet::Geodesic {
+            level: 1,
+            placement: SamplePlacement::Vertices,
+        },
+        LayoutSettings::Grid { resolution: 40 },
+        150_000,
+    );
+    let directions = sample_directions(&volume);
+    // The three samples nearest the zenith tilted a little, and their centroid.
+    let probe = Vec3::new(0.3, 1.0, 0.2).normalize();
+    let mut nearest: Vec<usize> = (0..directions.len()).collect();
+    nearest.sort_by(|&a, &b| directions[b].dot(probe).total_cmp(&directions[a].dot(probe)));
+    let (a, b, c) = (directions[nearest[0]], directions[nearest[1]], directions[nearest[2]]);
+    let between = (a + b + c).normalize();
+
+    let points = floor_points(caustic_centre(between), 2.5, 90);
+    let mut errors = Vec::new();
+    let mut e_ref = Vec::new();
+    for mode in [
+        LightInterpolation::Nearest,
+        LightInterpolation::Blend,
+        LightInterpolation::Aligned,
+    ] {
+        let (rt, _) = scene(volume.clone(), mode, between);
+        if e_ref.is_empty() {
+            e_ref = reference(&rt, &points);
+        }
+        errors.push(relative_l1(&baked(&rt, &points, |_| Vec3A::Y), &e_ref));
+    }
+    println!(
+        "light midway between samples {a:.3}, {b:.3}, {c:.3}: relative L1 nearest {:.3}, blend {:.3}, aligned {:.3}",
+        errors[0], errors[1], errors[2]
+    );
+    assert!(
+        errors[2] < 0.8 * errors[1],
+        "aligned {:.3} should beat blend {:.3}",
+        errors[2],
+        errors[1]
+    );
+    // Measured 0.834, 0.677 and 0.102.
+    assert!(errors[2] < 0.2, "aligned blend error {:.3}", errors[2]);
+
+    // Popping: sweep from 30% to 70% of the way from sample a to sample b in 40 steps.
+    let sweep_points = floor_points(caustic_centre((a + b).normalize()), 2.0, 40);
+    let mut largest_jumps = Vec::new();
+    for mode in [LightInterpolation::Nearest, LightInterpolation::Blend] {
+        let (mut rt, light) = scene(volume.clone(), mode, a);
+        let mut previous: Option<Vec<f32>> = None;
+        let mut largest = 0.0f32;
+        for step in 0..=40 {
+            let t = 0.3 + 0.4 * step as f32 / 40.0;
+            let to_light = a.lerp(b, t).normalize();
+            *rt.world.get_mut::<Transform>(light).expect("light transform") =
+                Transform::looking_at(to_light, Vec3::ZERO, Vec3::Y);
+            rt.run_frame();
+            let now = baked(&rt, &sweep_points, |_| Vec3A::Y);
+            if let Some(before) = &previous {
+                let change: f32 = now.iter().zip(before).map(|(x, y)| (x - y).abs()).sum();
+                let total: f32 = now.iter().sum();
+                largest = largest.max(change / total.max(1e-12));
+            }
+            previous = Some(now);
+        }
+        largest_jumps.push(largest);
+    }
+    // Measured 1.42 (the caustic jumps to the other sample's) and 0.014.
+    println!(
+        "largest frame-to-frame change of the caustic over a 0.4-sample sweep: nearest {:.3}, blend {:.3}",
+        largest_jumps[0], largest_jumps[1]
+    );
+    assert!(
+        largest_jumps[1] < 0.25 * largest_jumps[0],
+        "blend {:.3} should change far less per step than nearest {:.3}",
+        largest_jumps[1],
+        largest_jumps[0]
+    );
+}
