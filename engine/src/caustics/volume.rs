@@ -29,6 +29,8 @@ pub const FORMAT_VERSION: u32 = 1;
 const MAGIC: &[u8; 8] = b"CAUSTVOL";
 /// Largest data section accepted (4 GiB), checked before allocating.
 const MAX_DATA_BYTES: u64 = 1 << 32;
+/// Most axial light samples a file may declare (the bake settings allow 4096).
+const MAX_AXIAL_SAMPLES: u32 = 4096;
 
 /// How the cells are laid out, as stored.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -147,7 +149,18 @@ impl CausticVolume {
     /// A volume from its header and values; checks that they fit together.
     pub fn new(header: VolumeHeader, values: Vec<[f32; 3]>) -> Result<Self, VolumeError> {
         let layout = header.layout.build().map_err(VolumeError::Malformed)?;
-        let expected = header.light_samples.len() * layout.cell_count();
+        match header.light_samples {
+            LightSampleSet::Geodesic { level, .. } if level > super::geodesic::MAX_GEODESIC_LEVEL => {
+                return Err(VolumeError::Malformed(format!("light-sample level {level} above 6")));
+            }
+            LightSampleSet::Axial { count } if count > MAX_AXIAL_SAMPLES => {
+                return Err(VolumeError::Malformed(format!(
+                    "{count} axial light samples, above the limit of {MAX_AXIAL_SAMPLES}"
+                )));
+            }
+            _ => {}
+        }
+        let expected = header.light_samples.len().saturating_mul(layout.cell_count());
         if values.len() != expected {
             return Err(VolumeError::Malformed(format!(
                 "{} values, expected {expected}",
@@ -260,7 +273,7 @@ impl CausticVolume {
             1 => 2,
             other => return Err(VolumeError::Malformed(format!("unknown encoding {other}"))),
         };
-        let data_bytes = samples * cells * 3 * width;
+        let data_bytes = samples.saturating_mul(cells).saturating_mul(3 * width);
         if data_bytes > MAX_DATA_BYTES || data_bytes != (body.len() - reader.at) as u64 || !scale.is_finite() {
             return Err(VolumeError::Malformed(format!(
                 "{samples} samples of {cells} cells do not match the {} data bytes",
