@@ -283,3 +283,76 @@ fn the_photon_map_reference_matches_the_analytic_floor_power() {
         "baked caustic differs from the reference by {relative_l1:.3} (relative L1)"
     );
 }
+
+/// A progressive bake does the samples nearest the light first, hands over partial
+/// volumes after 1, 2, 4, ... samples, and ends bit-identical to a plain bake; a
+/// partial volume's selection uses only baked samples (the nearest baked one stands in,
+/// turned onto the light, when none of the usual three is baked).
+#[test]
+fn a_progressive_bake_starts_near_the_light_and_ends_identical() {
+    let cube = shapes::cuboid("cube", Vec3::splat(0.5));
+    let settings = BakeSettings {
+        light_samples: LightSampleSet::Geodesic {
+            level: 1,
+            placement: SamplePlacement::Vertices,
+        },
+        layout: LayoutSettings::Grid { resolution: 12 },
+        photons_per_sample: 2000,
+        encoding: ValueEncoding::F32,
+        ..BakeSettings::default()
+    };
+    let toward = Vec3A::new(0.3, 1.0, 0.1).normalize();
+    let partials = std::sync::Mutex::new(Vec::new());
+    let keep = |volume: engine::caustics::CausticVolume| partials.lock().expect("lock").push(volume);
+    let watch = engine::caustics::BakeWatch {
+        progress: &|_| {},
+        first_toward: Some(toward),
+        partial: Some(&keep),
+    };
+    let ordered = engine::caustics::bake_caustic_volume_watched(&cube, GLASS, &settings, &watch).expect("bake");
+    let plain = bake_caustic_volume(&cube, GLASS, &settings, &|_| {}).expect("bake");
+    for s in 0..plain.sample_count() {
+        assert_eq!(ordered.sample_values(s), plain.sample_values(s), "sample {s}");
+    }
+    let partials = partials.into_inner().expect("lock");
+    let counts: Vec<usize> = partials.iter().map(|v| v.baked_count()).collect();
+    assert_eq!(
+        counts,
+        vec![1, 2, 4, 8, 16, 32],
+        "42 samples: snapshots at powers of two"
+    );
+    let directions = plain.header().light_samples.directions();
+    let nearest = (0..directions.len())
+        .max_by(|&a, &b| directions[a].dot(toward).total_cmp(&directions[b].dot(toward)))
+        .expect("samples");
+    assert!(
+        partials[0].is_baked(nearest),
+        "the first sample baked is the nearest to the light"
+    );
+
+    let first = Arc::new(partials[0].clone());
+    let mut rt = runtime(8, 8);
+    add_mesh(&mut rt, shapes::floor("floor", 10.0), diffuse(0.8), Transform::IDENTITY);
+    let object = add_mesh(&mut rt, cube, GLASS, Transform::from_translation(Vec3::Y));
+    rt.world.entity_mut(object).insert(CausticEmitter::new(first));
+    let light = add_light(&mut rt, toward.into(), 3.0);
+    add_camera(&mut rt, Vec3::new(0.0, 4.0, 5.0), Vec3::Y, 40.0);
+    rt.run_frame();
+    let selection = rt.world.get::<LightSampleSelection>(object).expect("selection").clone();
+    let samples = &selection.per_light[0].samples;
+    assert_eq!(samples.len(), 1, "{samples:?}");
+    assert_eq!(samples[0].sample as usize, nearest);
+    assert!((samples[0].weight - 1.0).abs() < 1e-6);
+    // From the other side, the only baked sample stands in, rotated onto the light.
+    let opposite = Vec3::new(-0.5, 0.4, -0.7).normalize();
+    *rt.world.get_mut::<Transform>(light).expect("light") = Transform::looking_at(opposite, Vec3::ZERO, Vec3::Y);
+    rt.run_frame();
+    let selection = rt.world.get::<LightSampleSelection>(object).expect("selection");
+    let stand_in = selection.per_light[0].samples[0];
+    assert_eq!(stand_in.sample as usize, nearest);
+    let turned = stand_in.rotation * opposite;
+    assert!(
+        (turned - Vec3::from(directions[nearest])).length() < 1e-4,
+        "the stand-in's rotation takes the light onto its sample: {turned}"
+    );
+}

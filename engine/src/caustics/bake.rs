@@ -347,6 +347,39 @@ pub fn bake_caustic_volume(
     settings: &BakeSettings,
     progress: &(dyn Fn(BakeProgress) + Sync),
 ) -> Result<CausticVolume, BakeError> {
+    bake_caustic_volume_watched(
+        mesh,
+        material,
+        settings,
+        &BakeWatch {
+            progress,
+            first_toward: None,
+            partial: None,
+        },
+    )
+}
+
+/// How a caller follows a bake: progress after each light sample, the direction
+/// whose nearest samples bake first, and partial volumes as samples finish.
+pub struct BakeWatch<'a> {
+    /// Called after each light sample.
+    pub progress: &'a (dyn Fn(BakeProgress) + Sync),
+    /// Bake the samples nearest this light direction (object frame) first.
+    pub first_toward: Option<Vec3A>,
+    /// Receives the volume with the samples baked so far, after 1, 2, 4, 8, ...
+    /// samples (not after the last: that is the result).
+    pub partial: Option<&'a (dyn Fn(CausticVolume) + Sync)>,
+}
+
+/// [`bake_caustic_volume`] in the order and with the reports `watch` asks for. Each
+/// sample's photons are seeded from its index, so the result does not depend on the
+/// order.
+pub fn bake_caustic_volume_watched(
+    mesh: &Mesh,
+    material: Material,
+    settings: &BakeSettings,
+    watch: &BakeWatch,
+) -> Result<CausticVolume, BakeError> {
     settings.validate()?;
     mesh.validate().map_err(|source| BakeError::Mesh {
         name: mesh.name.clone(),
@@ -388,15 +421,6 @@ pub fn bake_caustic_volume(
         .collect();
     let photons_per_axis = (settings.photons_per_sample as f64).sqrt().ceil() as u32;
     let photons = u64::from(photons_per_axis).pow(2);
-    let mut values = Vec::with_capacity(lights.len() * layout.cell_count());
-    for (index, &to_light) in lights.iter().enumerate() {
-        values.extend(baker.bake_light_sample(&layout, &outward, index as u32, to_light, photons_per_axis));
-        progress(BakeProgress {
-            samples_done: index + 1,
-            samples_total: lights.len(),
-            photons_done: photons * (index as u64 + 1),
-        });
-    }
     let header = VolumeHeader {
         centre: centre.to_array(),
         bounding_radius: radius,
@@ -406,5 +430,28 @@ pub fn bake_caustic_volume(
         photons_per_sample: photons,
         max_bounces: settings.max_bounces,
     };
+    let mut order: Vec<usize> = (0..lights.len()).collect();
+    if let Some(toward) = watch.first_toward.map(|d| d.normalize_or(Vec3A::Y)) {
+        order.sort_by(|&a, &b| lights[b].dot(toward).total_cmp(&lights[a].dot(toward)));
+    }
+    let cells = layout.cell_count();
+    let mut values = vec![[0.0f32; 3]; lights.len() * cells];
+    let mut baked = vec![false; lights.len()];
+    for (done, &index) in order.iter().enumerate() {
+        let sample = baker.bake_light_sample(&layout, &outward, index as u32, lights[index], photons_per_axis);
+        values[index * cells..(index + 1) * cells].copy_from_slice(&sample);
+        baked[index] = true;
+        (watch.progress)(BakeProgress {
+            samples_done: done + 1,
+            samples_total: lights.len(),
+            photons_done: photons * (done as u64 + 1),
+        });
+        if let Some(partial) = watch.partial
+            && (done + 1).is_power_of_two()
+            && done + 1 < lights.len()
+        {
+            partial(CausticVolume::new(header.clone(), values.clone())?.with_baked(baked.clone()));
+        }
+    }
     Ok(CausticVolume::new(header, values)?)
 }

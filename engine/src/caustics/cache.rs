@@ -8,7 +8,7 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
 
-use super::bake::{BakeError, BakeProgress, bake_caustic_volume};
+use super::bake::{BakeError, BakeProgress, BakeWatch, bake_caustic_volume_watched};
 use super::settings::BakeSettings;
 use super::volume::{CausticVolume, VolumeError};
 use crate::geometry::Mesh;
@@ -130,6 +130,23 @@ impl BakeCache {
         force: bool,
         progress: &(dyn Fn(BakeProgress) + Sync),
     ) -> Result<(CausticVolume, CacheOutcome), CacheError> {
+        let watch = BakeWatch {
+            progress,
+            first_toward: None,
+            partial: None,
+        };
+        self.get_or_bake_watched(mesh, material, settings, force, &watch)
+    }
+
+    /// [`Self::get_or_bake`], following a bake (when one is needed) with `watch`.
+    pub fn get_or_bake_watched(
+        &self,
+        mesh: &Mesh,
+        material: Material,
+        settings: &BakeSettings,
+        force: bool,
+        watch: &BakeWatch,
+    ) -> Result<(CausticVolume, CacheOutcome), CacheError> {
         let key = bake_key(mesh, &material, settings);
         let outcome = if force {
             CacheOutcome::Baked
@@ -145,7 +162,7 @@ impl BakeCache {
                 }
             }
         };
-        let volume = bake_caustic_volume(mesh, material, settings, progress)?;
+        let volume = bake_caustic_volume_watched(mesh, material, settings, watch)?;
         let bytes = volume.encode(settings.encoding);
         self.store(&key, &bytes).map_err(|source| CacheError::Write {
             path: self.path(&key),

@@ -133,8 +133,11 @@ fn azimuth_rotation(to_light: Vec3A) -> Quat {
 }
 
 impl SampleIndex {
-    /// The samples for a light toward `to_light` (unit, object frame).
-    fn select(&self, to_light: Vec3A, mode: LightInterpolation) -> SelectedSamples {
+    /// The samples for a light toward `to_light` (unit, object frame), among those
+    /// `volume` has baked: while a progressive bake runs, unbaked samples drop out of
+    /// the blend, and when none of the chosen ones is baked the nearest baked sample
+    /// stands in, rotated onto the light so its caustic points the right way.
+    fn select(&self, to_light: Vec3A, mode: LightInterpolation, volume: &CausticVolume) -> SelectedSamples {
         let directions = &self.directions;
         let aligned = |sample: u32, weight: f32, pre: Quat| {
             let rotated = pre * to_light;
@@ -182,9 +185,36 @@ impl SampleIndex {
                 }
             }
         };
-        SelectedSamples {
-            samples: samples.into_iter().filter(|s| s.weight > 0.0).collect(),
+        let chosen = samples.iter().filter(|s| s.weight > 0.0).count();
+        let mut samples: Vec<WeightedSample> = samples
+            .into_iter()
+            .filter(|s| s.weight > 0.0 && volume.is_baked(s.sample as usize))
+            .collect();
+        let complete = samples.len() == chosen;
+        if samples.is_empty() && volume.baked_count() > 0 {
+            let pre = match self.kind {
+                SampleKind::Axial(_) => azimuth_rotation(to_light),
+                _ => Quat::IDENTITY,
+            };
+            let rotated = pre * to_light;
+            let stand_in = (0..directions.len())
+                .filter(|&s| volume.is_baked(s))
+                .max_by(|&a, &b| directions[a].dot(rotated).total_cmp(&directions[b].dot(rotated)));
+            if let Some(sample) = stand_in {
+                samples.push(WeightedSample {
+                    sample: sample as u32,
+                    weight: 1.0,
+                    rotation: Quat::from_rotation_arc(rotated.into(), directions[sample].into()) * pre,
+                });
+            }
         }
+        if !complete {
+            let total: f32 = samples.iter().map(|s| s.weight).sum();
+            for s in &mut samples {
+                s.weight /= total;
+            }
+        }
+        SelectedSamples { samples }
     }
 }
 
@@ -213,7 +243,7 @@ pub fn select_light_samples(
             .iter()
             .map(|light| {
                 let to_light = (local_from_world.matrix3 * light.direction_to_light).normalize_or(Vec3A::Y);
-                emitter.index.select(to_light, emitter.interpolation)
+                emitter.index.select(to_light, emitter.interpolation, &emitter.volume)
             })
             .collect();
         if emitter.enabled && settings.caustics {

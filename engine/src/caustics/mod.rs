@@ -16,7 +16,7 @@ mod scene_bake;
 mod settings;
 mod volume;
 
-pub use bake::{BakeError, BakeProgress, bake_caustic_volume, bounding_sphere};
+pub use bake::{BakeError, BakeProgress, BakeWatch, bake_caustic_volume, bake_caustic_volume_watched, bounding_sphere};
 pub use cache::{BAKER_VERSION, BakeCache, CacheError, CacheOutcome, bake_key};
 pub use emitter::{
     CausticEmitter, LightInterpolation, LightSampleSelection, OutsidePolicy, SelectedSamples, WeightedSample,
@@ -25,6 +25,6 @@ pub use emitter::{
 pub use light_samples::{LightSampleSet, SamplePlacement};
 pub use lookup::PreparedEmitter;
 pub use region_index::EmitterRegions;
-pub use scene_bake::{BakedEmitter, attach_emitters, bake_scene};
+pub use scene_bake::{BakedEmitter, PartialVolume, attach_emitters, bake_scene, bake_scene_watched};
 pub use settings::{BakeSettings, DepositQuantity, LayoutSettings, SettingsError, ValueEncoding};
 pub use volume::{CausticVolume, FORMAT_VERSION, LayoutDescription, VolumeError, VolumeHeader};

@@ -8,7 +8,9 @@ use bevy_ecs::prelude::*;
 use std::sync::Arc;
 use std::time::Instant;
 
-use super::bake::BakeProgress;
+use glam::Vec3A;
+
+use super::bake::{BakeProgress, BakeWatch};
 use super::cache::{BakeCache, CacheError, CacheOutcome, bake_key};
 use super::emitter::{CausticEmitter, LightInterpolation, OutsidePolicy};
 use super::settings::BakeSettings;
@@ -42,6 +44,29 @@ pub fn bake_scene(
     force: bool,
     progress: &(dyn Fn(usize, usize, BakeProgress) + Sync),
 ) -> Result<Vec<BakedEmitter>, CacheError> {
+    bake_scene_watched(description, model, settings, force, progress, None)
+}
+
+/// A volume still baking: the light samples done so far, for the objects it serves.
+#[derive(Clone, Debug)]
+pub struct PartialVolume {
+    /// Indices of the scene objects that use it.
+    pub objects: Vec<usize>,
+    /// The volume; [`CausticVolume::is_baked`] tells which samples hold values.
+    pub volume: Arc<CausticVolume>,
+}
+
+/// [`bake_scene`], progressive: when `progressive` gives the world direction toward
+/// the light and a receiver, each bake does the samples nearest that light (in the
+/// object's frame at import) first and hands over partial volumes as they fill.
+pub fn bake_scene_watched(
+    description: &SceneDescription,
+    model: &Path,
+    settings: &BakeSettings,
+    force: bool,
+    progress: &(dyn Fn(usize, usize, BakeProgress) + Sync),
+    progressive: Option<(Vec3A, &(dyn Fn(PartialVolume) + Sync))>,
+) -> Result<Vec<BakedEmitter>, CacheError> {
     let cache = BakeCache::for_model(model);
     let mut emitters: Vec<BakedEmitter> = Vec::new();
     let mut pending: Vec<(usize, usize, usize)> = Vec::new(); // (object, mesh, material)
@@ -67,12 +92,31 @@ pub fn bake_scene(
     let total = unique.len();
     for (i, (key, mesh, material, objects)) in unique.into_iter().enumerate() {
         let start = Instant::now();
-        let (volume, outcome) = cache.get_or_bake(
+        let first_toward = progressive.map(|(to_light, _)| {
+            let world = description.objects[objects[0]].world;
+            (world.matrix3.inverse() * to_light).normalize_or(Vec3A::Y)
+        });
+        let partial = |volume: CausticVolume| {
+            if let Some((_, receive)) = progressive {
+                receive(PartialVolume {
+                    objects: objects.clone(),
+                    volume: Arc::new(volume),
+                });
+            }
+        };
+        let watch = BakeWatch {
+            progress: &|p| progress(i, total, p),
+            first_toward,
+            partial: progressive
+                .is_some()
+                .then_some(&partial as &(dyn Fn(CausticVolume) + Sync)),
+        };
+        let (volume, outcome) = cache.get_or_bake_watched(
             &description.meshes[mesh].mesh,
             description.materials[material].material,
             settings,
             force,
-            &|p| progress(i, total, p),
+            &watch,
         )?;
         emitters.push(BakedEmitter {
             objects,

@@ -121,6 +121,8 @@ pub struct CausticVolume {
     layout: VolumeLayout,
     /// `samples * cells` RGB values, sample-major, per unit light irradiance.
     values: Vec<[f32; 3]>,
+    /// Which samples hold baked values, for a volume still baking (empty: all).
+    baked: Vec<bool>,
 }
 
 struct Reader<'a> {
@@ -167,7 +169,35 @@ impl CausticVolume {
                 values.len()
             )));
         }
-        Ok(Self { header, layout, values })
+        Ok(Self {
+            header,
+            layout,
+            values,
+            baked: Vec::new(),
+        })
+    }
+
+    /// The same volume marked as partly baked: only samples with `baked[s]` hold
+    /// values (a progressive bake's snapshot; never written to the cache).
+    pub fn with_baked(mut self, baked: Vec<bool>) -> Self {
+        if baked.len() == self.sample_count() && baked.iter().any(|b| !b) {
+            self.baked = baked;
+        }
+        self
+    }
+
+    /// Whether light sample `sample` holds baked values.
+    pub fn is_baked(&self, sample: usize) -> bool {
+        self.baked.get(sample).copied().unwrap_or(true)
+    }
+
+    /// How many light samples hold baked values.
+    pub fn baked_count(&self) -> usize {
+        if self.baked.is_empty() {
+            self.sample_count()
+        } else {
+            self.baked.iter().filter(|&&b| b).count()
+        }
     }
 
     /// The header.
