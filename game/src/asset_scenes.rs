@@ -1,8 +1,8 @@
 //! The paper's scenes as glTF, generated (never hand-edited) by `game make-assets`:
 //! a glass sphere, a glass cube, a glass triangular prism, a polished metal ring and
 //! the Stanford bunny in glass (Loop-subdivided twice to 58,784 triangles), each on a
-//! checkered diffuse floor with a camera and a directional light; and a glass ball over
-//! a fractal terrain. Objects float 1 cm
+//! checkered diffuse floor with a camera and a directional light; a glass ball over a
+//! fractal terrain; and a showcase of several moving emitters at once. Objects float 1 cm
 //! above the floor: a face lying exactly in the floor plane would z-fight with it.
 
 use std::f32::consts::PI;
@@ -164,7 +164,99 @@ pub fn asset_scenes(bunny_source: &Path) -> Result<Vec<(&'static str, ExportScen
             ),
         ),
         ("terrain", terrain(sun)),
+        ("showcase", showcase(Vec3::new(1.0, 0.55, 0.35))),
     ])
+}
+
+/// A keyframed full turn about +Y every `seconds` (five keys a quarter turn apart, so
+/// each slerp takes the intended way round), at `translation`.
+fn turning(translation: Vec3, base: Quat, seconds: f32) -> KeyframeAnimation {
+    let (times, rotations): (Vec<f32>, Vec<Quat>) = (0..=4)
+        .map(|k| {
+            (
+                seconds * k as f32 / 4.0,
+                Quat::from_rotation_y(PI * 0.5 * k as f32) * base,
+            )
+        })
+        .unzip();
+    KeyframeAnimation {
+        translation: Some(
+            KeyframeTrack::new(vec![0.0], vec![translation], KeyframeInterpolation::Step).expect("one key"),
+        ),
+        rotation: Some(KeyframeTrack::new(times, rotations, KeyframeInterpolation::Linear).expect("increasing")),
+        scale: None,
+        duration: seconds,
+    }
+}
+
+/// Several emitters at once on the checkered floor: a glass ball circling the others,
+/// a turning glass cube and prism, and a still metal ring, under a low sun.
+fn showcase(sun: Vec3) -> ExportScene {
+    let (keys, seconds, radius, height) = (32u32, 16.0f32, 2.3f32, 0.6 + LIFT);
+    let (times, positions): (Vec<f32>, Vec<Vec3>) = (0..=keys)
+        .map(|k| {
+            let angle = 2.0 * PI * k as f32 / keys as f32;
+            (
+                seconds * k as f32 / keys as f32,
+                Vec3::new(radius * angle.cos(), height, radius * angle.sin()),
+            )
+        })
+        .unzip();
+    let circling = KeyframeAnimation {
+        translation: Some(KeyframeTrack::new(times, positions, KeyframeInterpolation::Linear).expect("increasing")),
+        rotation: None,
+        scale: None,
+        duration: seconds,
+    };
+    let mut scene = staged(
+        object(
+            "Metal ring",
+            shapes::open_cylinder("Metal ring", 0.7, 0.25, 192),
+            Material::Metal {
+                reflectance: Vec3::new(0.95, 0.93, 0.88),
+            },
+            Transform::from_translation(Vec3::new(0.0, 0.25, 0.9)),
+        ),
+        Vec3::new(0.0, 4.6, 7.2),
+        Vec3::new(0.0, 0.3, 0.0),
+        sun,
+    );
+    let cube_at = Vec3::new(-1.3, 0.5 + LIFT, -0.8);
+    let prism_at = Vec3::new(1.3, 0.45 + LIFT, -0.8);
+    scene.objects.extend([
+        ExportObject {
+            animation: Some(circling.clone()),
+            ..object(
+                "Glass ball",
+                shapes::icosphere("Glass ball", 0.6, 4),
+                GLASS,
+                Transform::from_translation(Vec3::new(radius, height, 0.0)),
+            )
+        },
+        ExportObject {
+            animation: Some(turning(cube_at, Quat::from_rotation_x(0.3), 12.0)),
+            ..object(
+                "Glass cube",
+                shapes::cuboid("Glass cube", Vec3::splat(0.5)),
+                GLASS,
+                Transform {
+                    translation: cube_at,
+                    rotation: Quat::from_rotation_x(0.3),
+                    scale: Vec3::ONE,
+                },
+            )
+        },
+        ExportObject {
+            animation: Some(turning(prism_at, Quat::IDENTITY, 20.0)),
+            ..object(
+                "Glass prism",
+                shapes::triangular_prism("Glass prism", 0.55, 0.7),
+                GLASS,
+                Transform::from_translation(prism_at),
+            )
+        },
+    ]);
+    scene
 }
 
 /// Height of the terrain ball's centre over the ground below it (m).

@@ -1,5 +1,5 @@
 //! The real demo window under Xvfb: it opens, runs frames and saves an image that shows
-//! the scene. Skipped, with a message, where `xvfb-run` is not installed.
+//! the scene and the egui panel. Skipped, with a message, where `xvfb-run` is not installed.
 
 use std::path::Path;
 use std::process::Command;
@@ -16,7 +16,7 @@ fn demo_window_runs_frames_and_saves_a_screenshot_under_xvfb() {
         .args([
             "-a",
             "-s",
-            "-screen 0 800x600x24",
+            "-screen 0 1280x800x24",
             env!("CARGO_BIN_EXE_game"),
             "play",
             "--frames",
@@ -37,8 +37,8 @@ fn demo_window_runs_frames_and_saves_a_screenshot_under_xvfb() {
     let info = reader.next_frame(&mut pixels).expect("decode");
     let pixels = &pixels[..info.buffer_size()];
     let (width, height) = (info.width as usize, info.height as usize);
-    // The window opens at 720x720 logical pixels; the sphere scene fills its middle.
-    assert!(width >= 100 && height >= 100, "window image {width}x{height}");
+    // The window opens at 960x720 logical pixels; the sphere scene fills its middle.
+    assert!(width >= 400 && height >= 300, "window image {width}x{height}");
     let at = |x: usize, y: usize| -> [u8; 3] {
         let i = 3 * (y * width + x);
         [pixels[i], pixels[i + 1], pixels[i + 2]]
@@ -58,5 +58,12 @@ fn demo_window_runs_frames_and_saves_a_screenshot_under_xvfb() {
     assert!(
         floor.iter().all(|&c| c > 120),
         "bottom of the window should show the lit floor, got {floor:?}"
+    );
+    // The egui panel covers the top left: its grey window fill (r = g = b, dark),
+    // where the scene would show the blue-grey sky.
+    let panel = at(100, 150);
+    assert!(
+        panel[0] == panel[1] && panel[1] == panel[2] && panel[0] < 60,
+        "the panel should be drawn at the top left, got {panel:?}"
     );
 }
