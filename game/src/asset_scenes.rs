@@ -2,7 +2,8 @@
 //! a glass sphere, a glass cube, a glass triangular prism, a polished metal ring and
 //! the Stanford bunny in glass (Loop-subdivided twice to 58,784 triangles), each on a
 //! checkered diffuse floor with a camera and a directional light; a glass ball over a
-//! fractal terrain; and a showcase of several moving emitters at once. Objects float 1 cm
+//! fractal terrain; a showcase of several moving emitters at once; and a building
+//! (colonnade, wall, fountain) like the paper's fourth scene. Objects float 1 cm
 //! above the floor: a face lying exactly in the floor plane would z-fight with it.
 
 use std::f32::consts::PI;
@@ -165,7 +166,92 @@ pub fn asset_scenes(bunny_source: &Path) -> Result<Vec<(&'static str, ExportScen
         ),
         ("terrain", terrain(sun)),
         ("showcase", showcase(Vec3::new(1.0, 0.55, 0.35))),
+        ("building", building()),
     ])
+}
+
+/// `parts` placed by their transforms and merged into one mesh.
+fn merged(name: &str, parts: &[(Mesh, Transform)]) -> Mesh {
+    let mut mesh = Mesh {
+        name: name.to_owned(),
+        ..Mesh::default()
+    };
+    for (part, transform) in parts {
+        let offset = mesh.positions.len() as u32;
+        let affine = transform.to_affine();
+        mesh.positions
+            .extend(part.positions.iter().map(|&p| affine.transform_point3(p)));
+        mesh.normals
+            .extend(part.normals.iter().map(|&n| (transform.rotation * n).normalize()));
+        mesh.triangles
+            .extend(part.triangles.iter().map(|t| t.map(|i| i + offset)));
+    }
+    mesh
+}
+
+/// The paper's "Building" column: a colonnade in front of a wall with framed windows
+/// (about 3,000 diffuse triangles), a metal fountain rim, and a glass ball and a glass
+/// cube on pedestals.
+fn building() -> ExportScene {
+    let at = |x: f32, y: f32, z: f32| Transform::from_translation(Vec3::new(x, y, z));
+    let bar = |half: Vec3| shapes::cuboid("bar", half);
+    let mut parts = vec![
+        (bar(Vec3::new(5.0, 2.0, 0.15)), at(0.0, 2.0, -3.0)),
+        (bar(Vec3::new(5.2, 0.15, 0.4)), at(0.0, 3.15, -1.8)),
+        (bar(Vec3::new(5.2, 0.08, 1.0)), at(0.0, 0.08, -2.2)),
+    ];
+    for column in 0..6 {
+        let x = -4.0 + 1.6 * column as f32;
+        parts.push((shapes::open_cylinder("column", 0.22, 1.42, 96), at(x, 1.58, -1.8)));
+        parts.push((bar(Vec3::new(0.3, 0.06, 0.3)), at(x, 0.22, -1.8)));
+        parts.push((bar(Vec3::new(0.3, 0.06, 0.3)), at(x, 2.94, -1.8)));
+    }
+    for (column, row) in (0..5).flat_map(|c| (0..2).map(move |r| (c, r))) {
+        let (x, y) = (-3.2 + 1.6 * column as f32, 1.1 + 1.5 * row as f32);
+        let z = -2.8;
+        parts.push((bar(Vec3::new(0.45, 0.05, 0.06)), at(x, y + 0.55, z)));
+        parts.push((bar(Vec3::new(0.45, 0.05, 0.06)), at(x, y - 0.55, z)));
+        parts.push((bar(Vec3::new(0.05, 0.5, 0.06)), at(x - 0.4, y, z)));
+        parts.push((bar(Vec3::new(0.05, 0.5, 0.06)), at(x + 0.4, y, z)));
+    }
+    let pedestal = |x: f32| (bar(Vec3::new(0.3, 0.5, 0.3)), at(x, 0.5, 0.6));
+    parts.extend([pedestal(-2.3), pedestal(2.3)]);
+    let stone = Material::Diffuse {
+        albedo: Vec3::new(0.75, 0.72, 0.66),
+    };
+    let mut scene = staged(
+        object(
+            "Fountain rim",
+            shapes::open_cylinder("Fountain rim", 0.8, 0.2, 192),
+            Material::Metal {
+                reflectance: Vec3::new(0.95, 0.9, 0.8),
+            },
+            at(0.0, 0.2, 0.8),
+        ),
+        Vec3::new(0.0, 2.6, 7.0),
+        Vec3::new(0.0, 1.2, -0.5),
+        Vec3::new(0.5, 0.9, 0.8),
+    );
+    scene.objects.extend([
+        object("Facade", merged("Facade", &parts), stone, Transform::IDENTITY),
+        object(
+            "Glass ball",
+            shapes::icosphere("Glass ball", 0.4, 3),
+            GLASS,
+            at(-2.3, 1.0 + 0.4 + LIFT, 0.6),
+        ),
+        object(
+            "Glass cube",
+            shapes::cuboid("Glass cube", Vec3::splat(0.3)),
+            GLASS,
+            Transform {
+                translation: Vec3::new(2.3, 1.3 + LIFT, 0.6),
+                rotation: Quat::from_rotation_y(0.6),
+                scale: Vec3::ONE,
+            },
+        ),
+    ]);
+    scene
 }
 
 /// A keyframed full turn about +Y every `seconds` (five keys a quarter turn apart, so

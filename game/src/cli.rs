@@ -58,6 +58,29 @@ pub enum BenchCommand {
     Rays(BenchArgs),
     /// Whole-frame time of the real schedule (median of several runs).
     Frame(BenchArgs),
+    /// The paper's Table 1: each paper scene without caustics, with a grid and with
+    /// shells, in frames per second, and the bake's seconds per light sample.
+    Table1(Table1Args),
+}
+
+/// Options of `bench table1`.
+#[derive(Args, Debug)]
+pub struct Table1Args {
+    /// Folder holding sphere, cube, prism, ring, building and bunny .glb.
+    #[arg(long, default_value = "assets")]
+    pub assets: PathBuf,
+    /// Image width and height in pixels.
+    #[arg(long, default_value_t = 360, value_parser = clap::value_parser!(u32).range(16..=4096))]
+    pub size: u32,
+    /// Timed frames per measurement (the median is reported).
+    #[arg(long, default_value_t = 9, value_parser = clap::value_parser!(u32).range(1..=1000))]
+    pub runs: u32,
+    /// Bake every volume again (to measure the bake) instead of loading the cache.
+    #[arg(long)]
+    pub rebake: bool,
+    /// Also write the table to this Markdown file.
+    #[arg(long)]
+    pub markdown: Option<PathBuf>,
 }
 
 /// Options of `compare`.

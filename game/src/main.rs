@@ -9,6 +9,7 @@ mod commands;
 mod metrics;
 mod overrides;
 mod strip;
+mod table1;
 
 use std::process::ExitCode;
 
@@ -31,6 +32,7 @@ fn main() -> ExitCode {
         Command::Strip(args) => strip::strip(&args),
         Command::Bench(BenchCommand::Rays(args)) => commands::bench_rays(&args),
         Command::Bench(BenchCommand::Frame(args)) => commands::bench_frame(&args),
+        Command::Bench(BenchCommand::Table1(args)) => table1::table1(&args),
         Command::MakeAssets { out_dir, bunny_obj } => {
             asset_scenes::write_asset_scenes(&out_dir, &bunny_obj).map(|paths| {
                 for path in paths {

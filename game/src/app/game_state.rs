@@ -21,7 +21,9 @@ use glam::Vec3;
 use super::camera_rig::CameraRig;
 
 /// The scenes of the picker (and the number keys), in order.
-pub const SCENES: [&str; 7] = ["sphere", "cube", "prism", "ring", "bunny", "terrain", "showcase"];
+pub const SCENES: [&str; 8] = [
+    "sphere", "cube", "prism", "ring", "bunny", "building", "terrain", "showcase",
+];
 
 /// Frame times kept for the panel's graph.
 const FRAME_HISTORY: usize = 120;

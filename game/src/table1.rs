@@ -1,0 +1,130 @@
+//! `game bench table1`: the paper's Table 1 on this machine. Each paper scene renders
+//! at 360x360 (by default) without caustics, with a 64^3 grid and with the shells of
+//! its sidecar, through the real schedule; frames per second are medians, and the
+//! bake's seconds per light sample are given when the volumes baked in this run.
+//! Prints Markdown, and writes it to `--markdown` when given.
+
+use std::fmt::Write as _;
+use std::path::Path;
+use std::time::Instant;
+
+use anyhow::{Context, Result};
+use engine::caustics::{
+    BakeSettings, BakedEmitter, CacheOutcome, LayoutSettings, LightInterpolation, OutsidePolicy, attach_emitters,
+};
+use engine::prelude::*;
+
+use crate::cli::Table1Args;
+
+/// The paper's Table 1 (thirty 400 MHz CPUs): grid fps, shell fps, no-caustics fps and
+/// seconds per light sample on one CPU, by scene stem.
+const PAPER: [(&str, f32, f32, f32, f32); 6] = [
+    ("sphere", 15.2, 17.3, 26.9, 1.7),
+    ("cube", 12.1, 12.6, 20.2, 2.4),
+    ("prism", 12.7, 13.2, 20.3, 2.0),
+    ("ring", 9.3, 9.5, 12.9, 1.3),
+    ("building", 1.94, 2.01, 2.29, 4.5),
+    ("bunny", 2.16, 2.30, 2.55, 25.0),
+];
+
+fn median(mut values: Vec<f64>) -> f64 {
+    values.sort_by(f64::total_cmp);
+    values[values.len() / 2]
+}
+
+/// Median frames per second of the scene with `emitters` attached (none: no caustics).
+fn frames_per_second(description: &SceneDescription, emitters: Option<&[BakedEmitter]>, args: &Table1Args) -> f64 {
+    let mut runtime = Runtime::new(RenderSettings {
+        width: args.size,
+        height: args.size,
+        caustics: emitters.is_some(),
+        ..RenderSettings::default()
+    });
+    let spawned = runtime.spawn(description);
+    if let Some(emitters) = emitters {
+        attach_emitters(
+            &mut runtime.world,
+            &spawned,
+            emitters,
+            LightInterpolation::Blend,
+            OutsidePolicy::Fade { margin: 0.1 },
+        );
+    }
+    runtime.run_frame();
+    let times = (0..args.runs)
+        .map(|_| {
+            let start = Instant::now();
+            runtime.run_frame();
+            start.elapsed().as_secs_f64()
+        })
+        .collect();
+    1.0 / median(times)
+}
+
+/// Seconds per light sample of the bakes done in this run (None when all were cached).
+fn seconds_per_sample(emitters: &[BakedEmitter]) -> Option<f64> {
+    let baked: Vec<&BakedEmitter> = emitters.iter().filter(|e| e.outcome != CacheOutcome::Hit).collect();
+    let samples: usize = baked.iter().map(|e| e.volume.sample_count()).sum();
+    (samples > 0).then(|| baked.iter().map(|e| e.seconds).sum::<f64>() / samples as f64)
+}
+
+/// Runs `game bench table1`.
+pub fn table1(args: &Table1Args) -> Result<()> {
+    let mut out = String::new();
+    writeln!(
+        out,
+        "Table 1 at {size}x{size}, {} threads, median of {} frames after a warm-up frame (paper: thirty 400 MHz CPUs)",
+        rayon::current_num_threads(),
+        args.runs,
+        size = args.size
+    )?;
+    writeln!(out)?;
+    writeln!(
+        out,
+        "| scene | triangles | light samples | no caustics fps | grid 64^3 fps | shells fps | grid overhead | \
+         shells overhead | paper grid / shells / none fps | bake s per sample: grid, shells (paper, 1 CPU) |"
+    )?;
+    writeln!(out, "|---|---|---|---|---|---|---|---|---|---|")?;
+    for (stem, paper_grid, paper_shells, paper_none, paper_bake) in PAPER {
+        let path = args.assets.join(format!("{stem}.glb"));
+        let description =
+            engine::import::import_gltf(&path).with_context(|| format!("the paper scene {}", path.display()))?;
+        let sidecar = BakeSettings::for_model(&path)?;
+        let shells = match sidecar.layout {
+            LayoutSettings::Shells { .. } => sidecar.clone(),
+            LayoutSettings::Grid { .. } => BakeSettings {
+                layout: BakeSettings::default().layout,
+                ..sidecar.clone()
+            },
+        };
+        let grid = BakeSettings {
+            layout: LayoutSettings::Grid { resolution: 64 },
+            ..sidecar
+        };
+        let bake = |settings: &BakeSettings| {
+            crate::bake::bake_with_progress(&description, Path::new(&path), settings, args.rebake)
+        };
+        let (grid_volumes, shell_volumes) = (bake(&grid)?, bake(&shells)?);
+        let none = frames_per_second(&description, None, args);
+        let with_grid = frames_per_second(&description, Some(&grid_volumes), args);
+        let with_shells = frames_per_second(&description, Some(&shell_volumes), args);
+        let samples: usize = shell_volumes.iter().map(|e| e.volume.sample_count()).max().unwrap_or(0);
+        let bake_time = |e: &[BakedEmitter]| seconds_per_sample(e).map_or("cached".to_owned(), |s| format!("{s:.2}"));
+        writeln!(
+            out,
+            "| {stem} | {} | {samples} | {none:.1} | {with_grid:.1} | {with_shells:.1} | {:+.0}% | {:+.0}% | \
+             {paper_grid} / {paper_shells} / {paper_none} | {}, {} ({paper_bake}) |",
+            description.instanced_triangle_count(),
+            100.0 * (none / with_grid - 1.0),
+            100.0 * (none / with_shells - 1.0),
+            bake_time(&grid_volumes),
+            bake_time(&shell_volumes),
+        )?;
+    }
+    print!("{out}");
+    if let Some(markdown) = &args.markdown {
+        std::fs::write(markdown, &out).with_context(|| format!("writing {}", markdown.display()))?;
+        println!("wrote {}", markdown.display());
+    }
+    Ok(())
+}
