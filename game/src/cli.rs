@@ -58,6 +58,9 @@ pub enum BenchCommand {
     Rays(BenchArgs),
     /// Whole-frame time of the real schedule (median of several runs).
     Frame(BenchArgs),
+    /// The per-hit caustic lookup alone: ns per hit per layout and mode, against its
+    /// compute bound (one thread).
+    Lookup(BenchArgs),
     /// The paper's Table 1: each paper scene without caustics, with a grid and with
     /// shells, in frames per second, and the bake's seconds per light sample.
     Table1(Table1Args),

@@ -6,6 +6,7 @@ mod asset_scenes;
 mod bake;
 mod cli;
 mod commands;
+mod lookup_bench;
 mod metrics;
 mod overrides;
 mod strip;
@@ -33,6 +34,7 @@ fn main() -> ExitCode {
         Command::Bench(BenchCommand::Rays(args)) => commands::bench_rays(&args),
         Command::Bench(BenchCommand::Frame(args)) => commands::bench_frame(&args),
         Command::Bench(BenchCommand::Table1(args)) => table1::table1(&args),
+        Command::Bench(BenchCommand::Lookup(args)) => lookup_bench::bench_lookup(&args),
         Command::MakeAssets { out_dir, bunny_obj } => {
             asset_scenes::write_asset_scenes(&out_dir, &bunny_obj).map(|paths| {
                 for path in paths {

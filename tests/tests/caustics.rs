@@ -356,3 +356,65 @@ fn a_progressive_bake_starts_near_the_light_and_ends_identical() {
         "the stand-in's rotation takes the light onto its sample: {turned}"
     );
 }
+
+/// Two emitters and two lights at once: every emitter gets a selection per light, and
+/// the traced radiance with both lights is the sum of the images with each alone
+/// (direct light and caustics are linear in the lights).
+#[test]
+fn several_emitters_and_lights_add_up() {
+    let ball = shapes::icosphere("ball", 0.5, 3);
+    let volume = bake(&ball, LightSampleSet::Sphere, 24, 100_000);
+    let lights = [(Vec3::new(0.2, 1.0, 0.1), 1.0), (Vec3::new(-0.7, 0.8, 0.3), 2.0)];
+    let probe = |which: &[usize], caustics: bool| {
+        let mut rt = runtime(4, 4);
+        rt.settings_mut().caustics = caustics;
+        add_mesh(&mut rt, shapes::floor("floor", 10.0), diffuse(0.8), Transform::IDENTITY);
+        let mut balls = Vec::new();
+        for x in [-0.8, 0.8] {
+            let entity = add_mesh(
+                &mut rt,
+                ball.clone(),
+                GLASS,
+                Transform::from_translation(Vec3::new(x, 1.0, 0.0)),
+            );
+            rt.world.entity_mut(entity).insert(CausticEmitter::new(volume.clone()));
+            balls.push(entity);
+        }
+        for &i in which {
+            add_light(&mut rt, lights[i].0, lights[i].1);
+        }
+        add_camera(&mut rt, Vec3::new(0.0, 4.0, 5.0), Vec3::Y, 40.0);
+        rt.run_frame();
+        for &entity in &balls {
+            let selection = rt.world.get::<LightSampleSelection>(entity).expect("selection");
+            assert_eq!(selection.per_light.len(), which.len(), "one selection per light");
+        }
+        let whitted = WhittedIntegrator {
+            max_depth: 4,
+            background: Vec3::ZERO,
+            photon_map: None,
+        };
+        let scene = rt.world.resource::<RenderScene>();
+        assert_eq!(scene.caustics.len(), if caustics { 2 } else { 0 });
+        // Floor points under and between the balls, seen from above at a slant.
+        [-1.0f32, -0.6, 0.0, 0.5, 0.9].map(|x| {
+            let target = Vec3A::new(x, 0.0, 0.2);
+            let origin = target + Vec3A::new(0.1, 3.0, 1.0);
+            whitted.radiance(scene, origin, (target - origin).normalize()).x
+        })
+    };
+    let (first, second, both) = (probe(&[0], true), probe(&[1], true), probe(&[0, 1], true));
+    for k in 0..5 {
+        let sum = first[k] + second[k];
+        assert!(
+            (both[k] - sum).abs() <= 1e-4 * sum.max(1e-3),
+            "point {k}: both lights {} vs the sum {sum}",
+            both[k]
+        );
+    }
+    let direct_only = probe(&[0, 1], false);
+    assert!(
+        both.iter().zip(&direct_only).any(|(a, b)| a - b > 1e-3),
+        "the caustics must contribute at some probe: {both:?} vs {direct_only:?}"
+    );
+}

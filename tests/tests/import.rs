@@ -223,6 +223,19 @@ fn position_accessor_out_of_range_is_an_error_not_a_panic() {
     assert!(message.contains("POSITION refers to accessor 7"), "{message}");
 }
 
+/// A required extension the importer does not support is refused by name.
+#[test]
+fn unsupported_required_extensions_are_refused() {
+    let mut document = triangle_document([0, 1, 2]);
+    document["extensionsUsed"] = json!(["KHR_draco_mesh_compression"]);
+    document["extensionsRequired"] = json!(["KHR_draco_mesh_compression"]);
+    let message = import_json(&document, None).expect_err("draco is required").to_string();
+    assert!(
+        message.contains("KHR_draco_mesh_compression") && message.contains("Unsupported extension"),
+        "{message}"
+    );
+}
+
 /// Broken animation data is an error naming the animation and the channel.
 #[test]
 fn bad_keyframes_name_the_channel() {

@@ -1,0 +1,135 @@
+//! `game bench lookup`: the per-hit caustic lookup alone (paper sec. 5.1 step 2), in
+//! nanoseconds per hit, for each layout (the sidecar's shells and a 64^3 grid) and
+//! interpolation mode, one thread. Three point orders over the floor under the
+//! object: scanline (coherent, like pixels), shuffled (every lookup a cache miss), and
+//! a 2 cm cluster (the cells stay in L1: the compute bound). Ratios to the bound say
+//! how much the memory costs.
+
+use std::time::Instant;
+
+use anyhow::{Context, Result};
+use engine::caustics::{
+    BakeSettings, LayoutSettings, LightInterpolation, OutsidePolicy, PreparedEmitter, attach_emitters,
+};
+use engine::prelude::*;
+use glam::{Vec3, Vec3A};
+
+use crate::cli::BenchArgs;
+
+/// Lookups per measurement.
+const POINTS: usize = 1 << 20;
+
+fn median(mut values: Vec<f64>) -> f64 {
+    values.sort_by(f64::total_cmp);
+    values[values.len() / 2]
+}
+
+/// Median ns per lookup of `emitter` over `points` (floor normal +Y).
+fn time_lookups(emitter: &PreparedEmitter, points: &[Vec3A], runs: u32) -> f64 {
+    let times = (0..runs)
+        .map(|_| {
+            let start = Instant::now();
+            let mut sum = Vec3::ZERO;
+            for &p in points {
+                sum += emitter.irradiance(0, p, Vec3A::Y, Vec3::ONE);
+            }
+            std::hint::black_box(sum);
+            start.elapsed().as_secs_f64() * 1e9 / points.len() as f64
+        })
+        .collect();
+    median(times)
+}
+
+/// Floor points in a square of side `2 half` around `centre`: scanline order.
+fn scanline(centre: Vec3A, half: f32) -> Vec<Vec3A> {
+    let side = (POINTS as f64).sqrt() as usize;
+    (0..side * side)
+        .map(|k| {
+            let (i, j) = (k / side, k % side);
+            let u = (j as f32 + 0.5) / side as f32 * 2.0 - 1.0;
+            let v = (i as f32 + 0.5) / side as f32 * 2.0 - 1.0;
+            Vec3A::new(centre.x + u * half, 0.0, centre.z + v * half)
+        })
+        .collect()
+}
+
+/// The same points in a fixed pseudo-random order.
+fn shuffled(mut points: Vec<Vec3A>) -> Vec<Vec3A> {
+    let mut state = 0x9E37_79B9_7F4A_7C15u64;
+    for i in (1..points.len()).rev() {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        points.swap(i, (state % (i as u64 + 1)) as usize);
+    }
+    points
+}
+
+/// Runs `game bench lookup`.
+pub fn bench_lookup(args: &BenchArgs) -> Result<()> {
+    println!(
+        "caustic lookup, ns per hit, 1 thread, {POINTS} floor points, median of {} runs; ratio = order / cluster",
+        args.runs
+    );
+    println!(
+        "| scene | layout | mode | cells per sample | scanline ns | shuffled ns | cluster ns (bound) | scanline / bound | shuffled / bound |"
+    );
+    println!("|---|---|---|---|---|---|---|---|---|");
+    for path in &args.scenes {
+        let description = engine::import::import_gltf(path)?;
+        let sidecar = BakeSettings::for_model(path)?;
+        let grid = BakeSettings {
+            layout: LayoutSettings::Grid { resolution: 64 },
+            ..sidecar.clone()
+        };
+        for (name, settings) in [("sidecar", sidecar), ("grid 64^3", grid)] {
+            let emitters = crate::bake::bake_with_progress(&description, path, &settings, false)?;
+            let first = emitters.first().context("the scene has no glass or metal object")?;
+            let cells = first.volume.layout().cell_count();
+            let layout = match first.volume.layout() {
+                engine::caustics::layout::VolumeLayout::Grid(_) => "grid".to_owned(),
+                engine::caustics::layout::VolumeLayout::Shells(_) => format!("shells ({name})"),
+            };
+            for (mode_name, mode) in [
+                ("nearest", LightInterpolation::Nearest),
+                ("blend", LightInterpolation::Blend),
+                ("aligned", LightInterpolation::Aligned),
+            ] {
+                let mut runtime = Runtime::new(RenderSettings {
+                    width: 4,
+                    height: 4,
+                    ..RenderSettings::default()
+                });
+                let spawned = runtime.spawn(&description);
+                attach_emitters(
+                    &mut runtime.world,
+                    &spawned,
+                    &emitters[..1],
+                    mode,
+                    OutsidePolicy::Fade { margin: 0.1 },
+                );
+                runtime.run_frame();
+                let scene = runtime.world.resource::<RenderScene>();
+                let emitter = scene.caustics.first().context("the emitter was not prepared")?;
+                let object = description.objects[first.objects[0]].world.translation;
+                let centre = Vec3A::new(object.x, 0.0, object.z);
+                let reach = first.volume.layout().radius();
+                let coherent = scanline(centre, reach);
+                let incoherent = shuffled(coherent.clone());
+                let cluster = scanline(centre + Vec3A::new(0.3, 0.0, 0.2), 0.01);
+                let (a, b, c) = (
+                    time_lookups(emitter, &coherent, args.runs),
+                    time_lookups(emitter, &incoherent, args.runs),
+                    time_lookups(emitter, &cluster, args.runs),
+                );
+                println!(
+                    "| {} | {layout} | {mode_name} | {cells} | {a:.1} | {b:.1} | {c:.1} | {:.2} | {:.2} |",
+                    path.display(),
+                    a / c,
+                    b / c
+                );
+            }
+        }
+    }
+    Ok(())
+}
