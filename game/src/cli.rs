@@ -155,6 +155,11 @@ pub struct BenchArgs {
     /// Timed runs per measurement (the median is reported).
     #[arg(long, default_value_t = 7, value_parser = clap::value_parser!(u32).range(1..=1000))]
     pub runs: u32,
+    /// `bench rays` only: also write each scene's world-space triangles and its primary
+    /// and shadow rays (raw little-endian f32) under this folder, for
+    /// game/tools/embree_compare.py to cast the same rays with Embree.
+    #[arg(long)]
+    pub dump: Option<PathBuf>,
 }
 
 /// Options of the demo window.

@@ -12,6 +12,7 @@ use glam::Vec3A;
 use rayon::prelude::*;
 
 use crate::cli::{BenchArgs, CompareArgs, IntegratorArg, InterpolationArg, OutsideArg, RenderArgs, Switch};
+use crate::metrics::{ErrorMetrics, metrics};
 use crate::overrides::{set_camera, set_light};
 
 /// Imports `path` into a fresh runtime with `settings` and, when `caustics` is on,
@@ -201,6 +202,45 @@ fn primary_rays(scene: &RenderScene, width: u32, height: u32) -> Result<Vec<(Vec
         .collect())
 }
 
+/// Writes `DIR/STEM/{triangles,primary,shadow}.f32`: 9 floats per world-space triangle,
+/// 6 per ray (origin, direction).
+fn dump_rays(
+    dir: &Path,
+    scene: &Path,
+    description: &SceneDescription,
+    primary: &[(Vec3A, Vec3A)],
+    shadow: &[(Vec3A, Vec3A)],
+) -> Result<()> {
+    let stem = scene
+        .file_stem()
+        .map_or_else(|| "scene".into(), |s| s.to_string_lossy().into_owned());
+    let out = dir.join(stem);
+    std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
+    let floats = |values: &mut dyn Iterator<Item = f32>| values.flat_map(f32::to_le_bytes).collect::<Vec<u8>>();
+    let triangles = floats(&mut description.objects.iter().flat_map(|object| {
+        let mesh = match object.kind {
+            ObjectKind::Mesh { mesh, .. } => Some(&description.meshes[mesh].mesh),
+            _ => None,
+        };
+        mesh.into_iter().flat_map(move |mesh| {
+            mesh.triangles.iter().flat_map(move |t| {
+                t.iter()
+                    .flat_map(move |&i| object.world.transform_point3(mesh.positions[i as usize]).to_array())
+            })
+        })
+    }));
+    let rays = |rays: &[(Vec3A, Vec3A)]| floats(&mut rays.iter().flat_map(|(o, d)| [o.x, o.y, o.z, d.x, d.y, d.z]));
+    for (name, bytes) in [
+        ("triangles.f32", triangles),
+        ("primary.f32", rays(primary)),
+        ("shadow.f32", rays(shadow)),
+    ] {
+        let file = out.join(name);
+        std::fs::write(&file, bytes).with_context(|| format!("writing {}", file.display()))?;
+    }
+    Ok(())
+}
+
 /// `game bench rays`: primary and shadow ray throughput.
 pub fn bench_rays(args: &BenchArgs) -> Result<()> {
     println!(
@@ -265,6 +305,9 @@ pub fn bench_rays(args: &BenchArgs) -> Result<()> {
             std::hint::black_box(blocked);
             shadow_times.push(start.elapsed().as_secs_f64());
         }
+        if let Some(dir) = &args.dump {
+            dump_rays(dir, path, &description, &rays, &shadow_rays)?;
+        }
         let hit_count = hits.iter().flatten().count();
         println!(
             "| {} | {} | {:.1} | {:.2} | {} | {:.2} |",
@@ -322,8 +365,6 @@ pub fn bench_frame(args: &BenchArgs) -> Result<()> {
     }
     Ok(())
 }
-
-use crate::metrics::{ErrorMetrics, metrics};
 
 /// `game compare`: error of one linear image against a reference.
 pub fn compare(args: &CompareArgs) -> Result<()> {

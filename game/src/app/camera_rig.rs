@@ -68,12 +68,17 @@ impl CameraRig {
         self.target = eye - offset;
     }
 
+    /// Unit ground directions: along the view (flattened) and to its right.
+    pub fn ground_axes(&self) -> (Vec3, Vec3) {
+        let view = (self.target - self.eye()).normalize_or(Vec3::NEG_Z);
+        let ahead = Vec3::new(view.x, 0.0, view.z).normalize_or(Vec3::NEG_Z);
+        (ahead, ahead.cross(Vec3::Y))
+    }
+
     /// Moves eye and target together: `forward` along the view (flattened to the
     /// ground), `right` across it, `up` vertically (metres).
     pub fn fly(&mut self, forward: f32, right: f32, up: f32) {
-        let view = (self.target - self.eye()).normalize_or(Vec3::NEG_Z);
-        let ahead = Vec3::new(view.x, 0.0, view.z).normalize_or(Vec3::NEG_Z);
-        let side = ahead.cross(Vec3::Y);
+        let (ahead, side) = self.ground_axes();
         self.target += ahead * forward + side * right + Vec3::Y * up;
     }
 }

@@ -11,7 +11,7 @@ use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
 use anyhow::Result;
-use bevy_ecs::prelude::{ChildOf, Entity, With, World};
+use bevy_ecs::prelude::{ChildOf, Entity, Name, With, World};
 use engine::caustics::{BakedEmitter, CausticEmitter, CausticVolume, LightInterpolation, OutsidePolicy, PartialVolume};
 use engine::import::ObjectKind;
 use engine::prelude::*;
@@ -88,6 +88,24 @@ pub enum GameInput {
     SetTargetFps(Option<f32>),
     /// Render threads (1 to the machine's count).
     SetThreads(usize),
+    /// Select the glass or metal object under the point `(u, v)` of the image (0 to 1
+    /// from the top left), or nothing when none is there.
+    Pick {
+        /// Horizontal position, 0 left to 1 right.
+        u: f32,
+        /// Vertical position, 0 top to 1 bottom.
+        v: f32,
+    },
+    /// Move the selected object (metres along the view flattened to the ground,
+    /// across it, up); it stops following its animation.
+    MoveSelected {
+        /// Along the view.
+        forward: f32,
+        /// Across the view.
+        right: f32,
+        /// Vertically.
+        up: f32,
+    },
     /// Start a photon-map render of the current view in the background.
     RenderReference,
     /// What the window shows.
@@ -176,6 +194,8 @@ pub struct GameState {
     reference: Option<Framebuffer>,
     view: View,
     error_image: Framebuffer,
+    /// The selected object's placing entity (its root node) and name.
+    selected: Option<(Entity, String)>,
 }
 
 /// The assets folder: `./assets` when run from the repository root, else next to the crate.
@@ -229,6 +249,7 @@ impl GameState {
             reference: None,
             view: View::Live,
             error_image: Framebuffer::default(),
+            selected: None,
         };
         state.load(&scene)?;
         Ok(state)
@@ -297,6 +318,7 @@ impl GameState {
         self.reference = None;
         self.reference_job = None;
         self.view = View::Live;
+        self.selected = None;
         self.runtime = runtime;
         self.scene = path.to_owned();
         self.place_camera(&description);
@@ -536,10 +558,53 @@ impl GameState {
                     Err(error) => tracing::error!("{error:#}"),
                 }
             }
+            GameInput::Pick { u, v } => self.pick(u, v),
+            GameInput::MoveSelected { forward, right, up } => self.move_selected(forward, right, up),
             GameInput::RenderReference => self.start_reference(),
             GameInput::SetView(view) => self.view = view,
         }
         self.update_status();
+    }
+
+    /// Selects the specular object seen at `(u, v)` of the last frame.
+    fn pick(&mut self, u: f32, v: f32) {
+        let scene = self.runtime.world.resource::<RenderScene>();
+        let settings = self.runtime.world.resource::<RenderSettings>();
+        let aspect = settings.width as f32 / settings.height.max(1) as f32;
+        let hit = scene.camera.and_then(|camera| {
+            let direction = camera.direction(u.clamp(0.0, 1.0), v.clamp(0.0, 1.0), aspect);
+            scene.intersect(camera.origin, direction, f32::INFINITY)
+        });
+        let picked = hit
+            .map(|hit| &scene.instances[hit.instance as usize])
+            .filter(|instance| instance.material.is_specular())
+            .map(|instance| instance.entity);
+        self.selected = picked.map(|entity| {
+            let world = &self.runtime.world;
+            let carrier = world.get::<ChildOf>(entity).map_or(entity, |p| p.parent());
+            let name = world
+                .get::<Name>(carrier)
+                .map_or_else(|| format!("{carrier:?}"), |n| n.as_str().to_owned());
+            (carrier, name)
+        });
+    }
+
+    /// Moves the selected object relative to the view; it leaves its animation.
+    fn move_selected(&mut self, forward: f32, right: f32, up: f32) {
+        let Some((entity, _)) = &self.selected else {
+            return;
+        };
+        let (ahead, side) = self.rig.ground_axes();
+        let mut object = self.runtime.world.entity_mut(*entity);
+        object.remove::<(KeyframeAnimation, Spin, Orbit)>();
+        if let Some(mut transform) = object.get_mut::<Transform>() {
+            transform.translation += ahead * forward + side * right + Vec3::Y * up;
+        }
+    }
+
+    /// Whether an object is selected (the fly keys then move it).
+    pub fn has_selection(&self) -> bool {
+        self.selected.is_some()
     }
 
     /// The window's client size changed.
@@ -689,6 +754,7 @@ impl GameState {
             reference_running: self.reference_job.is_some(),
             has_reference: self.reference.is_some(),
             view: self.view,
+            selected: self.selected.as_ref().map(|(_, name)| name.as_str()),
         }
     }
 }
@@ -731,6 +797,8 @@ pub struct PanelView<'a> {
     pub has_reference: bool,
     /// What the window shows.
     pub view: View,
+    /// The selected object's name.
+    pub selected: Option<&'a str>,
 }
 
 /// Direction toward the scene's first light (or the default sun).
@@ -807,6 +875,29 @@ mod tests {
         state.tick();
         let first = state.runtime.framebuffer().clone();
         assert_eq!((first.width, first.height), (48, 48), "half the window by default");
+
+        // Click the ball (the scene camera looks at its middle) and move it: it leaves
+        // its place, and the emitter's region moves with it.
+        state.handle(GameInput::Pick { u: 0.5, v: 0.5 });
+        let (ball, _) = state.selected.clone().expect("the glass ball is under the centre");
+        let before = state.runtime.world.get::<Transform>(ball).expect("placed").translation;
+        state.handle(GameInput::MoveSelected {
+            forward: 0.0,
+            right: 0.5,
+            up: 0.0,
+        });
+        state.tick();
+        let after = state.runtime.world.get::<Transform>(ball).expect("placed").translation;
+        assert!((after - before).length() > 0.49, "moved from {before} to {after}");
+        let centre = state.runtime.world.resource::<RenderScene>().caustics[0]
+            .region()
+            .map(|(c, _)| c);
+        assert!(
+            centre.is_some_and(|c| (Vec3::from(c) - after).length() < 1.2),
+            "the emitter's region follows the ball"
+        );
+        state.handle(GameInput::Pick { u: 0.5, v: 0.02 });
+        assert!(state.selected.is_none(), "the sky selects nothing");
 
         state.handle(GameInput::Orbit { yaw: 0.8, pitch: 0.2 });
         state.tick();

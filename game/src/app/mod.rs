@@ -56,6 +56,7 @@ pub fn run(args: &PlayArgs) -> Result<()> {
         screenshots_taken: 0,
         held_keys: HashSet::new(),
         dragging: None,
+        drag_distance: 0.0,
         last_cursor: None,
         mouse_look: false,
     };
@@ -86,8 +87,10 @@ struct App {
     screenshot: Option<PathBuf>,
     screenshots_taken: u32,
     held_keys: HashSet<KeyCode>,
-    /// The mouse button held over the image (not over the panel).
+    /// The mouse button held over the image (not over the panel), and how far the
+    /// cursor has moved since it was pressed (a click selects; a drag turns).
     dragging: Option<MouseButton>,
+    drag_distance: f64,
     last_cursor: Option<(f64, f64)>,
     /// Tab: the cursor is captured and mouse motion turns the view.
     mouse_look: bool,
@@ -128,10 +131,12 @@ impl App {
         let up = held(KeyCode::KeyE) - held(KeyCode::KeyQ);
         if forward != 0.0 || right != 0.0 || up != 0.0 {
             let step = FLY_SPEED * seconds;
-            self.state.handle(GameInput::Fly {
-                forward: forward * step,
-                right: right * step,
-                up: up * step,
+            let (forward, right, up) = (forward * step, right * step, up * step);
+            // With an object selected the keys move it, else the camera.
+            self.state.handle(if self.state.has_selection() {
+                GameInput::MoveSelected { forward, right, up }
+            } else {
+                GameInput::Fly { forward, right, up }
             });
         }
         let azimuth = held(KeyCode::ArrowRight) - held(KeyCode::ArrowLeft);
@@ -308,13 +313,27 @@ impl ApplicationHandler for App {
             }
             WindowEvent::KeyboardInput { event, .. } if !typing => self.key(event_loop, &event),
             WindowEvent::MouseInput { state, button, .. } => match state {
-                ElementState::Pressed if !pointer_over_panel && !egui_wants => self.dragging = Some(button),
-                ElementState::Released => self.dragging = None,
+                ElementState::Pressed if !pointer_over_panel && !egui_wants => {
+                    self.dragging = Some(button);
+                    self.drag_distance = 0.0;
+                }
+                ElementState::Released => {
+                    let clicked = self.dragging == Some(MouseButton::Left) && self.drag_distance < 4.0;
+                    if let (true, Some(window), Some((x, y))) = (clicked, &self.window, self.last_cursor) {
+                        let size = window.inner_size();
+                        self.state.handle(GameInput::Pick {
+                            u: (x / f64::from(size.width.max(1))) as f32,
+                            v: (y / f64::from(size.height.max(1))) as f32,
+                        });
+                    }
+                    self.dragging = None;
+                }
                 ElementState::Pressed => {}
             },
             WindowEvent::CursorMoved { position, .. } => {
                 if let (Some(button), Some((x, y))) = (self.dragging, self.last_cursor) {
                     let (dx, dy) = ((position.x - x) as f32, (position.y - y) as f32);
+                    self.drag_distance += f64::from(dx.abs() + dy.abs());
                     let input = match button {
                         MouseButton::Right => GameInput::TurnSun {
                             azimuth: dx * TURN_PER_PIXEL,

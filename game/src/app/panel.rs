@@ -26,6 +26,12 @@ pub fn panel(ui: &mut Ui, view: &PanelView) -> Vec<GameInput> {
             ui.separator();
             reference_section(ui, view, &mut inputs);
             ui.separator();
+            match view.selected {
+                Some(name) => ui.label(format!(
+                    "selected: {name} (WASD/QE move it; click empty space to release)"
+                )),
+                None => ui.small("click a glass or metal object to select it"),
+            };
             ui.small("drag: orbit | right-drag or arrows: sun | wheel: zoom");
             ui.small("WASD/QE: fly | Tab: mouse look | Space: pause | . step | P: screenshot");
         });
