@@ -12,8 +12,8 @@ use std::sync::Arc;
 
 use bevy_ecs::prelude::Entity;
 use engine::caustics::{
-    BakeSettings, CausticEmitter, CausticVolume, LayoutSettings, LightInterpolation, LightSampleSet, SamplePlacement,
-    ValueEncoding, bake_caustic_volume,
+    BakeSettings, CausticEmitter, CausticVolume, DepositQuantity, LayoutSettings, LightInterpolation, LightSampleSet,
+    SamplePlacement, ValueEncoding, bake_caustic_volume,
 };
 use engine::geometry::shapes;
 use engine::prelude::*;
@@ -25,9 +25,19 @@ use system_tests::{GLASS, add_camera, add_light, add_mesh, diffuse, runtime};
 const CENTRE_HEIGHT: f32 = 2.0;
 
 fn bake(light_samples: LightSampleSet, layout: LayoutSettings, photons: u64) -> Arc<CausticVolume> {
+    bake_storing(light_samples, layout, photons, DepositQuantity::FacingCentre)
+}
+
+fn bake_storing(
+    light_samples: LightSampleSet,
+    layout: LayoutSettings,
+    photons: u64,
+    quantity: DepositQuantity,
+) -> Arc<CausticVolume> {
     let settings = BakeSettings {
         light_samples,
         layout,
+        quantity,
         photons_per_sample: photons,
         encoding: ValueEncoding::F32,
         // R = 4: the region holds the whole floor caustic at 45 degrees too (the floor
@@ -277,4 +287,54 @@ fn aligned_blend_reduces_ghosting_and_blend_removes_popping() {
         largest_jumps[1],
         largest_jumps[0]
     );
+}
+
+/// Beyond the paper: directional storage (fluence plus where the light comes from)
+/// against the paper's centre-facing irradiance, same layouts and light angles. The
+/// receiver's own normal replaces the guess that light comes from the centre.
+#[test]
+fn directional_storage_matches_the_photon_map_better() {
+    let layouts = [
+        ("grid 48^3", LayoutSettings::Grid { resolution: 48 }),
+        (
+            "shells 32 x 2562",
+            LayoutSettings::Shells {
+                count: 32,
+                direction_level: 4,
+                radii: None,
+            },
+        ),
+    ];
+    for (name, layout) in layouts {
+        let paper = bake(LightSampleSet::Sphere, layout.clone(), 600_000);
+        let directional = bake_storing(LightSampleSet::Sphere, layout, 600_000, DepositQuantity::Directional);
+        for (angle, to_light) in [("above", Vec3::Y), ("45 deg", Vec3::new(1.0, 1.0, 0.0))] {
+            let points = floor_points(caustic_centre(to_light), 2.5, 100);
+            let (rt, _) = scene(paper.clone(), LightInterpolation::Blend, to_light);
+            let e_ref = reference(&rt, &points);
+            let total_ref: f32 = e_ref.iter().sum();
+            let e_paper = baked(&rt, &points, |_| Vec3A::Y);
+            let (rt, _) = scene(directional.clone(), LightInterpolation::Blend, to_light);
+            let e_directional = baked(&rt, &points, |_| Vec3A::Y);
+            let (paper_error, directional_error) = (relative_l1(&e_paper, &e_ref), relative_l1(&e_directional, &e_ref));
+            let energy = |e: &[f32]| e.iter().sum::<f32>() / total_ref;
+            println!(
+                "{name}, light {angle}: relative L1 centre-facing {paper_error:.3} (energy {:.3}), \
+                 directional {directional_error:.3} (energy {:.3})",
+                energy(&e_paper),
+                energy(&e_directional)
+            );
+            // Measured: grid 0.070 / 0.026, shells 0.053 / 0.031 (above / 45 degrees),
+            // against 0.111 / 0.095 and 0.097 / 0.098 centre-facing; energy 0.94-1.00.
+            assert!(
+                directional_error < 0.75 * paper_error && directional_error < 0.1,
+                "{name}, light {angle}: directional {directional_error:.3} vs centre-facing {paper_error:.3}"
+            );
+            assert!(
+                (0.9..1.05).contains(&energy(&e_directional)),
+                "{name}, light {angle}: directional energy {:.3}",
+                energy(&e_directional)
+            );
+        }
+    }
 }

@@ -105,6 +105,14 @@ pub(crate) fn concentric_disk(u: f32, v: f32) -> (f32, f32) {
     (r * phi.cos(), r * phi.sin())
 }
 
+/// Fixed-point accumulators per cell: RGB, plus the vector for directional storage.
+fn channels(quantity: DepositQuantity) -> usize {
+    match quantity {
+        DepositQuantity::Directional => 6,
+        _ => 3,
+    }
+}
+
 /// Everything one light sample's photons share.
 struct PhotonSource<'a> {
     bvh: &'a MeshBvh,
@@ -122,18 +130,28 @@ struct PhotonSource<'a> {
 
 impl PhotonSource<'_> {
     fn deposit(&self, start: Vec3A, end: Vec3A, direction: Vec3A, power: Vec3, table: &mut [u64]) {
+        let width = channels(self.quantity);
         self.layout
             .deposit_segment(start - self.centre, end - self.centre, |cell, weight| {
                 let cosine = match self.quantity {
                     DepositQuantity::FacingCentre => direction.dot(self.outward[cell]).max(0.0),
-                    DepositQuantity::Fluence => 1.0,
+                    DepositQuantity::Fluence | DepositQuantity::Directional => 1.0,
                 };
                 if cosine <= 0.0 {
                     return;
                 }
-                let value = power * (weight * cosine * self.inverse_quanta[cell]);
+                let scale = weight * cosine * self.inverse_quanta[cell];
+                let value = power * scale;
                 for (channel, v) in value.to_array().into_iter().enumerate() {
-                    table[cell * 3 + channel] += (v + 0.5) as u64;
+                    table[cell * width + channel] = table[cell * width + channel].wrapping_add((v + 0.5) as u64);
+                }
+                if width == 6 {
+                    // Signed components in two's complement: wrapping sums stay exact.
+                    let towards_light = -direction * (power.element_sum() / 3.0 * scale);
+                    for (k, v) in towards_light.to_array().into_iter().enumerate() {
+                        let slot = &mut table[cell * width + 3 + k];
+                        *slot = slot.wrapping_add(v.round() as i64 as u64);
+                    }
                 }
             });
     }
@@ -196,7 +214,8 @@ struct Baker<'a> {
 }
 
 impl Baker<'_> {
-    /// Bakes one light sample into fixed-point accumulators; returns values per cell.
+    /// Bakes one light sample into fixed-point accumulators; returns the values per
+    /// cell, and the vector irradiance per cell for directional storage (else empty).
     fn bake_light_sample(
         &self,
         layout: &VolumeLayout,
@@ -204,7 +223,7 @@ impl Baker<'_> {
         sample_index: u32,
         to_light: Vec3A,
         photons_per_axis: u32,
-    ) -> Vec<[f32; 3]> {
+    ) -> (Vec<[f32; 3]>, Vec<[f32; 3]>) {
         let Baker {
             bvh,
             material,
@@ -237,7 +256,8 @@ impl Baker<'_> {
         let (tangent, bitangent) = to_light.any_orthonormal_pair();
         let disk_centre = centre + to_light * (2.0 * radius);
         let chunks = photons.div_ceil(PHOTONS_PER_CHUNK);
-        let entries = layout.cell_count() * 3;
+        let width = channels(settings.quantity);
+        let entries = layout.cell_count() * width;
         let trace_chunk = |mut table: Vec<u64>, chunk: u64| {
             let first = chunk * PHOTONS_PER_CHUNK;
             for photon in first..(first + PHOTONS_PER_CHUNK).min(photons) {
@@ -266,15 +286,25 @@ impl Baker<'_> {
             .reduce(
                 || vec![0u64; entries],
                 |mut sum, part| {
-                    sum.iter_mut().zip(part).for_each(|(s, p)| *s += p);
+                    sum.iter_mut().zip(part).for_each(|(s, p)| *s = s.wrapping_add(p));
                     sum
                 },
             );
-        table
-            .chunks_exact(3)
+        let values = table
+            .chunks_exact(width)
             .zip(&quanta)
             .map(|(c, &quantum)| std::array::from_fn(|i| c[i] as f32 * quantum))
-            .collect()
+            .collect();
+        let vectors = if width == 6 {
+            table
+                .chunks_exact(width)
+                .zip(&quanta)
+                .map(|(c, &quantum)| std::array::from_fn(|i| c[3 + i] as i64 as f32 * quantum))
+                .collect()
+        } else {
+            Vec::new()
+        };
+        (values, vectors)
     }
 }
 
@@ -295,7 +325,7 @@ fn place_shell_radii(baker: &Baker, outer: f32, count: usize, first_light: Vec3A
     let photons_per_axis = ((baker.settings.photons_per_sample / 8).max(10_000) as f64)
         .sqrt()
         .ceil() as u32;
-    let values = baker.bake_light_sample(&probe, &outward, 0, first_light, photons_per_axis);
+    let (values, _) = baker.bake_light_sample(&probe, &outward, 0, first_light, photons_per_axis);
     let m = probe.cell_count() / PROBE_SHELLS;
     let brightness = |k: usize, j: usize| values[k * m + j].iter().sum::<f32>();
     // Radial change at each probe shell: the largest difference of its neighbours.
@@ -436,10 +466,16 @@ pub fn bake_caustic_volume_watched(
     }
     let cells = layout.cell_count();
     let mut values = vec![[0.0f32; 3]; lights.len() * cells];
+    let directional = settings.quantity == DepositQuantity::Directional;
+    let mut vectors = vec![[0.0f32; 3]; if directional { lights.len() * cells } else { 0 }];
     let mut baked = vec![false; lights.len()];
     for (done, &index) in order.iter().enumerate() {
-        let sample = baker.bake_light_sample(&layout, &outward, index as u32, lights[index], photons_per_axis);
+        let (sample, sample_vectors) =
+            baker.bake_light_sample(&layout, &outward, index as u32, lights[index], photons_per_axis);
         values[index * cells..(index + 1) * cells].copy_from_slice(&sample);
+        if directional {
+            vectors[index * cells..(index + 1) * cells].copy_from_slice(&sample_vectors);
+        }
         baked[index] = true;
         (watch.progress)(BakeProgress {
             samples_done: done + 1,
@@ -450,8 +486,9 @@ pub fn bake_caustic_volume_watched(
             && (done + 1).is_power_of_two()
             && done + 1 < lights.len()
         {
-            partial(CausticVolume::new(header.clone(), values.clone())?.with_baked(baked.clone()));
+            let snapshot = CausticVolume::with_vectors(header.clone(), values.clone(), vectors.clone())?;
+            partial(snapshot.with_baked(baked.clone()));
         }
     }
-    Ok(CausticVolume::new(header, values)?)
+    Ok(CausticVolume::with_vectors(header, values, vectors)?)
 }

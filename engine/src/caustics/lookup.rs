@@ -98,8 +98,11 @@ impl PreparedEmitter {
             return Vec3::ZERO;
         }
         let local_normal = (self.normal_to_local * normal).normalize_or_zero();
+        // The paper's correction: the stored light is taken to come from the centre.
+        // Directional volumes know where it comes from and need no such guess.
+        let directional = self.volume.is_directional();
         let cosine = local_normal.dot(-d / distance);
-        if cosine <= 0.0 {
+        if cosine <= 0.0 && !directional {
             return Vec3::ZERO;
         }
         let layout = self.volume.layout();
@@ -115,6 +118,7 @@ impl PreparedEmitter {
         // blend) read the same cells: find the cells and weights once.
         let mut cells: Option<(glam::Quat, CellWeights)> = None;
         let mut value = Vec3::ZERO;
+        let mut towards_light = Vec3::ZERO;
         for s in &selection.samples {
             let weights = match cells {
                 Some((rotation, weights)) if rotation == s.rotation => weights,
@@ -137,6 +141,22 @@ impl PreparedEmitter {
                 .map(|(cell, w)| Vec3::from(values[cell as usize]) * w)
                 .sum();
             value += read * s.weight;
+            if let Some(vectors) = self.volume.sample_vectors(s.sample as usize) {
+                let vector: Vec3 = weights
+                    .iter()
+                    .map(|(cell, w)| Vec3::from(vectors[cell as usize]) * w)
+                    .sum();
+                // Stored in the sample's frame: back to the object's.
+                towards_light += (s.rotation.inverse() * vector) * s.weight;
+            }
+        }
+        if directional {
+            let luminance = value.element_sum() / 3.0;
+            if luminance <= 0.0 {
+                return Vec3::ZERO;
+            }
+            let facing = Vec3::from(local_normal).dot(towards_light).max(0.0) / luminance;
+            return value * (facing * fade) * light_irradiance;
         }
         value * (cosine * fade) * light_irradiance
     }

@@ -40,6 +40,11 @@ pub enum DepositQuantity {
     FacingCentre,
     /// Fluence (scalar irradiance), `Phi l / V`, whatever the direction.
     Fluence,
+    /// Beyond the paper: fluence plus the vector irradiance `sum Phi_lum l (-w) / V`
+    /// (where the light comes from, luminance-weighted), so the lookup gives a receiver
+    /// of normal `N` the irradiance `F max(0, N . m) / |F|` instead of assuming the light
+    /// comes from the object's centre. Exact for a collimated beam; twice the storage.
+    Directional,
 }
 
 /// How stored values are encoded.

@@ -121,6 +121,8 @@ pub struct CausticVolume {
     layout: VolumeLayout,
     /// `samples * cells` RGB values, sample-major, per unit light irradiance.
     values: Vec<[f32; 3]>,
+    /// Vector irradiance per value (directional storage), else empty.
+    vectors: Vec<[f32; 3]>,
     /// Which samples hold baked values, for a volume still baking (empty: all).
     baked: Vec<bool>,
 }
@@ -147,9 +149,44 @@ impl<'a> Reader<'a> {
     }
 }
 
+/// Appends `values` in `encoding` (f16 divided by `scale`).
+fn push_values(out: &mut Vec<u8>, values: &[[f32; 3]], encoding: ValueEncoding, scale: f32) {
+    for &v in values.iter().flatten() {
+        match encoding {
+            ValueEncoding::F32 => out.extend_from_slice(&v.to_le_bytes()),
+            ValueEncoding::F16 => out.extend_from_slice(&f16::from_f32(v / scale).to_le_bytes()),
+        }
+    }
+}
+
+/// Reads `count` RGB triples in the encoding of `width` bytes per number.
+fn read_values(data: &[u8], width: u64, scale: f32) -> Vec<[f32; 3]> {
+    let floats: Vec<f32> = match width {
+        4 => data
+            .chunks_exact(4)
+            .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+            .collect(),
+        _ => data
+            .chunks_exact(2)
+            .map(|c| f16::from_le_bytes([c[0], c[1]]).to_f32() * scale)
+            .collect(),
+    };
+    floats.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect()
+}
+
 impl CausticVolume {
     /// A volume from its header and values; checks that they fit together.
     pub fn new(header: VolumeHeader, values: Vec<[f32; 3]>) -> Result<Self, VolumeError> {
+        Self::with_vectors(header, values, Vec::new())
+    }
+
+    /// A volume from its header, values and, for directional storage, one vector per
+    /// value (empty otherwise); checks that they fit together.
+    pub fn with_vectors(
+        header: VolumeHeader,
+        values: Vec<[f32; 3]>,
+        vectors: Vec<[f32; 3]>,
+    ) -> Result<Self, VolumeError> {
         let layout = header.layout.build().map_err(VolumeError::Malformed)?;
         match header.light_samples {
             LightSampleSet::Geodesic { level, .. } if level > super::geodesic::MAX_GEODESIC_LEVEL => {
@@ -169,12 +206,33 @@ impl CausticVolume {
                 values.len()
             )));
         }
+        let directional = header.quantity == DepositQuantity::Directional;
+        if vectors.len() != if directional { values.len() } else { 0 } {
+            return Err(VolumeError::Malformed(format!(
+                "{} vectors for {} values of a {} volume",
+                vectors.len(),
+                values.len(),
+                if directional { "directional" } else { "non-directional" }
+            )));
+        }
         Ok(Self {
             header,
             layout,
             values,
+            vectors,
             baked: Vec::new(),
         })
+    }
+
+    /// Whether the volume stores directions (see [`DepositQuantity::Directional`]).
+    pub fn is_directional(&self) -> bool {
+        !self.vectors.is_empty()
+    }
+
+    /// The vector irradiance of light sample `sample`, per cell (directional storage).
+    pub fn sample_vectors(&self, sample: usize) -> Option<&[[f32; 3]]> {
+        let cells = self.layout.cell_count();
+        self.vectors.get(sample * cells..(sample + 1) * cells)
     }
 
     /// The same volume marked as partly baked: only samples with `baked[s]` hold
@@ -266,11 +324,15 @@ impl CausticVolume {
         out.extend_from_slice(&scale.to_le_bytes());
         out.extend_from_slice(&(self.sample_count() as u32).to_le_bytes());
         out.extend_from_slice(&(self.layout.cell_count() as u32).to_le_bytes());
-        for &v in self.values.iter().flatten() {
-            match encoding {
-                ValueEncoding::F32 => out.extend_from_slice(&v.to_le_bytes()),
-                ValueEncoding::F16 => out.extend_from_slice(&f16::from_f32(v / scale).to_le_bytes()),
-            }
+        push_values(&mut out, &self.values, encoding, scale);
+        if !self.vectors.is_empty() {
+            let max = self.vectors.iter().flatten().fold(0.0f32, |m, &v| m.max(v.abs()));
+            let vector_scale = match encoding {
+                ValueEncoding::F16 if max > 0.0 => max / 60_000.0,
+                _ => 1.0,
+            };
+            out.extend_from_slice(&vector_scale.to_le_bytes());
+            push_values(&mut out, &self.vectors, encoding, vector_scale);
         }
         let checksum = blake3::hash(&out);
         out.extend_from_slice(checksum.as_bytes());
@@ -304,25 +366,30 @@ impl CausticVolume {
             other => return Err(VolumeError::Malformed(format!("unknown encoding {other}"))),
         };
         let data_bytes = samples.saturating_mul(cells).saturating_mul(3 * width);
-        if data_bytes > MAX_DATA_BYTES || data_bytes != (body.len() - reader.at) as u64 || !scale.is_finite() {
+        let directional = header.quantity == DepositQuantity::Directional;
+        // Directional storage adds a scale and a vector table of the same size.
+        let expected = if directional {
+            data_bytes.saturating_mul(2).saturating_add(4)
+        } else {
+            data_bytes
+        };
+        if expected > MAX_DATA_BYTES || expected != (body.len() - reader.at) as u64 || !scale.is_finite() {
             return Err(VolumeError::Malformed(format!(
                 "{samples} samples of {cells} cells do not match the {} data bytes",
                 body.len() - reader.at
             )));
         }
-        let data = reader.take(data_bytes as usize)?;
-        let floats: Vec<f32> = match encoding {
-            0 => data
-                .chunks_exact(4)
-                .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
-                .collect(),
-            _ => data
-                .chunks_exact(2)
-                .map(|c| f16::from_le_bytes([c[0], c[1]]).to_f32() * scale)
-                .collect(),
+        let values = read_values(reader.take(data_bytes as usize)?, width, scale);
+        let vectors = if directional {
+            let vector_scale = f32::from_le_bytes(reader.take(4)?.try_into().unwrap_or_default());
+            if !vector_scale.is_finite() {
+                return Err(VolumeError::Malformed("the vector scale is not finite".into()));
+            }
+            read_values(reader.take(data_bytes as usize)?, width, vector_scale)
+        } else {
+            Vec::new()
         };
-        let values = floats.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect();
-        Self::new(header, values)
+        Self::with_vectors(header, values, vectors)
     }
 }
 
@@ -356,6 +423,32 @@ mod tests {
         let compact = CausticVolume::decode(&volume.encode(ValueEncoding::F16)).expect("f16 decodes");
         for (a, b) in compact.values.iter().flatten().zip(volume.values.iter().flatten()) {
             assert!((a - b).abs() <= 1e-3 * b.abs() + 1e-6, "f16 error: {a} vs {b}");
+        }
+    }
+
+    #[test]
+    fn directional_volumes_round_trip_and_need_their_vectors() {
+        let plain = small_volume();
+        let header = VolumeHeader {
+            quantity: DepositQuantity::Directional,
+            ..plain.header().clone()
+        };
+        let values = plain.values.clone();
+        let vectors: Vec<[f32; 3]> = (0..values.len()).map(|i| [-(i as f32), 0.5, 1e-3 * i as f32]).collect();
+        assert!(
+            CausticVolume::new(header.clone(), values.clone()).is_err(),
+            "vectors are required"
+        );
+        assert!(CausticVolume::with_vectors(plain.header().clone(), values.clone(), vectors.clone()).is_err());
+        let volume = CausticVolume::with_vectors(header, values, vectors.clone()).expect("consistent");
+        for encoding in [ValueEncoding::F32, ValueEncoding::F16] {
+            let bytes = volume.encode(encoding);
+            let back = CausticVolume::decode(&bytes).expect("decodes");
+            assert!(back.is_directional());
+            for (a, b) in back.vectors.iter().flatten().zip(vectors.iter().flatten()) {
+                assert!((a - b).abs() <= 1e-3 * b.abs() + 1e-6 * 127.0, "{a} vs {b}");
+            }
+            assert!(CausticVolume::decode(&bytes[..bytes.len() - 40]).is_err(), "truncated");
         }
     }
 
