@@ -132,6 +132,9 @@ pub struct StripArgs {
     /// Replace the scene's lights by one toward this direction, e.g. 0.3,1,0.2.
     #[arg(long, value_parser = parse_vec3, allow_hyphen_values = true)]
     pub light_dir: Option<Vec3>,
+    /// Angular radius of every light in degrees (0 to 28).
+    #[arg(long)]
+    pub light_angle: Option<f32>,
     /// Camera position (replaces the scene's camera).
     #[arg(long, value_parser = parse_vec3, allow_hyphen_values = true)]
     pub camera_pos: Option<Vec3>,
@@ -279,6 +282,9 @@ pub struct RenderArgs {
     /// Irradiance of every light, W/m^2 on a surface facing it.
     #[arg(long)]
     pub light_irradiance: Option<f32>,
+    /// Angular radius of every light in degrees (0 to 28): caustics blur over the cone.
+    #[arg(long)]
+    pub light_angle: Option<f32>,
     /// Camera position, e.g. 0,3,6 (replaces the scene's camera).
     #[arg(long, value_parser = parse_vec3, allow_hyphen_values = true)]
     pub camera_pos: Option<Vec3>,

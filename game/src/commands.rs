@@ -13,7 +13,7 @@ use rayon::prelude::*;
 
 use crate::cli::{BenchArgs, CompareArgs, IntegratorArg, InterpolationArg, OutsideArg, RenderArgs, Switch};
 use crate::metrics::{ErrorMetrics, metrics};
-use crate::overrides::{set_camera, set_light};
+use crate::overrides::{set_camera, set_light, set_light_size};
 
 /// Imports `path` into a fresh runtime with `settings` and, when `caustics` is on,
 /// gives every glass and metal object its baked volume (baking through the cache first
@@ -84,6 +84,7 @@ pub fn render(args: &RenderArgs) -> Result<()> {
     };
     let (mut runtime, description) = load_with_caustics(&args.scene, settings, caustics, args.interp, args.outside)?;
     set_light(&mut runtime.world, args.light_dir, args.light_irradiance)?;
+    set_light_size(&mut runtime.world, args.light_angle)?;
     set_camera(
         &mut runtime.world,
         &description,

@@ -42,6 +42,28 @@ pub fn set_light(world: &mut World, to_light: Option<Vec3>, irradiance: Option<f
     Ok(())
 }
 
+/// Gives every directional light an angular radius of `degrees` (a sun disk or a soft
+/// light; see [`engine::scene::SunDisk`]).
+pub fn set_light_size(world: &mut World, degrees: Option<f32>) -> anyhow::Result<()> {
+    let Some(degrees) = degrees else {
+        return Ok(());
+    };
+    anyhow::ensure!(
+        degrees.is_finite() && (0.0..=28.0).contains(&degrees),
+        "--light-angle must be in [0, 28] degrees, got {degrees}"
+    );
+    let lights: Vec<Entity> = world
+        .query_filtered::<Entity, With<DirectionalLight>>()
+        .iter(world)
+        .collect();
+    for entity in lights {
+        world.entity_mut(entity).insert(engine::scene::SunDisk {
+            angular_radius: degrees.to_radians(),
+        });
+    }
+    Ok(())
+}
+
 /// Moves the main camera to `position` looking at `target` (or along its current view),
 /// and sets its vertical field of view in degrees.
 pub fn set_camera(

@@ -17,7 +17,7 @@ use glam::Vec3;
 
 use crate::cli::StripArgs;
 use crate::metrics::metrics;
-use crate::overrides::{set_camera, set_light};
+use crate::overrides::{set_camera, set_light, set_light_size};
 
 /// Gap between panels, pixels.
 const GAP: u32 = 4;
@@ -58,6 +58,7 @@ fn render(args: &StripArgs, description: &SceneDescription, source: &Source) -> 
         );
     }
     set_light(&mut runtime.world, args.light_dir, None)?;
+    set_light_size(&mut runtime.world, args.light_angle)?;
     set_camera(
         &mut runtime.world,
         description,

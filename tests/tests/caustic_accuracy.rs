@@ -338,3 +338,54 @@ fn directional_storage_matches_the_photon_map_better() {
         }
     }
 }
+
+/// A light with a size (`SunDisk`): radius 0 gives exactly the directional caustic; a
+/// 4-degree radius blurs it (lower peak) and conserves its power within 2%, and it
+/// matches the photon map lit by the same cone.
+#[test]
+fn a_light_with_a_size_blurs_the_caustic_and_keeps_its_power() {
+    let volume = bake(
+        LightSampleSet::Geodesic {
+            level: 2,
+            placement: SamplePlacement::Vertices,
+        },
+        LayoutSettings::Grid { resolution: 40 },
+        60_000,
+    );
+    let to_light = Vec3::new(0.3, 1.0, 0.2).normalize();
+    let points = floor_points(caustic_centre(to_light), 2.5, 90);
+    let with_radius = |radius: Option<f32>| {
+        let (mut rt, light) = scene(volume.clone(), LightInterpolation::Blend, to_light);
+        if let Some(radius) = radius {
+            rt.world
+                .entity_mut(light)
+                .insert(engine::scene::SunDisk { angular_radius: radius });
+            rt.run_frame();
+        }
+        let e = baked(&rt, &points, |_| Vec3A::Y);
+        (rt, e)
+    };
+    let (point_rt, point) = with_radius(None);
+    let point_error = relative_l1(&point, &reference(&point_rt, &points));
+    let (_, zero) = with_radius(Some(0.0));
+    assert_eq!(point, zero, "radius 0 is the directional light");
+    let (rt, blurred) = with_radius(Some(4f32.to_radians()));
+    let peak = |e: &[f32]| e.iter().copied().fold(0.0, f32::max);
+    let total = |e: &[f32]| e.iter().sum::<f32>();
+    let e_ref = reference(&rt, &points);
+    let power = total(&blurred) / total(&point);
+    let error = relative_l1(&blurred, &e_ref);
+    println!(
+        "4-degree light: peak {:.3} -> {:.3}, power ratio {power:.4}, relative L1 against the photon map of the cone \
+         {error:.3} (the directional light against its own: {point_error:.3})",
+        peak(&point),
+        peak(&blurred)
+    );
+    assert!(peak(&blurred) < 0.9 * peak(&point), "the cone blurs the caustic");
+    assert!((power - 1.0).abs() < 0.02, "power ratio {power}");
+    // Measured 0.348, the directional light against its own reference 0.370.
+    assert!(
+        error < 0.45 && error < point_error + 0.1,
+        "against the reference: {error:.3} (directional {point_error:.3})"
+    );
+}

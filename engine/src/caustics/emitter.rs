@@ -132,7 +132,57 @@ fn azimuth_rotation(to_light: Vec3A) -> Quat {
     Quat::from_rotation_y(to_light.z.atan2(to_light.x))
 }
 
+/// Unit-disk points of equal area (centre, a ring of 6, a ring of 12) for averaging
+/// over a light's cone: (radius as a fraction of the cone's, azimuth).
+fn cone_pattern() -> impl Iterator<Item = (f32, f32)> {
+    let ring = |count: u32, radius: f32, offset: f32| {
+        (0..count).map(move |k| (radius, std::f32::consts::TAU * (k as f32 + offset) / count as f32))
+    };
+    // Ring radii at the middle (by area) of the bands [0, 1/19], [1/19, 7/19], [7/19, 1].
+    std::iter::once((0.0, 0.0))
+        .chain(ring(6, (4.0f32 / 19.0).sqrt(), 0.0))
+        .chain(ring(12, (13.0f32 / 19.0).sqrt(), 0.5))
+}
+
 impl SampleIndex {
+    /// The samples for a light arriving from a cone of half-angle `angular_radius`
+    /// about `to_light`: the caustic of a light with a size is the mean of its
+    /// directions' caustics, and each direction's is taken as the axis's turned with
+    /// it (the aligned assumption, exact for a sphere). So the axis's selection is
+    /// repeated for 19 directions spread evenly over the cone, each with the rotation
+    /// from that direction onto the axis: 19 rotations per lookup, whatever the layout.
+    fn select_cone(
+        &self,
+        to_light: Vec3A,
+        angular_radius: f32,
+        mode: LightInterpolation,
+        volume: &CausticVolume,
+    ) -> SelectedSamples {
+        let axis = self.select(to_light, mode, volume);
+        let (tangent, bitangent) = to_light.any_orthonormal_pair();
+        let directions: Vec<Vec3A> = cone_pattern()
+            .map(|(radius, azimuth)| {
+                let angle = radius * angular_radius;
+                let side = tangent * azimuth.cos() + bitangent * azimuth.sin();
+                (to_light * angle.cos() + side * angle.sin()).normalize()
+            })
+            .collect();
+        let share = 1.0 / directions.len() as f32;
+        let samples = directions
+            .iter()
+            .flat_map(|&direction| {
+                // C_direction(D) = C_axis(Q D), with Q taking the direction onto the axis.
+                let onto_axis = Quat::from_rotation_arc(direction.into(), to_light.into());
+                axis.samples.iter().map(move |s| WeightedSample {
+                    sample: s.sample,
+                    weight: s.weight * share,
+                    rotation: s.rotation * onto_axis,
+                })
+            })
+            .collect();
+        SelectedSamples { samples }
+    }
+
     /// The samples for a light toward `to_light` (unit, object frame), among those
     /// `volume` has baked: while a progressive bake runs, unbaked samples drop out of
     /// the blend, and when none of the chosen ones is baked the nearest baked sample
@@ -243,7 +293,13 @@ pub fn select_light_samples(
             .iter()
             .map(|light| {
                 let to_light = (local_from_world.matrix3 * light.direction_to_light).normalize_or(Vec3A::Y);
-                emitter.index.select(to_light, emitter.interpolation, &emitter.volume)
+                if light.angular_radius > 0.0 {
+                    emitter
+                        .index
+                        .select_cone(to_light, light.angular_radius, emitter.interpolation, &emitter.volume)
+                } else {
+                    emitter.index.select(to_light, emitter.interpolation, &emitter.volume)
+                }
             })
             .collect();
         if emitter.enabled && settings.caustics {

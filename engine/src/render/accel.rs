@@ -20,7 +20,9 @@ use obvhs::triangle::Triangle;
 use super::camera::PreparedCamera;
 use super::scene::{Instance, PreparedLight, RenderScene};
 use crate::geometry::Mesh;
-use crate::scene::{Camera, DirectionalLight, GlobalTransform, MainCamera, Material, MeshId, MeshRef, MeshStore};
+use crate::scene::{
+    Camera, DirectionalLight, GlobalTransform, MainCamera, Material, MeshId, MeshRef, MeshStore, SunDisk,
+};
 
 /// A ray for obvhs traversal. obvhs orders a node's children by `direction < 0.0` but
 /// inverts the direction with `signum`, and the two disagree for -0.0 (e.g. the
@@ -188,7 +190,7 @@ pub fn update_acceleration(
     mut scene: ResMut<RenderScene>,
     objects: Query<(Entity, &GlobalTransform, &MeshRef, &Material)>,
     cameras: Query<(&GlobalTransform, &Camera), With<MainCamera>>,
-    lights: Query<(&GlobalTransform, &DirectionalLight)>,
+    lights: Query<(&GlobalTransform, &DirectionalLight, Option<&SunDisk>)>,
 ) {
     let mut instances = Vec::new();
     let mut skipped = 0;
@@ -244,12 +246,17 @@ pub fn update_acceleration(
         .and_then(|(global, camera)| PreparedCamera::new(&global.0, camera));
     scene.lights = lights
         .iter()
-        .filter_map(|(global, light)| {
+        .filter_map(|(global, light, disk)| {
             let to_light = Vec3::from(global.0.matrix3.z_axis).normalize_or_zero();
             let radiance = light.color * light.irradiance;
+            let angular_radius = disk
+                .map(|d| d.angular_radius)
+                .filter(|a| a.is_finite())
+                .map_or(0.0, |a| a.clamp(0.0, 0.5));
             (to_light != Vec3::ZERO && radiance.is_finite()).then_some(PreparedLight {
                 direction_to_light: to_light.into(),
                 irradiance: radiance,
+                angular_radius,
             })
         })
         .collect();

@@ -83,10 +83,9 @@ impl CausticPhotonMap {
         let per_axis = (settings.photons_per_light as f64).sqrt().ceil() as u32;
         let photons = u64::from(per_axis).pow(2);
         for (light_index, light) in scene.lights.iter().enumerate() {
-            let to_light = light.direction_to_light;
-            let (tangent, bitangent) = to_light.any_orthonormal_pair();
+            let axis = light.direction_to_light;
+            let cos_max = light.angular_radius.cos();
             let power = light.irradiance * (std::f32::consts::PI * target_radius * target_radius / photons as f32);
-            let origin_centre = centre + to_light * start_distance;
             let chunks: Vec<Vec<StoredPhoton>> = (0..photons.div_ceil(PHOTONS_PER_CHUNK))
                 .into_par_iter()
                 .map(|chunk| {
@@ -101,7 +100,18 @@ impl CausticPhotonMap {
                         let u = (column as f32 + unit_float(jitter)) / per_axis as f32;
                         let v = (row as f32 + unit_float(hash(jitter, 3, 4))) / per_axis as f32;
                         let (x, y) = concentric_disk(u, v);
-                        let origin = origin_centre + (tangent * x + bitangent * y) * target_radius;
+                        // A light with a size: each photon a direction uniform in its cone.
+                        let to_light = if light.angular_radius > 0.0 {
+                            let cos_theta = 1.0 - unit_float(hash(jitter, 5, 6)) * (1.0 - cos_max);
+                            let sin_theta = (1.0 - cos_theta * cos_theta).max(0.0).sqrt();
+                            let phi = std::f32::consts::TAU * unit_float(hash(jitter, 7, 8));
+                            let (t, b) = axis.any_orthonormal_pair();
+                            (axis * cos_theta + (t * phi.cos() + b * phi.sin()) * sin_theta).normalize()
+                        } else {
+                            axis
+                        };
+                        let (tangent, bitangent) = to_light.any_orthonormal_pair();
+                        let origin = centre + to_light * start_distance + (tangent * x + bitangent * y) * target_radius;
                         let seed = (light_index as u32) << 24 ^ photon as u32;
                         if let Some(p) = trace_photon(scene, origin, -to_light, power, seed, settings.max_bounces) {
                             stored.push(p);

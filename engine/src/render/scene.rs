@@ -41,6 +41,8 @@ pub struct PreparedLight {
     pub direction_to_light: Vec3A,
     /// Irradiance (W/m^2, per channel) on a surface facing the light.
     pub irradiance: Vec3,
+    /// Half-angle (radians) of the cone the light arrives from (0: a direction).
+    pub angular_radius: f32,
 }
 
 /// A ray-surface intersection in world space.

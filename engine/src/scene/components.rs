@@ -78,6 +78,16 @@ pub struct DirectionalLight {
     pub color: Vec3,
 }
 
+/// Gives a [`DirectionalLight`] a size: light arrives uniformly from a cone of this
+/// angular radius about its direction (the sun's is 0.0047 rad). Caustics blur with it
+/// (sampled over the cone by the light-sample selection and by the photon map); direct
+/// light and shadows stay those of the cone's axis.
+#[derive(Component, Clone, Copy, Debug, PartialEq)]
+pub struct SunDisk {
+    /// Half-angle of the cone (radians, 0 to 0.5).
+    pub angular_radius: f32,
+}
+
 /// Where an entity came from: the file and the element in it (e.g. "node 3 'Ball'").
 #[derive(Component, Clone, Debug, PartialEq, Eq)]
 pub struct SourceElement(pub String);

@@ -9,7 +9,7 @@ mod resources;
 mod spawn;
 mod transform;
 
-pub use components::{Camera, DirectionalLight, MainCamera, Material, MeshRef, SourceElement};
+pub use components::{Camera, DirectionalLight, MainCamera, Material, MeshRef, SourceElement, SunDisk};
 pub use keyframes::{
     KeyframeAnimation, KeyframeInterpolation, KeyframeTrack, KeyframeValue, MAX_KEYFRAMES, apply_keyframes,
 };

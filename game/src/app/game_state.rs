@@ -76,6 +76,8 @@ pub enum GameInput {
     },
     /// Let the sun orbit the vertical by itself, or hold it.
     SetSunOrbit(bool),
+    /// The sun's angular radius (radians, 0 to 0.5): caustics blur over its cone.
+    SetSunSize(f32),
     /// Caustics on or off.
     SetCaustics(bool),
     /// How light samples are combined.
@@ -178,6 +180,7 @@ pub struct GameState {
     sun_azimuth: f32,
     sun_elevation: f32,
     sun_orbits: bool,
+    sun_size: f32,
     interpolation: LightInterpolation,
     outside: OutsidePolicy,
     window: (u32, u32),
@@ -233,6 +236,7 @@ impl GameState {
             sun_azimuth: 0.0,
             sun_elevation: 1.0,
             sun_orbits: true,
+            sun_size: 0.0,
             interpolation: LightInterpolation::Blend,
             outside: OutsidePolicy::Fade { margin: 0.1 },
             window: (width.max(1), height.max(1)),
@@ -531,6 +535,8 @@ impl GameState {
                 self.sun_elevation = (self.sun_elevation + elevation).clamp(0.05, 1.55);
             }
             GameInput::SetSunOrbit(on) => self.sun_orbits = on,
+            GameInput::SetSunSize(radians) if radians.is_finite() => self.sun_size = radians.clamp(0.0, 0.5),
+            GameInput::SetSunSize(_) => {}
             GameInput::SetCaustics(on) => self.runtime.settings_mut().caustics = on,
             GameInput::SetInterpolation(mode) => {
                 self.interpolation = mode;
@@ -619,6 +625,7 @@ impl GameState {
         let camera = self.rig.transform();
         let fov = self.vertical_fov;
         let to_light = self.sun_direction();
+        let sun_size = self.sun_size;
         let clock = *self.runtime.world.resource::<FrameClock>();
         let (sender, receiver) = std::sync::mpsc::channel();
         std::thread::spawn(move || {
@@ -639,7 +646,7 @@ impl GameState {
                 world.entity_mut(entity).remove::<MainCamera>();
             }
             world.spawn((camera, Camera { vertical_fov: fov }, MainCamera));
-            aim_lights(world, to_light);
+            aim_lights(world, to_light, sun_size);
             // The same pose as the live frame: run_frame advances one step first.
             *world.resource_mut::<FrameClock>() = FrameClock {
                 frame: clock.frame.saturating_sub(1),
@@ -675,7 +682,7 @@ impl GameState {
             self.sun_azimuth += 0.5 * step_seconds;
         }
         let to_light = self.sun_direction();
-        aim_lights(&mut self.runtime.world, to_light);
+        aim_lights(&mut self.runtime.world, to_light, self.sun_size);
         let camera = self.rig.transform();
         if let Some(mut transform) = self.runtime.world.get_mut::<Transform>(self.camera) {
             *transform = camera;
@@ -748,6 +755,7 @@ impl GameState {
             sun_orbits: self.sun_orbits,
             sun_azimuth: self.sun_azimuth,
             sun_elevation: self.sun_elevation,
+            sun_size: self.sun_size,
             frame_times: &self.frame_times,
             bake: &self.bake,
             emitters: &self.emitters,
@@ -785,6 +793,8 @@ pub struct PanelView<'a> {
     pub sun_azimuth: f32,
     /// Sun elevation (radians).
     pub sun_elevation: f32,
+    /// Sun angular radius (radians).
+    pub sun_size: f32,
     /// Recent frame times (s).
     pub frame_times: &'a VecDeque<f32>,
     /// Bake state.
@@ -835,14 +845,20 @@ fn error_heat(test: &Framebuffer, reference: &Framebuffer) -> Framebuffer {
     }
 }
 
-/// Aims every directional light (through its root carrier) toward `to_light`.
-fn aim_lights(world: &mut World, to_light: Vec3) {
+/// Aims every directional light (through its root carrier) toward `to_light` and
+/// gives it the angular radius `size` (radians).
+fn aim_lights(world: &mut World, to_light: Vec3, size: f32) {
     let rotation = Transform::looking_at(to_light, Vec3::ZERO, Vec3::Y).rotation;
     let mut lights = world.query_filtered::<(Entity, Option<&ChildOf>), With<DirectionalLight>>();
-    let carriers: Vec<Entity> = lights
+    let (lights, carriers): (Vec<Entity>, Vec<Entity>) = lights
         .iter(world)
-        .map(|(e, parent)| parent.map_or(e, |p| p.parent()))
-        .collect();
+        .map(|(e, parent)| (e, parent.map_or(e, |p| p.parent())))
+        .unzip();
+    for light in lights {
+        world
+            .entity_mut(light)
+            .insert(engine::scene::SunDisk { angular_radius: size });
+    }
     for entity in carriers {
         if let Some(mut transform) = world.get_mut::<Transform>(entity) {
             transform.rotation = rotation;

@@ -129,6 +129,13 @@ fn light_section(ui: &mut Ui, view: &PanelView, inputs: &mut Vec<GameInput>) {
             elevation: 0.0,
         });
     }
+    let mut size = view.sun_size.to_degrees();
+    if ui
+        .add(egui::Slider::new(&mut size, 0.0..=10.0).text("sun radius (deg)"))
+        .changed()
+    {
+        inputs.push(GameInput::SetSunSize(size.to_radians()));
+    }
     let mut elevation = view.sun_elevation.to_degrees();
     if ui
         .add(egui::Slider::new(&mut elevation, 3.0..=89.0).text("sun elevation"))
