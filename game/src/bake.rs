@@ -80,6 +80,28 @@ fn settings(args: &BakeArgs) -> Result<BakeSettings> {
     Ok(settings)
 }
 
+/// The model's bake settings with the shell layout of its sidecar (or the default
+/// shells when the sidecar asks for a grid), and the same with a grid of
+/// `grid_resolution` cells per axis: the two layouts the comparisons put side by side.
+pub fn shells_and_grid(model: &std::path::Path, grid_resolution: u32) -> Result<(BakeSettings, BakeSettings)> {
+    let sidecar = BakeSettings::for_model(model)?;
+    let shells = match sidecar.layout {
+        LayoutSettings::Shells { .. } => sidecar.clone(),
+        LayoutSettings::Grid { .. } => BakeSettings {
+            layout: BakeSettings::default().layout,
+            ..sidecar.clone()
+        },
+    };
+    let grid = BakeSettings {
+        layout: LayoutSettings::Grid {
+            resolution: grid_resolution,
+        },
+        ..sidecar
+    };
+    grid.validate()?;
+    Ok((shells, grid))
+}
+
 /// Gets or bakes every specular object's volume of `description`, with progress bars
 /// (light samples done, photons per second, ETA).
 pub fn bake_with_progress(

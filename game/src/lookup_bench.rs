@@ -8,9 +8,7 @@
 use std::time::Instant;
 
 use anyhow::{Context, Result};
-use engine::caustics::{
-    BakeSettings, LayoutSettings, LightInterpolation, OutsidePolicy, PreparedEmitter, attach_emitters,
-};
+use engine::caustics::{LightInterpolation, OutsidePolicy, PreparedEmitter, attach_emitters};
 use engine::prelude::*;
 use glam::{Vec3, Vec3A};
 
@@ -77,18 +75,14 @@ pub fn bench_lookup(args: &BenchArgs) -> Result<()> {
     println!("|---|---|---|---|---|---|---|---|---|");
     for path in &args.scenes {
         let description = engine::import::import_gltf(path)?;
-        let sidecar = BakeSettings::for_model(path)?;
-        let grid = BakeSettings {
-            layout: LayoutSettings::Grid { resolution: 64 },
-            ..sidecar.clone()
-        };
-        for (name, settings) in [("sidecar", sidecar), ("grid 64^3", grid)] {
+        let (shells, grid) = crate::bake::shells_and_grid(path, 64)?;
+        for settings in [shells, grid] {
             let emitters = crate::bake::bake_with_progress(&description, path, &settings, false)?;
             let first = emitters.first().context("the scene has no glass or metal object")?;
             let cells = first.volume.layout().cell_count();
             let layout = match first.volume.layout() {
-                engine::caustics::layout::VolumeLayout::Grid(_) => "grid".to_owned(),
-                engine::caustics::layout::VolumeLayout::Shells(_) => format!("shells ({name})"),
+                engine::caustics::layout::VolumeLayout::Grid(_) => "grid",
+                engine::caustics::layout::VolumeLayout::Shells(_) => "shells",
             };
             for (mode_name, mode) in [
                 ("nearest", LightInterpolation::Nearest),

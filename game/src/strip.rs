@@ -6,9 +6,7 @@
 use std::path::Path;
 
 use anyhow::{Context, Result};
-use engine::caustics::{
-    BakeSettings, BakedEmitter, LayoutSettings, LightInterpolation, OutsidePolicy, attach_emitters,
-};
+use engine::caustics::{BakedEmitter, LightInterpolation, OutsidePolicy, attach_emitters};
 use engine::import::SceneDescription;
 use engine::prelude::*;
 use engine::render::PhotonMapSettings;
@@ -100,26 +98,6 @@ fn write_rgb8(path: &Path, width: u32, height: u32, bytes: &[u8]) -> Result<()> 
     Ok(())
 }
 
-/// The shell layout of the model's sidecar (or the default shells), and a grid.
-fn layouts(scene: &Path, grid_resolution: u32) -> Result<[(&'static str, BakeSettings); 2]> {
-    let sidecar = BakeSettings::for_model(scene)?;
-    let shells = match sidecar.layout {
-        LayoutSettings::Shells { .. } => sidecar.clone(),
-        LayoutSettings::Grid { .. } => BakeSettings {
-            layout: BakeSettings::default().layout,
-            ..sidecar.clone()
-        },
-    };
-    let grid = BakeSettings {
-        layout: LayoutSettings::Grid {
-            resolution: grid_resolution,
-        },
-        ..sidecar
-    };
-    grid.validate()?;
-    Ok([("shells", shells), ("grid", grid)])
-}
-
 /// Runs `game strip`.
 pub fn strip(args: &StripArgs) -> Result<()> {
     anyhow::ensure!(
@@ -133,7 +111,8 @@ pub fn strip(args: &StripArgs) -> Result<()> {
         args.exposure
     );
     let description = engine::import::import_gltf(&args.scene)?;
-    let layouts = layouts(&args.scene, args.grid_resolution)?;
+    let (shells, grid) = crate::bake::shells_and_grid(&args.scene, args.grid_resolution)?;
+    let layouts = [("shells", shells), ("grid", grid)];
     let mut baked = Vec::new();
     for (name, settings) in &layouts {
         eprintln!("{name} layout: {:?}", settings.layout);

@@ -9,9 +9,7 @@ use std::path::Path;
 use std::time::Instant;
 
 use anyhow::{Context, Result};
-use engine::caustics::{
-    BakeSettings, BakedEmitter, CacheOutcome, LayoutSettings, LightInterpolation, OutsidePolicy, attach_emitters,
-};
+use engine::caustics::{BakeSettings, BakedEmitter, CacheOutcome, LightInterpolation, OutsidePolicy, attach_emitters};
 use engine::prelude::*;
 
 use crate::cli::Table1Args;
@@ -89,18 +87,7 @@ pub fn table1(args: &Table1Args) -> Result<()> {
         let path = args.assets.join(format!("{stem}.glb"));
         let description =
             engine::import::import_gltf(&path).with_context(|| format!("the paper scene {}", path.display()))?;
-        let sidecar = BakeSettings::for_model(&path)?;
-        let shells = match sidecar.layout {
-            LayoutSettings::Shells { .. } => sidecar.clone(),
-            LayoutSettings::Grid { .. } => BakeSettings {
-                layout: BakeSettings::default().layout,
-                ..sidecar.clone()
-            },
-        };
-        let grid = BakeSettings {
-            layout: LayoutSettings::Grid { resolution: 64 },
-            ..sidecar
-        };
+        let (shells, grid) = crate::bake::shells_and_grid(&path, 64)?;
         let bake = |settings: &BakeSettings| {
             crate::bake::bake_with_progress(&description, Path::new(&path), settings, args.rebake)
         };

@@ -130,17 +130,7 @@ fn caustic_centre(to_light: Vec3) -> Vec3A {
 /// correction both score far worse at 45 degrees.
 #[test]
 fn each_layout_matches_the_photon_map_from_above_and_at_45_degrees() {
-    let layouts = [
-        ("grid 48^3", LayoutSettings::Grid { resolution: 48 }),
-        (
-            "shells 32 x 2562",
-            LayoutSettings::Shells {
-                count: 32,
-                direction_level: 4,
-                radii: None,
-            },
-        ),
-    ];
+    let layouts = test_layouts();
     // Measured: grid 0.111 / 0.095, shells 0.097 / 0.098 (above / 45 degrees); the
     // caustic energy 1.10-1.12 of the reference from above (the cosine toward the
     // centre stands in for the true photon directions) and 0.96-1.02 at 45 degrees.
@@ -190,6 +180,21 @@ fn each_layout_matches_the_photon_map_from_above_and_at_45_degrees() {
             }
         }
     }
+}
+
+/// The two layouts compared: a 48^3 grid and 32 shells of 2562 directions.
+fn test_layouts() -> [(&'static str, LayoutSettings); 2] {
+    [
+        ("grid 48^3", LayoutSettings::Grid { resolution: 48 }),
+        (
+            "shells 32 x 2562",
+            LayoutSettings::Shells {
+                count: 32,
+                direction_level: 4,
+                radii: None,
+            },
+        ),
+    ]
 }
 
 /// Directions of the geodesic level-1 samples (the emitter's own order).
@@ -294,17 +299,7 @@ fn aligned_blend_reduces_ghosting_and_blend_removes_popping() {
 /// receiver's own normal replaces the guess that light comes from the centre.
 #[test]
 fn directional_storage_matches_the_photon_map_better() {
-    let layouts = [
-        ("grid 48^3", LayoutSettings::Grid { resolution: 48 }),
-        (
-            "shells 32 x 2562",
-            LayoutSettings::Shells {
-                count: 32,
-                direction_level: 4,
-                radii: None,
-            },
-        ),
-    ];
+    let layouts = test_layouts();
     for (name, layout) in layouts {
         let paper = bake(LightSampleSet::Sphere, layout.clone(), 600_000);
         let directional = bake_storing(LightSampleSet::Sphere, layout, 600_000, DepositQuantity::Directional);
