@@ -37,6 +37,10 @@ pub enum Command {
     /// shell and grid layouts in each interpolation mode, as one PNG with error heat
     /// maps, and the errors as a table.
     Strip(StripArgs),
+    /// Memory against error for each caustic representation and size: bytes per light
+    /// sample, bake, lookup and frame time, and the error against the photon map, as a
+    /// table and a plot.
+    Quality(QualityArgs),
     /// Measure performance.
     #[command(subcommand)]
     Bench(BenchCommand),
@@ -102,20 +106,12 @@ pub struct CompareArgs {
     pub threshold: f32,
 }
 
-/// Options of `strip`.
-#[derive(Args, Debug)]
-pub struct StripArgs {
-    /// The .gltf or .glb file.
-    pub scene: PathBuf,
-    /// Where to write the strip (PNG).
-    #[arg(long, default_value = "strip.png")]
-    pub out: PathBuf,
+/// The view, light and reference of a comparison (`strip`, `quality`).
+#[derive(Args, Debug, Clone)]
+pub struct ViewArgs {
     /// Width and height of each panel in pixels.
     #[arg(long, default_value_t = 240, value_parser = clap::value_parser!(u32).range(16..=2048))]
     pub size: u32,
-    /// Cells per axis of the grid layout (the shells come from the model's sidecar).
-    #[arg(long, default_value_t = 64)]
-    pub grid_resolution: u32,
     /// Photons per light of the reference.
     #[arg(long, default_value_t = 4_000_000, value_parser = clap::value_parser!(u64).range(1..=1_000_000_000))]
     pub photons: u64,
@@ -141,6 +137,41 @@ pub struct StripArgs {
     /// Point the camera looks at.
     #[arg(long, value_parser = parse_vec3, allow_hyphen_values = true)]
     pub camera_target: Option<Vec3>,
+}
+
+/// Options of `strip`.
+#[derive(Args, Debug)]
+pub struct StripArgs {
+    /// The .gltf or .glb file.
+    pub scene: PathBuf,
+    /// Where to write the strip (PNG).
+    #[arg(long, default_value = "strip.png")]
+    pub out: PathBuf,
+    /// Cells per axis of the grid layout (the shells come from the model's sidecar).
+    #[arg(long, default_value_t = 64)]
+    pub grid_resolution: u32,
+    /// View, light and reference.
+    #[command(flatten)]
+    pub view: ViewArgs,
+}
+
+/// Options of `quality`.
+#[derive(Args, Debug)]
+pub struct QualityArgs {
+    /// The .gltf or .glb file (its first glass or metal object is measured).
+    pub scene: PathBuf,
+    /// Where the table (quality.md) and the plot (quality.png) go.
+    #[arg(long, default_value = "quality")]
+    pub out_dir: PathBuf,
+    /// Timed frames per frame-time measurement (the median is reported).
+    #[arg(long, default_value_t = 5, value_parser = clap::value_parser!(u32).range(1..=1000))]
+    pub runs: u32,
+    /// Skip representations whose volume (all light samples, in memory) is larger.
+    #[arg(long, default_value_t = 600)]
+    pub max_megabytes: u32,
+    /// View, light and reference.
+    #[command(flatten)]
+    pub view: ViewArgs,
 }
 
 /// Options shared by the benchmarks.

@@ -23,7 +23,7 @@ fn median(mut values: Vec<f64>) -> f64 {
 }
 
 /// Median ns per lookup of `emitter` over `points` (floor normal +Y).
-fn time_lookups(emitter: &PreparedEmitter, points: &[Vec3A], runs: u32) -> f64 {
+pub fn time_lookups(emitter: &PreparedEmitter, points: &[Vec3A], runs: u32) -> f64 {
     let times = (0..runs)
         .map(|_| {
             let start = Instant::now();
@@ -39,7 +39,7 @@ fn time_lookups(emitter: &PreparedEmitter, points: &[Vec3A], runs: u32) -> f64 {
 }
 
 /// Floor points in a square of side `2 half` around `centre`: scanline order.
-fn scanline(centre: Vec3A, half: f32) -> Vec<Vec3A> {
+pub fn scanline(centre: Vec3A, half: f32) -> Vec<Vec3A> {
     let side = (POINTS as f64).sqrt() as usize;
     (0..side * side)
         .map(|k| {

@@ -9,6 +9,7 @@ mod commands;
 mod lookup_bench;
 mod metrics;
 mod overrides;
+mod quality;
 mod strip;
 mod table1;
 
@@ -31,6 +32,7 @@ fn main() -> ExitCode {
         Command::Bake(args) => bake::bake(&args),
         Command::Compare(args) => commands::compare(&args),
         Command::Strip(args) => strip::strip(&args),
+        Command::Quality(args) => quality::quality(&args),
         Command::Bench(BenchCommand::Rays(args)) => commands::bench_rays(&args),
         Command::Bench(BenchCommand::Frame(args)) => commands::bench_frame(&args),
         Command::Bench(BenchCommand::Table1(args)) => table1::table1(&args),

@@ -13,7 +13,7 @@ use engine::render::PhotonMapSettings;
 use engine::render::film::to_srgb8;
 use glam::Vec3;
 
-use crate::cli::StripArgs;
+use crate::cli::{StripArgs, ViewArgs};
 use crate::metrics::metrics;
 use crate::overrides::{set_camera, set_light, set_light_size};
 
@@ -23,14 +23,17 @@ const GAP: u32 = 4;
 const GAP_COLOUR: [u8; 3] = [24, 24, 28];
 
 /// One panel: where its caustics come from.
-enum Source<'a> {
+pub enum Source<'a> {
+    /// The photon-map reference.
     PhotonMap,
+    /// No caustics.
     Off,
+    /// These volumes, read in this mode.
     Baked(&'a [BakedEmitter], LightInterpolation),
 }
 
 /// Renders the scene's view once with `source` and returns the linear radiance.
-fn render(args: &StripArgs, description: &SceneDescription, source: &Source) -> Result<Vec<Vec3>> {
+pub fn render(args: &ViewArgs, description: &SceneDescription, source: &Source) -> Result<Vec<Vec3>> {
     let integrator = match source {
         Source::PhotonMap => IntegratorKind::PhotonMap(PhotonMapSettings {
             photons_per_light: args.photons,
@@ -69,7 +72,7 @@ fn render(args: &StripArgs, description: &SceneDescription, source: &Source) -> 
 }
 
 /// A black-red-yellow-white ramp for `t` in [0, 1].
-fn heat_colour(t: f32) -> [u8; 3] {
+pub fn heat_colour(t: f32) -> [u8; 3] {
     let t = if t.is_finite() { t.clamp(0.0, 1.0) } else { 1.0 };
     let channel = |start: f32| ((t - start) * 3.0).clamp(0.0, 1.0);
     [channel(0.0), channel(1.0 / 3.0), channel(2.0 / 3.0)].map(|c| (c * 255.0 + 0.5) as u8)
@@ -86,7 +89,7 @@ fn blit(canvas: &mut [u8], canvas_width: u32, size: u32, column: u32, row: u32, 
     }
 }
 
-fn write_rgb8(path: &Path, width: u32, height: u32, bytes: &[u8]) -> Result<()> {
+pub fn write_rgb8(path: &Path, width: u32, height: u32, bytes: &[u8]) -> Result<()> {
     let file = std::fs::File::create(path).with_context(|| format!("creating {}", path.display()))?;
     let mut encoder = png::Encoder::new(std::io::BufWriter::new(file), width, height);
     encoder.set_color(png::ColorType::Rgb);
@@ -101,14 +104,14 @@ fn write_rgb8(path: &Path, width: u32, height: u32, bytes: &[u8]) -> Result<()> 
 /// Runs `game strip`.
 pub fn strip(args: &StripArgs) -> Result<()> {
     anyhow::ensure!(
-        args.photon_radius.is_finite() && args.photon_radius > 0.0,
+        args.view.photon_radius.is_finite() && args.view.photon_radius > 0.0,
         "--photon-radius must be > 0, got {}",
-        args.photon_radius
+        args.view.photon_radius
     );
     anyhow::ensure!(
-        args.exposure.is_finite() && args.exposure > 0.0,
+        args.view.exposure.is_finite() && args.view.exposure > 0.0,
         "--exposure must be > 0, got {}",
-        args.exposure
+        args.view.exposure
     );
     let description = engine::import::import_gltf(&args.scene)?;
     let (shells, grid) = crate::bake::shells_and_grid(&args.scene, args.grid_resolution)?;
@@ -126,24 +129,26 @@ pub fn strip(args: &StripArgs) -> Result<()> {
         ("blend", LightInterpolation::Blend),
         ("aligned", LightInterpolation::Aligned),
     ];
-    let reference = render(args, &description, &Source::PhotonMap)?;
-    let off = render(args, &description, &Source::Off)?;
+    let reference = render(&args.view, &description, &Source::PhotonMap)?;
+    let off = render(&args.view, &description, &Source::Off)?;
     let mut panels: Vec<(String, Vec<Vec3>)> = vec![("caustics off".into(), off.clone())];
     for (layout, emitters) in &baked {
         for (mode, interpolation) in modes {
-            let image = render(args, &description, &Source::Baked(emitters, interpolation))?;
+            let image = render(&args.view, &description, &Source::Baked(emitters, interpolation))?;
             panels.push((format!("{layout} {mode}"), image));
         }
     }
 
     // The caustic region: where the reference exceeds the caustics-off image.
     let caustic_of = |i: usize| (reference[i] - off[i]).element_sum() / 3.0;
-    let region: Vec<bool> = (0..reference.len()).map(|i| caustic_of(i) > args.threshold).collect();
+    let region: Vec<bool> = (0..reference.len())
+        .map(|i| caustic_of(i) > args.view.threshold)
+        .collect();
     let region_pixels = region.iter().filter(|&&r| r).count();
     anyhow::ensure!(
         region_pixels > 0,
         "no pixel of the reference has caustic light above --threshold {}: nothing to compare",
-        args.threshold
+        args.view.threshold
     );
     let caustic_sum: f64 = (0..reference.len())
         .filter(|&i| region[i])
@@ -151,7 +156,7 @@ pub fn strip(args: &StripArgs) -> Result<()> {
         .sum();
     let heat_scale = (caustic_sum / region_pixels as f64) as f32;
 
-    let size = args.size;
+    let size = args.view.size;
     let columns = 1 + panels.len() as u32;
     let (width, height) = (GAP + columns * (size + GAP), GAP + 2 * (size + GAP));
     let mut canvas: Vec<u8> = GAP_COLOUR
@@ -160,7 +165,7 @@ pub fn strip(args: &StripArgs) -> Result<()> {
         .cycle()
         .take((width * height * 3) as usize)
         .collect();
-    let tone = |image: &[Vec3]| -> Vec<[u8; 3]> { image.iter().map(|&p| to_srgb8(p, args.exposure)).collect() };
+    let tone = |image: &[Vec3]| -> Vec<[u8; 3]> { image.iter().map(|&p| to_srgb8(p, args.view.exposure)).collect() };
     blit(&mut canvas, width, size, 0, 0, &tone(&reference));
     let caustic_heat: Vec<[u8; 3]> = (0..reference.len())
         .map(|i| heat_colour(caustic_of(i) / (4.0 * heat_scale)))
@@ -171,9 +176,9 @@ pub fn strip(args: &StripArgs) -> Result<()> {
         "{} at {size}x{size}: reference = photon map, {} photons per light, radius {} m; caustic region: \
          {region_pixels} pixels where the reference exceeds the caustics-off image by {}",
         args.scene.display(),
-        args.photons,
-        args.photon_radius,
-        args.threshold
+        args.view.photons,
+        args.view.photon_radius,
+        args.view.threshold
     );
     println!(
         "| panel | relative L1 of the caustic (region) | relative MAE of the radiance (region) | \
