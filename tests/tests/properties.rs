@@ -89,6 +89,15 @@ proptest! {
         let exact = CausticVolume::decode(&volume.encode(ValueEncoding::F32)).expect("decodes");
         prop_assert_eq!(exact.header(), &header);
         prop_assert_eq!(exact.sample_values(0), &values[..values.len() / sample_count]);
+        let eight_bit = CausticVolume::decode(&volume.encode(ValueEncoding::U8)).expect("decodes");
+        for s in 0..sample_count {
+            let original = volume.sample_values(s);
+            let peak = original.iter().flatten().fold(0.0f32, |m, &v| m.max(v));
+            for (a, b) in eight_bit.sample_values(s).iter().flatten().zip(original.iter().flatten()) {
+                let bound = peak * (2.0 * (b / peak.max(1e-30)).sqrt() + 1.0 / 510.0) / 510.0 + 1e-6 * magnitude;
+                prop_assert!((a - b).abs() <= bound, "8-bit {a} vs {b}, bound {bound}");
+            }
+        }
         let compact = CausticVolume::decode(&volume.encode(ValueEncoding::F16)).expect("decodes");
         for s in 0..sample_count {
             for (a, b) in compact.sample_values(s).iter().flatten().zip(volume.sample_values(s).iter().flatten()) {

@@ -55,6 +55,12 @@ pub enum ValueEncoding {
     F32,
     /// 16-bit float per channel, with a per-volume scale that keeps values in range.
     F16,
+    /// 8 bits per channel, square-root companded against each light sample's peak
+    /// (instead of the paper's fixed [0, 3]): code `round(255 sqrt(v / peak))`, so a
+    /// value `v` comes back within `peak (2 sqrt(v / peak) + 1/510) / 510` (0.4% at
+    /// the peak, 4% at a hundredth of it). Non-negative values only: not for
+    /// directional storage.
+    U8,
 }
 
 /// Everything that determines a baked volume (and so its cache key).
@@ -146,6 +152,12 @@ fn check(
 impl BakeSettings {
     /// Checks every value against its range.
     pub fn validate(&self) -> Result<(), SettingsError> {
+        check(
+            !(self.encoding == ValueEncoding::U8 && self.quantity == DepositQuantity::Directional),
+            "encoding",
+            "u8",
+            "f32 or f16 with quantity = \"directional\" (its vectors are signed)",
+        )?;
         match self.light_samples {
             LightSampleSet::Geodesic { level, .. } => check(
                 level <= MAX_GEODESIC_LEVEL,

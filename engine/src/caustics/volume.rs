@@ -149,14 +149,58 @@ impl<'a> Reader<'a> {
     }
 }
 
-/// Appends `values` in `encoding` (f16 divided by `scale`).
-fn push_values(out: &mut Vec<u8>, values: &[[f32; 3]], encoding: ValueEncoding, scale: f32) {
+/// Appends `values` as f32, or as f16 divided by `half_scale` when given.
+fn push_values(out: &mut Vec<u8>, values: &[[f32; 3]], half_scale: Option<f32>) {
     for &v in values.iter().flatten() {
-        match encoding {
-            ValueEncoding::F32 => out.extend_from_slice(&v.to_le_bytes()),
-            ValueEncoding::F16 => out.extend_from_slice(&f16::from_f32(v / scale).to_le_bytes()),
+        match half_scale {
+            None => out.extend_from_slice(&v.to_le_bytes()),
+            Some(scale) => out.extend_from_slice(&f16::from_f32(v / scale).to_le_bytes()),
         }
     }
+}
+
+/// Appends each light sample's peak (f32), then every value as 8-bit square-root codes
+/// against its sample's peak.
+fn push_companded(out: &mut Vec<u8>, values: &[[f32; 3]], cells: usize) {
+    let peaks: Vec<f32> = values
+        .chunks(cells.max(1))
+        .map(|sample| sample.iter().flatten().fold(0.0f32, |m, &v| m.max(v)))
+        .collect();
+    for peak in &peaks {
+        out.extend_from_slice(&peak.to_le_bytes());
+    }
+    for (sample, &peak) in values.chunks(cells.max(1)).zip(&peaks) {
+        for &v in sample.iter().flatten() {
+            let code = if peak > 0.0 {
+                (255.0 * (v.max(0.0) / peak).sqrt()).round()
+            } else {
+                0.0
+            };
+            out.push(code.clamp(0.0, 255.0) as u8);
+        }
+    }
+}
+
+/// Reads 8-bit square-root codes of `samples` light samples of `cells` cells, after
+/// their peaks.
+fn read_companded(peaks: &[u8], codes: &[u8], cells: usize) -> Result<Vec<[f32; 3]>, VolumeError> {
+    let peaks: Vec<f32> = peaks
+        .chunks_exact(4)
+        .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+        .collect();
+    if peaks.iter().any(|p| !p.is_finite() || *p < 0.0) {
+        return Err(VolumeError::Malformed(
+            "a light sample's peak is not finite and >= 0".into(),
+        ));
+    }
+    Ok(codes
+        .chunks_exact(3)
+        .enumerate()
+        .map(|(i, c)| {
+            let peak = peaks[i / cells.max(1)];
+            [c[0], c[1], c[2]].map(|code| peak * (f32::from(code) / 255.0).powi(2))
+        })
+        .collect())
 }
 
 /// Reads `count` RGB triples in the encoding of `width` bytes per number.
@@ -302,12 +346,19 @@ impl CausticVolume {
         let width = match encoding {
             ValueEncoding::F32 => 4,
             ValueEncoding::F16 => 2,
+            ValueEncoding::U8 => 1,
         };
-        self.layout.cell_count() * 3 * width
+        let copies = if self.is_directional() { 2 } else { 1 };
+        self.layout.cell_count() * 3 * width * copies
     }
 
     /// Encodes the volume in the file format.
     pub fn encode(&self, encoding: ValueEncoding) -> Vec<u8> {
+        // Signed vectors have no 8-bit form (the settings refuse it): keep them in f16.
+        let encoding = match encoding {
+            ValueEncoding::U8 if self.is_directional() => ValueEncoding::F16,
+            other => other,
+        };
         let header = serde_json::to_vec(&self.header).unwrap_or_default();
         let max = self.values.iter().flatten().fold(0.0f32, |m, &v| m.max(v.abs()));
         // Keep f16 values below 60000 (its largest finite value is 65504).
@@ -320,11 +371,24 @@ impl CausticVolume {
         out.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
         out.extend_from_slice(&(header.len() as u32).to_le_bytes());
         out.extend_from_slice(&header);
-        out.extend_from_slice(&[matches!(encoding, ValueEncoding::F16) as u8, 0, 0, 0]);
+        let code = match encoding {
+            ValueEncoding::F32 => 0,
+            ValueEncoding::F16 => 1,
+            ValueEncoding::U8 => 2,
+        };
+        out.extend_from_slice(&[code, 0, 0, 0]);
         out.extend_from_slice(&scale.to_le_bytes());
         out.extend_from_slice(&(self.sample_count() as u32).to_le_bytes());
         out.extend_from_slice(&(self.layout.cell_count() as u32).to_le_bytes());
-        push_values(&mut out, &self.values, encoding, scale);
+        if encoding == ValueEncoding::U8 {
+            push_companded(&mut out, &self.values, self.layout.cell_count());
+        } else {
+            push_values(
+                &mut out,
+                &self.values,
+                (encoding == ValueEncoding::F16).then_some(scale),
+            );
+        }
         if !self.vectors.is_empty() {
             let max = self.vectors.iter().flatten().fold(0.0f32, |m, &v| m.max(v.abs()));
             let vector_scale = match encoding {
@@ -332,7 +396,11 @@ impl CausticVolume {
                 _ => 1.0,
             };
             out.extend_from_slice(&vector_scale.to_le_bytes());
-            push_values(&mut out, &self.vectors, encoding, vector_scale);
+            push_values(
+                &mut out,
+                &self.vectors,
+                (encoding == ValueEncoding::F16).then_some(vector_scale),
+            );
         }
         let checksum = blake3::hash(&out);
         out.extend_from_slice(checksum.as_bytes());
@@ -363,15 +431,23 @@ impl CausticVolume {
         let width: u64 = match encoding {
             0 => 4,
             1 => 2,
+            2 => 1,
             other => return Err(VolumeError::Malformed(format!("unknown encoding {other}"))),
         };
-        let data_bytes = samples.saturating_mul(cells).saturating_mul(3 * width);
         let directional = header.quantity == DepositQuantity::Directional;
-        // Directional storage adds a scale and a vector table of the same size.
+        if directional && width == 1 {
+            return Err(VolumeError::Malformed(
+                "8-bit codes cannot hold directional vectors".into(),
+            ));
+        }
+        let data_bytes = samples.saturating_mul(cells).saturating_mul(3 * width);
+        // 8-bit codes follow one peak per light sample; directional storage adds a
+        // scale and a vector table of the same size.
+        let peak_bytes = if width == 1 { samples.saturating_mul(4) } else { 0 };
         let expected = if directional {
             data_bytes.saturating_mul(2).saturating_add(4)
         } else {
-            data_bytes
+            data_bytes.saturating_add(peak_bytes)
         };
         if expected > MAX_DATA_BYTES || expected != (body.len() - reader.at) as u64 || !scale.is_finite() {
             return Err(VolumeError::Malformed(format!(
@@ -379,7 +455,12 @@ impl CausticVolume {
                 body.len() - reader.at
             )));
         }
-        let values = read_values(reader.take(data_bytes as usize)?, width, scale);
+        let values = if width == 1 {
+            let peaks = reader.take(peak_bytes as usize)?;
+            read_companded(peaks, reader.take(data_bytes as usize)?, cells as usize)?
+        } else {
+            read_values(reader.take(data_bytes as usize)?, width, scale)
+        };
         let vectors = if directional {
             let vector_scale = f32::from_le_bytes(reader.take(4)?.try_into().unwrap_or_default());
             if !vector_scale.is_finite() {
@@ -424,6 +505,30 @@ mod tests {
         for (a, b) in compact.values.iter().flatten().zip(volume.values.iter().flatten()) {
             assert!((a - b).abs() <= 1e-3 * b.abs() + 1e-6, "f16 error: {a} vs {b}");
         }
+    }
+
+    #[test]
+    fn eight_bit_codes_stay_within_their_stated_error() {
+        let volume = small_volume();
+        let bytes = volume.encode(ValueEncoding::U8);
+        assert!(
+            bytes.len() < volume.encode(ValueEncoding::F16).len(),
+            "8-bit files are smaller"
+        );
+        let back = CausticVolume::decode(&bytes).expect("u8 decodes");
+        let cells = volume.layout().cell_count();
+        for s in 0..volume.sample_count() {
+            let original = volume.sample_values(s);
+            let peak = original.iter().flatten().fold(0.0f32, |m, &v| m.max(v));
+            for (a, b) in back.sample_values(s).iter().flatten().zip(original.iter().flatten()) {
+                let bound = peak * (2.0 * (b / peak).sqrt() + 1.0 / 510.0) / 510.0 + 1e-6;
+                assert!((a - b).abs() <= bound, "{a} vs {b} (bound {bound})");
+            }
+            assert_eq!(back.sample_values(s).len(), cells);
+        }
+        let mut truncated = bytes.clone();
+        truncated.truncate(bytes.len() - 40);
+        assert!(CausticVolume::decode(&truncated).is_err());
     }
 
     #[test]
