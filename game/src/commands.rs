@@ -14,6 +14,7 @@ use rayon::prelude::*;
 use crate::cli::{BenchArgs, CompareArgs, IntegratorArg, InterpolationArg, OutsideArg, RenderArgs, Switch};
 use crate::metrics::{ErrorMetrics, metrics};
 use crate::overrides::{set_camera, set_light, set_light_size};
+use crate::timing::{median, median_frame_seconds};
 
 /// Imports `path` into a fresh runtime with `settings` and, when `caustics` is on,
 /// gives every glass and metal object its baked volume (baking through the cache first
@@ -184,11 +185,6 @@ pub fn inspect(path: &Path) -> Result<()> {
     Ok(())
 }
 
-fn median(mut values: Vec<f64>) -> f64 {
-    values.sort_by(f64::total_cmp);
-    values[values.len() / 2]
-}
-
 /// Camera rays of every pixel centre, row-major.
 fn primary_rays(scene: &RenderScene, width: u32, height: u32) -> Result<Vec<(Vec3A, Vec3A)>> {
     let camera = scene.camera.context("the scene has no valid camera")?;
@@ -346,14 +342,7 @@ pub fn bench_frame(args: &BenchArgs) -> Result<()> {
         let start = Instant::now();
         runtime.run_frame();
         let first = start.elapsed().as_secs_f64();
-        let times: Vec<f64> = (0..args.runs)
-            .map(|_| {
-                let start = Instant::now();
-                runtime.run_frame();
-                start.elapsed().as_secs_f64()
-            })
-            .collect();
-        let frame = median(times);
+        let frame = median_frame_seconds(&mut runtime, args.runs);
         println!(
             "| {} | {} | {} | {:.1} | {:.2} | {:.1} |",
             path.display(),

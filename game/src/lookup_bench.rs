@@ -13,14 +13,10 @@ use engine::prelude::*;
 use glam::{Vec3, Vec3A};
 
 use crate::cli::BenchArgs;
+use crate::timing::median;
 
 /// Lookups per measurement.
 const POINTS: usize = 1 << 20;
-
-fn median(mut values: Vec<f64>) -> f64 {
-    values.sort_by(f64::total_cmp);
-    values[values.len() / 2]
-}
 
 /// Median ns per lookup of `emitter` over `points` (floor normal +Y).
 pub fn time_lookups(emitter: &PreparedEmitter, points: &[Vec3A], runs: u32) -> f64 {

@@ -12,6 +12,7 @@ mod overrides;
 mod quality;
 mod strip;
 mod table1;
+mod timing;
 
 use std::process::ExitCode;
 

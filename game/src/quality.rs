@@ -6,9 +6,6 @@
 //! `quality.md` and a memory-against-error plot `quality.png` (drawn with egui's
 //! painter into the software renderer, no window).
 
-use std::fmt::Write as _;
-use std::time::Instant;
-
 use anyhow::{Context, Result};
 use egui_software_backend::{BufferMutRef, ColorFieldOrder, EguiSoftwareRender};
 use engine::caustics::{
@@ -16,9 +13,11 @@ use engine::caustics::{
 };
 use engine::prelude::*;
 use glam::Vec3A;
+use std::fmt::Write as _;
 
 use crate::cli::QualityArgs;
 use crate::strip::{Source, render, write_rgb8};
+use crate::timing::median_frame_seconds;
 
 /// One representation at one size.
 struct Config {
@@ -85,11 +84,6 @@ struct Row {
     energy: f64,
 }
 
-fn median(mut values: Vec<f64>) -> f64 {
-    values.sort_by(f64::total_cmp);
-    values[values.len() / 2]
-}
-
 /// Median frame time (ms) and scanline lookup time (ns per hit) with `emitters`.
 fn timings(
     description: &SceneDescription,
@@ -111,20 +105,14 @@ fn timings(
     );
     crate::overrides::set_light(&mut runtime.world, args.view.light_dir, None)?;
     runtime.run_frame();
-    let frames = (0..args.runs)
-        .map(|_| {
-            let start = Instant::now();
-            runtime.run_frame();
-            start.elapsed().as_secs_f64() * 1e3
-        })
-        .collect();
+    let frame_ms = median_frame_seconds(&mut runtime, args.runs) * 1e3;
     let scene = runtime.world.resource::<RenderScene>();
     let emitter = scene.caustics.first().context("the emitter was not prepared")?;
     let first = &emitters[0];
     let object = description.objects[first.objects[0]].world.translation;
     let points = crate::lookup_bench::scanline(Vec3A::new(object.x, 0.0, object.z), first.volume.layout().radius());
     let lookup = crate::lookup_bench::time_lookups(emitter, &points, 3);
-    Ok((median(frames), lookup))
+    Ok((frame_ms, lookup))
 }
 
 /// Runs `game quality`.

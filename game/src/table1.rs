@@ -6,13 +6,13 @@
 
 use std::fmt::Write as _;
 use std::path::Path;
-use std::time::Instant;
 
 use anyhow::{Context, Result};
 use engine::caustics::{BakeSettings, BakedEmitter, CacheOutcome, LightInterpolation, OutsidePolicy, attach_emitters};
 use engine::prelude::*;
 
 use crate::cli::Table1Args;
+use crate::timing::median_frame_seconds;
 
 /// The paper's Table 1 (thirty 400 MHz CPUs): grid fps, shell fps, no-caustics fps and
 /// seconds per light sample on one CPU, by scene stem.
@@ -24,11 +24,6 @@ const PAPER: [(&str, f32, f32, f32, f32); 6] = [
     ("building", 1.94, 2.01, 2.29, 4.5),
     ("bunny", 2.16, 2.30, 2.55, 25.0),
 ];
-
-fn median(mut values: Vec<f64>) -> f64 {
-    values.sort_by(f64::total_cmp);
-    values[values.len() / 2]
-}
 
 /// Median frames per second of the scene with `emitters` attached (none: no caustics).
 fn frames_per_second(description: &SceneDescription, emitters: Option<&[BakedEmitter]>, args: &Table1Args) -> f64 {
@@ -49,14 +44,7 @@ fn frames_per_second(description: &SceneDescription, emitters: Option<&[BakedEmi
         );
     }
     runtime.run_frame();
-    let times = (0..args.runs)
-        .map(|_| {
-            let start = Instant::now();
-            runtime.run_frame();
-            start.elapsed().as_secs_f64()
-        })
-        .collect();
-    1.0 / median(times)
+    1.0 / median_frame_seconds(&mut runtime, args.runs)
 }
 
 /// Seconds per light sample of the bakes done in this run (None when all were cached).
