@@ -6,7 +6,7 @@ use std::path::Path;
 use bevy_ecs::prelude::*;
 
 use crate::import::{ImportError, SceneDescription, import_gltf};
-use crate::render::{BlasCache, RenderScene};
+use crate::render::{BlasCache, MergedObjectsCache, RenderScene};
 use crate::scene::{FrameClock, Framebuffer, MeshStore, RenderSettings, SpawnedScene, spawn_scene};
 use crate::schedule::frame_schedule;
 
@@ -33,6 +33,7 @@ impl Runtime {
         world.init_resource::<Framebuffer>();
         world.init_resource::<RenderScene>();
         world.init_resource::<BlasCache>();
+        world.init_resource::<MergedObjectsCache>();
         Self {
             world,
             schedule: frame_schedule(),

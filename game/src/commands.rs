@@ -257,6 +257,8 @@ pub fn bench_rays(args: &BenchArgs) -> Result<()> {
         };
         let (mut runtime, description) =
             load_with_caustics(path, settings, Switch::Off, InterpolationArg::Blend, OutsideArg::Fade)?;
+        // The first frame builds the mesh BVHs; the second flattens what did not move.
+        runtime.run_frame();
         runtime.run_frame();
         let scene = runtime.world.resource::<RenderScene>();
         let rays = primary_rays(scene, args.width, args.height)?;
@@ -265,16 +267,27 @@ pub fn bench_rays(args: &BenchArgs) -> Result<()> {
             .first()
             .map(|l| l.direction_to_light)
             .context("the scene has no light")?;
+        // Timed runs only count hits, so the timing is the rays' and not the
+        // allocation of a result per ray (as Embree's side measures it).
         let mut primary_times = Vec::new();
-        let mut hits = Vec::new();
         for _ in 0..args.runs {
             let start = Instant::now();
-            hits = rays
+            let hit_count = rays
                 .par_chunks(256)
-                .flat_map_iter(|chunk| chunk.iter().map(|&(o, d)| scene.intersect(o, d, f32::INFINITY)))
-                .collect::<Vec<_>>();
+                .map(|chunk| {
+                    chunk
+                        .iter()
+                        .filter(|&&(o, d)| scene.intersect(o, d, f32::INFINITY).is_some())
+                        .count()
+                })
+                .sum::<usize>();
+            std::hint::black_box(hit_count);
             primary_times.push(start.elapsed().as_secs_f64());
         }
+        let hits: Vec<_> = rays
+            .iter()
+            .map(|&(o, d)| scene.intersect(o, d, f32::INFINITY))
+            .collect();
         let shadow_rays: Vec<(Vec3A, Vec3A)> = hits
             .iter()
             .flatten()

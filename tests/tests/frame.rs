@@ -124,3 +124,107 @@ fn images_are_identical_for_one_and_two_threads() {
         assert!(one.iter().any(|p| p.max_element() > 0.1), "{scene}: the image is black");
     }
 }
+
+/// Static objects whose bounds overlap are flattened into one BVH from the second
+/// frame on (the first has no earlier transforms to compare); every ray hits the same
+/// object at the same distance with the same normal as through the separate BVHs, and
+/// an object that moves stays out of the merged group.
+#[test]
+fn flattening_overlapping_static_objects_changes_no_hit() {
+    let mut rt = runtime(8, 8);
+    let ball = add_mesh(
+        &mut rt,
+        shapes::icosphere("ball", 1.0, 3),
+        diffuse(0.5),
+        Transform::IDENTITY,
+    );
+    let rotated = Transform {
+        rotation: Quat::from_rotation_y(0.3),
+        ..Transform::from_translation(Vec3::new(0.2, 0.1, 0.0))
+    };
+    let boxed = add_mesh(&mut rt, shapes::cuboid("box", Vec3::splat(0.75)), diffuse(0.7), rotated);
+    // A mirrored copy exercises the winding flip of the merge.
+    let mirrored = Transform {
+        scale: Vec3::new(-1.0, 1.0, 1.0),
+        ..Transform::from_translation(Vec3::new(0.1, -0.2, 0.1))
+    };
+    add_mesh(
+        &mut rt,
+        shapes::cuboid("mirrored", Vec3::new(0.9, 0.4, 0.6)),
+        diffuse(0.3),
+        mirrored,
+    );
+    let far = add_mesh(
+        &mut rt,
+        shapes::cuboid("far", Vec3::splat(0.5)),
+        diffuse(0.9),
+        Transform::from_translation(Vec3::new(6.0, 0.0, 0.0)),
+    );
+    let mover = add_mesh(
+        &mut rt,
+        shapes::icosphere("mover", 0.8, 2),
+        diffuse(0.9),
+        Transform::from_translation(Vec3::new(6.3, 0.0, 0.0)),
+    );
+    let step = rt.world.resource::<FrameClock>().step_seconds;
+    rt.world.entity_mut(mover).insert(Spin {
+        axis: Vec3::Y,
+        radians_per_second: 0.5 / step,
+        base_rotation: Quat::IDENTITY,
+    });
+    add_light(&mut rt, Vec3::Y, 3.0);
+    add_camera(&mut rt, Vec3::new(0.0, 0.0, 8.0), Vec3::ZERO, 40.0);
+    // Rays toward the origin from 400 directions. The mover overlaps the far box but
+    // turns every frame, so neither is merged; rays near them are not compared.
+    let rays: Vec<(glam::Vec3A, glam::Vec3A)> = (0..400)
+        .map(|i| {
+            let (a, b) = ((i % 20) as f32 * 0.314, (i / 20) as f32 * 0.157 + 0.01);
+            let from = glam::Vec3A::new(b.sin() * a.cos(), b.cos(), b.sin() * a.sin()) * 9.0;
+            (from, (glam::Vec3A::new(0.05, 0.02, -0.03) - from).normalize())
+        })
+        .collect();
+    let trace = |rt: &Runtime| {
+        let scene = rt.world.resource::<RenderScene>();
+        rays.iter()
+            .map(|&(o, d)| {
+                let hit = scene.intersect(o, d, f32::INFINITY);
+                let entity = hit.map(|h| scene.instances[h.instance as usize].entity);
+                (entity, hit, scene.occluded(o, d, 20.0))
+            })
+            .collect::<Vec<_>>()
+    };
+    rt.run_frame();
+    assert_eq!(rt.world.resource::<RenderScene>().merged_instance_count(), 0);
+    let separate = trace(&rt);
+    rt.run_frame();
+    assert_eq!(
+        rt.world.resource::<RenderScene>().merged_instance_count(),
+        3,
+        "the ball, the box and the mirrored box overlap and did not move"
+    );
+    let merged = trace(&rt);
+    let mut hits = 0;
+    for (i, (a, b)) in separate.iter().zip(&merged).enumerate() {
+        if [a.0, b.0].iter().any(|e| *e == Some(mover) || *e == Some(far)) || rays[i].0.x > 4.0 {
+            continue;
+        }
+        assert_eq!(a.0, b.0, "ray {i} hit another object");
+        assert_eq!(a.2, b.2, "ray {i} occlusion differs");
+        if let (Some(x), Some(y)) = (a.1, b.1) {
+            hits += 1;
+            assert!((x.t - y.t).abs() < 1e-4, "ray {i}: t {} against {}", x.t, y.t);
+            assert!(
+                (x.geometric_normal - y.geometric_normal).length() < 1e-4,
+                "ray {i}: normal {} against {}",
+                x.geometric_normal,
+                y.geometric_normal
+            );
+            assert!((x.shading_normal - y.shading_normal).length() < 1e-3, "ray {i}");
+        }
+    }
+    assert!(hits > 250, "most rays hit something ({hits})");
+    let struck: std::collections::HashSet<_> = merged.iter().filter_map(|m| m.0).collect();
+    for entity in [ball, boxed] {
+        assert!(struck.contains(&entity), "{entity:?} was never hit");
+    }
+}

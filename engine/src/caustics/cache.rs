@@ -16,7 +16,7 @@ use crate::scene::Material;
 
 /// Identifies the baker's algorithm in cache keys: change it whenever a change to the
 /// bake changes its results, so old caches are not reused.
-pub const BAKER_VERSION: &str = "caustic-baker 1 (track-length, fixed-point sums)";
+pub const BAKER_VERSION: &str = "caustic-baker 2 (track-length, fixed-point sums, 4-wide BVH triangle tests)";
 
 /// Where a volume came from.
 #[derive(Clone, Debug, PartialEq, Eq)]

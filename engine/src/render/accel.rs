@@ -1,7 +1,7 @@
-//! Acceleration structures: one compressed wide BVH (obvhs CWBVH, Ylitie et al. 2017)
-//! per mesh, built once and shared by every instance of the mesh, and a top level
-//! over the instances, rebuilt every frame from their world bounds so objects can move
-//! without rebuilding their mesh BVH.
+//! Acceleration structures: one 4-wide BVH ([`WideBvh`], built by obvhs) per mesh, with
+//! its triangles in [`TrianglePacket`]s in leaf order, built once and shared by every
+//! instance of the mesh; and a top level over the instances, rebuilt every frame from
+//! their world bounds so objects can move without rebuilding their mesh BVH.
 
 use std::collections::HashMap;
 use std::sync::Arc;
@@ -11,35 +11,33 @@ use bevy_ecs::prelude::*;
 use glam::{Affine3A, Vec2, Vec3, Vec3A};
 use obvhs::BvhBuildParams;
 use obvhs::aabb::Aabb;
-use obvhs::cwbvh::CwBvh;
-use obvhs::cwbvh::builder::{build_cwbvh, build_cwbvh_from_tris};
-use obvhs::ray::{Ray, RayHit};
-use obvhs::rt_triangle::RtTriangle;
+use obvhs::bvh2::builder::{build_bvh2, build_bvh2_from_tris};
 use obvhs::triangle::Triangle;
 
 use super::camera::PreparedCamera;
-use super::scene::{Instance, PreparedLight, RenderScene};
+use super::merged_objects::MergedObjectsCache;
+use super::scene::{Instance, MergedGroup, PreparedLight, RenderScene, TopLevel};
+use super::triangle_packet::TrianglePacket;
+use super::wide_bvh::{TraceRay, WideBvh};
 use crate::geometry::Mesh;
 use crate::scene::{
     Camera, DirectionalLight, GlobalTransform, MainCamera, Material, MeshId, MeshRef, MeshStore, SunDisk,
 };
 
-/// A ray for obvhs traversal. obvhs orders a node's children by `direction < 0.0` but
-/// inverts the direction with `signum`, and the two disagree for -0.0 (e.g. the
-/// `(-0, -1, -0)` of a negated axis): such a ray misses everything. Adding +0.0 turns
-/// every -0.0 into +0.0 and leaves all other values unchanged.
+/// A ray for BVH traversal along `origin + t * direction`, `t` in `[t_min, t_max]`.
 #[inline(always)]
-pub(crate) fn traversal_ray(origin: Vec3A, direction: Vec3A, t_min: f32, t_max: f32) -> Ray {
-    Ray::new(origin, direction + Vec3A::ZERO, t_min, t_max)
+pub(crate) fn traversal_ray(origin: Vec3A, direction: Vec3A, t_min: f32, t_max: f32) -> TraceRay {
+    TraceRay::new(origin, direction, t_min, t_max)
 }
 
-/// A mesh's bottom-level BVH, with its triangles reordered into the BVH's leaf order
-/// so a hit needs no indirection through `primitive_indices`.
+/// Triangles per leaf of a mesh BVH: one [`TrianglePacket`].
+const TRIANGLES_PER_LEAF: u32 = 4;
+
+/// A mesh's bottom-level BVH, with its triangles packed four to a leaf in the BVH's
+/// leaf order, so a leaf is one SIMD test and needs no index indirection.
 pub struct MeshBvh {
-    bvh: CwBvh,
-    triangles: Vec<RtTriangle>,
-    /// Vertex indices of each reordered triangle, for normal interpolation.
-    corners: Vec<[u32; 3]>,
+    bvh: WideBvh,
+    packets: Vec<TrianglePacket>,
     mesh: Arc<Mesh>,
     /// Local-space bounds of the mesh.
     pub bounds: Aabb,
@@ -57,8 +55,8 @@ impl std::fmt::Debug for MeshBvh {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("MeshBvh")
             .field("mesh", &self.mesh.name)
-            .field("triangles", &self.triangles.len())
-            .field("nodes", &self.bvh.nodes.len())
+            .field("triangles", &self.mesh.triangles.len())
+            .field("nodes", &self.bvh.node_count())
             .finish()
     }
 }
@@ -75,67 +73,87 @@ impl MeshBvh {
                 v2: mesh.positions[c as usize].into(),
             })
             .collect();
-        let bvh = build_cwbvh_from_tris(&source, BvhBuildParams::medium_build(), &mut Duration::default());
-        let triangles = bvh
-            .primitive_indices
-            .iter()
-            .map(|&i| RtTriangle::from(&source[i as usize]))
-            .collect();
-        let corners = bvh
-            .primitive_indices
-            .iter()
-            .map(|&i| mesh.triangles[i as usize])
-            .collect();
+        let params = BvhBuildParams {
+            max_prims_per_leaf: TRIANGLES_PER_LEAF,
+            ..BvhBuildParams::medium_build()
+        };
+        let bvh2 = build_bvh2_from_tris(&source, params, &mut Duration::default());
+        let mut packets = Vec::new();
+        let bvh = WideBvh::from_bvh2(&bvh2, |primitives| {
+            let first = packets.len() as u32;
+            for chunk in primitives.chunks(TRIANGLES_PER_LEAF as usize) {
+                let corners: Vec<(u32, [Vec3A; 3])> = chunk
+                    .iter()
+                    .map(|&i| {
+                        let t = &source[i as usize];
+                        (i, [t.v0, t.v1, t.v2])
+                    })
+                    .collect();
+                packets.push(TrianglePacket::new(&corners));
+            }
+            (first, packets.len() as u32 - first)
+        });
         let bounds = source.iter().fold(Aabb::empty(), |acc, t| acc.union(&t.aabb()));
         Self {
             bvh,
-            triangles,
-            corners,
+            packets,
             mesh,
             bounds,
         }
     }
 
-    /// Closest hit of a local-space ray within `[ray.tmin, ray.tmax]`.
+    /// Closest hit of a local-space ray within `[ray.t_min, ray.t_max]`.
     #[inline]
-    pub(crate) fn intersect(&self, ray: Ray) -> Option<LocalHit> {
-        let mut hit = RayHit::none();
-        if self
-            .bvh
-            .ray_traverse(ray, &mut hit, |ray, id| self.triangles[id].intersect(ray))
-        {
-            let triangle = hit.primitive_id;
-            let ray_at_hit = Ray::new(ray.origin, ray.direction, ray.tmin, hit.t);
-            let barycentric = self.triangles[triangle as usize].compute_barycentric(&ray_at_hit);
-            Some(LocalHit {
-                t: hit.t,
-                triangle,
-                barycentric,
-            })
-        } else {
-            None
-        }
+    pub(crate) fn intersect(&self, ray: TraceRay) -> Option<LocalHit> {
+        let mut closest = None;
+        let mut t_max = ray.t_max;
+        self.bvh.closest_hit(&ray, &mut t_max, |first, count, t_max| {
+            for packet in &self.packets[first as usize..(first + count) as usize] {
+                if let Some(hit) = packet.intersect(&ray, *t_max) {
+                    *t_max = hit.t;
+                    closest = Some(hit);
+                }
+            }
+        });
+        closest.map(|hit| LocalHit {
+            t: hit.t,
+            triangle: hit.triangle,
+            barycentric: hit.barycentric,
+        })
     }
 
-    /// True when a local-space ray hits anything within `[ray.tmin, ray.tmax]`.
+    /// True when a local-space ray hits anything within `[ray.t_min, ray.t_max]`.
     #[inline]
-    pub(crate) fn occluded(&self, ray: Ray) -> bool {
-        !self
-            .bvh
-            .ray_traverse_miss(ray, |ray, id| self.triangles[id].intersect(ray))
+    pub(crate) fn occluded(&self, ray: TraceRay) -> bool {
+        self.bvh.any_hit(&ray, |first, count| {
+            self.packets[first as usize..(first + count) as usize]
+                .iter()
+                .any(|packet| packet.occludes(&ray))
+        })
     }
 
     /// Local geometric normal (unit, outward for counter-clockwise winding) and
     /// interpolated shading normal of a hit.
     #[inline]
     pub(crate) fn normals(&self, hit: &LocalHit) -> (Vec3A, Vec3A) {
-        let geometric = self.triangles[hit.triangle as usize].compute_normal();
-        let [a, b, c] = self.corners[hit.triangle as usize];
+        let [a, b, c] = self.mesh.triangles[hit.triangle as usize];
+        let positions = &self.mesh.positions;
+        let (pa, pb, pc) = (
+            Vec3A::from(positions[a as usize]),
+            Vec3A::from(positions[b as usize]),
+            Vec3A::from(positions[c as usize]),
+        );
+        let geometric = (pb - pa).cross(pc - pa).normalize_or(Vec3A::Z);
         let normals = &self.mesh.normals;
         let Vec2 { x: u, y: v } = hit.barycentric;
         let shading =
             Vec3A::from(normals[a as usize] * (1.0 - u - v) + normals[b as usize] * u + normals[c as usize] * v);
         (geometric, shading.normalize_or(geometric))
+    }
+
+    /// The mesh the BVH was built for.
+    pub(crate) fn mesh(&self) -> &Arc<Mesh> {
+        &self.mesh
     }
 
     /// Number of triangles in the mesh.
@@ -187,6 +205,7 @@ fn transformed_bounds(bounds: &Aabb, transform: &Affine3A) -> Aabb {
 pub fn update_acceleration(
     meshes: Res<MeshStore>,
     mut blas: ResMut<BlasCache>,
+    mut merge_cache: ResMut<MergedObjectsCache>,
     mut scene: ResMut<RenderScene>,
     objects: Query<(Entity, &GlobalTransform, &MeshRef, &Material)>,
     cameras: Query<(&GlobalTransform, &Camera), With<MainCamera>>,
@@ -221,21 +240,58 @@ pub fn update_acceleration(
     let world_bounds = instances
         .iter()
         .fold(Aabb::empty(), |acc, i| acc.union(&i.world_bounds));
-    let tlas = if instances.is_empty() {
-        None
-    } else {
-        let boxes: Vec<Aabb> = instances.iter().map(|i| i.world_bounds).collect();
-        Some(build_cwbvh(
-            &boxes,
-            BvhBuildParams::fast_build(),
-            &mut Duration::default(),
-        ))
-    };
+    let (groups, group_of) = merge_cache.update(&instances);
+    // Top-level entries: the instances not merged, then the merged groups.
+    let entries: Vec<u32> = (0..instances.len() as u32)
+        .filter(|&i| group_of[i as usize].is_none())
+        .chain((0..groups.len() as u32).map(|g| g | TopLevel::MERGED))
+        .collect();
+    let tlas = (!entries.is_empty()).then(|| {
+        let boxes: Vec<Aabb> = entries
+            .iter()
+            .map(|&e| match e & TopLevel::MERGED {
+                0 => instances[e as usize].world_bounds,
+                _ => groups[(e & !TopLevel::MERGED) as usize].bounds,
+            })
+            .collect();
+        let params = BvhBuildParams {
+            // One instance per leaf, so each is culled by its own box and visited in
+            // order of distance.
+            max_prims_per_leaf: 1,
+            ..BvhBuildParams::fast_build()
+        };
+        let bvh2 = build_bvh2(&boxes, params, &mut Duration::default());
+        let mut leaf_entries = Vec::new();
+        let bvh = WideBvh::from_bvh2(&bvh2, |primitives| {
+            let first = leaf_entries.len() as u32;
+            leaf_entries.extend(primitives.iter().map(|&p| entries[p as usize]));
+            (first, primitives.len() as u32)
+        });
+        TopLevel {
+            bvh,
+            entries: leaf_entries,
+        }
+    });
     let extent = if world_bounds.valid() {
         world_bounds.diagonal().max_element()
     } else {
         1.0
     };
+    scene.merged = groups
+        .into_iter()
+        .map(|objects| {
+            let part_instance = objects
+                .parts
+                .iter()
+                .map(|entity| {
+                    instances
+                        .binary_search_by_key(entity, |i| i.entity)
+                        .map_or(u32::MAX, |i| i as u32)
+                })
+                .collect();
+            MergedGroup { objects, part_instance }
+        })
+        .collect();
     scene.tlas = tlas;
     scene.instances = instances;
     scene.skipped_instances = skipped;
@@ -287,7 +343,7 @@ mod tests {
         ));
         let bvh = MeshBvh::build(mesh);
         let target = Vec3A::new(0.2, 0.5, 0.0);
-        let ray = Ray::new_inf(target + Vec3A::Z, Vec3A::NEG_Z);
+        let ray = traversal_ray(target + Vec3A::Z, Vec3A::NEG_Z, 0.0, f32::INFINITY);
         let hit = bvh.intersect(ray).expect("ray aimed at the triangle");
         // p = (1-u-v) v0 + u v1 + v v2 with v1 = X, v2 = Y.
         assert!(

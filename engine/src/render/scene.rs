@@ -8,11 +8,11 @@ use std::sync::Arc;
 use bevy_ecs::prelude::*;
 use glam::{Affine3A, Mat3A, Vec3, Vec3A};
 use obvhs::aabb::Aabb;
-use obvhs::cwbvh::CwBvh;
-use obvhs::ray::RayHit;
 
 use super::accel::{LocalHit, MeshBvh, traversal_ray};
 use super::camera::PreparedCamera;
+use super::merged_objects::MergedObjects;
+use super::wide_bvh::WideBvh;
 use crate::scene::Material;
 
 /// One placed object.
@@ -60,11 +60,42 @@ pub struct SurfaceHit {
     pub instance: u32,
 }
 
+/// The top-level BVH: a [`WideBvh`] whose leaves are ranges of `entries`, each an
+/// index into [`RenderScene::instances`], or with [`TopLevel::MERGED`] set an index
+/// into [`RenderScene::merged`].
+#[derive(Debug)]
+pub(crate) struct TopLevel {
+    pub bvh: WideBvh,
+    pub entries: Vec<u32>,
+}
+
+impl TopLevel {
+    /// Marks an entry as a merged group.
+    pub const MERGED: u32 = 1 << 31;
+
+    /// The entries of a leaf.
+    #[inline(always)]
+    fn leaf(&self, first: u32, count: u32) -> &[u32] {
+        &self.entries[first as usize..(first + count) as usize]
+    }
+}
+
+/// Overlapping static objects flattened into one world-space BVH, and for each of its
+/// parts the index of its instance in [`RenderScene::instances`].
+#[derive(Debug)]
+pub(crate) struct MergedGroup {
+    pub objects: Arc<MergedObjects>,
+    pub part_instance: Vec<u32>,
+}
+
 /// Everything the pixel loop needs for one frame.
 #[derive(Resource, Default, Debug)]
 pub struct RenderScene {
     /// Top-level BVH over `instances` (none when the scene is empty).
-    pub tlas: Option<CwBvh>,
+    pub(crate) tlas: Option<TopLevel>,
+    /// Groups of overlapping objects that did not move, each flattened into one
+    /// world-space BVH that stands in the top level for its members.
+    pub(crate) merged: Vec<MergedGroup>,
     /// The objects, in entity order.
     pub instances: Vec<Instance>,
     /// Objects left out this frame (non-finite or singular transform, empty mesh).
@@ -88,30 +119,44 @@ impl RenderScene {
         let tlas = self.tlas.as_ref()?;
         let world_ray = traversal_ray(origin, direction, 0.0, t_max);
         let mut best: Option<(u32, LocalHit)> = None;
-        let mut top_hit = RayHit::none();
-        tlas.ray_traverse(world_ray, &mut top_hit, |ray, id| {
-            let index = tlas.primitive_indices[id];
-            let instance = &self.instances[index as usize];
-            // The local direction is not renormalised, so t means the same in both frames.
-            let local_ray = traversal_ray(
-                instance.local_from_world.transform_point3a(ray.origin),
-                instance.local_from_world.transform_vector3a(ray.direction),
-                0.0,
-                ray.tmax,
-            );
-            match instance.blas.intersect(local_ray) {
-                Some(hit) => {
-                    best = Some((index, hit));
-                    hit.t
+        let mut closest = t_max;
+        tlas.bvh.closest_hit(&world_ray, &mut closest, |first, count, closest| {
+            for &entry in tlas.leaf(first, count) {
+                let hit = if entry & TopLevel::MERGED != 0 {
+                    let ray = traversal_ray(origin, direction, 0.0, *closest);
+                    self.merged[(entry & !TopLevel::MERGED) as usize]
+                        .objects
+                        .bvh
+                        .intersect(ray)
+                } else {
+                    let instance = &self.instances[entry as usize];
+                    // The local direction is not renormalised, so t means the same in both frames.
+                    instance.blas.intersect(traversal_ray(
+                        instance.local_from_world.transform_point3a(origin),
+                        instance.local_from_world.transform_vector3a(direction),
+                        0.0,
+                        *closest,
+                    ))
+                };
+                if let Some(hit) = hit {
+                    *closest = hit.t;
+                    best = Some((entry, hit));
                 }
-                None => f32::INFINITY,
             }
         });
-        let (index, local) = best?;
-        let instance = &self.instances[index as usize];
-        let (geometric, shading) = instance.blas.normals(&local);
-        let geometric_normal = (instance.normal_to_world * geometric).normalize_or(Vec3A::Y);
-        let mut shading_normal = (instance.normal_to_world * shading).normalize_or(geometric_normal);
+        let (entry, local) = best?;
+        let (index, geometric_normal, shading) = if entry & TopLevel::MERGED != 0 {
+            let group = &self.merged[(entry & !TopLevel::MERGED) as usize];
+            let (geometric, shading) = group.objects.bvh.normals(&local);
+            let part = group.objects.triangle_part[local.triangle as usize];
+            (group.part_instance[part as usize], geometric, shading)
+        } else {
+            let instance = &self.instances[entry as usize];
+            let (geometric, shading) = instance.blas.normals(&local);
+            let geometric_normal = (instance.normal_to_world * geometric).normalize_or(Vec3A::Y);
+            (entry, geometric_normal, instance.normal_to_world * shading)
+        };
+        let mut shading_normal = shading.normalize_or(geometric_normal);
         if shading_normal.dot(geometric_normal) <= 0.0 {
             shading_normal = geometric_normal;
         }
@@ -130,20 +175,29 @@ impl RenderScene {
             return false;
         };
         let world_ray = traversal_ray(origin, direction, 0.0, t_max);
-        !tlas.ray_traverse_miss(world_ray, |ray, id| {
-            let instance = &self.instances[tlas.primitive_indices[id] as usize];
-            let local_ray = traversal_ray(
-                instance.local_from_world.transform_point3a(ray.origin),
-                instance.local_from_world.transform_vector3a(ray.direction),
-                0.0,
-                ray.tmax,
-            );
-            if instance.blas.occluded(local_ray) {
-                0.0
-            } else {
-                f32::INFINITY
-            }
+        tlas.bvh.any_hit(&world_ray, |first, count| {
+            tlas.leaf(first, count).iter().any(|&entry| {
+                if entry & TopLevel::MERGED != 0 {
+                    return self.merged[(entry & !TopLevel::MERGED) as usize]
+                        .objects
+                        .bvh
+                        .occluded(world_ray);
+                }
+                let instance = &self.instances[entry as usize];
+                instance.blas.occluded(traversal_ray(
+                    instance.local_from_world.transform_point3a(origin),
+                    instance.local_from_world.transform_vector3a(direction),
+                    0.0,
+                    t_max,
+                ))
+            })
         })
+    }
+
+    /// How many instances this frame stand in merged groups (static objects whose
+    /// bounds overlap, flattened into one BVH; see `merged_objects.rs`).
+    pub fn merged_instance_count(&self) -> usize {
+        self.merged.iter().map(|group| group.part_instance.len()).sum()
     }
 
     /// The material of a hit.

@@ -1,0 +1,400 @@
+//! A 4-wide BVH with the four children's boxes stored side by side, so one ray tests
+//! all four with a handful of SIMD instructions (Dammertz et al. 2008, "Shallow
+//! Bounding Volume Hierarchies for Fast SIMD Ray Tracing of Incoherent Rays"; Wald et
+//! al. 2008, "Getting Rid of Packets"). This is how Embree's single-ray kernels work.
+//!
+//! obvhs stays the builder: its binary PLOC tree (with reinsertion and leaf collapse)
+//! is collapsed here into 4-wide nodes by repeatedly opening the child with the largest
+//! surface area. The traversal is ours, generic over what a leaf holds: the mesh BVH's
+//! leaves are [`TrianglePacket`](super::triangle_packet::TrianglePacket)s, the top
+//! level's leaves are instances.
+
+use glam::{Vec3A, Vec4};
+use obvhs::bvh2::Bvh2;
+
+/// A child reference: a node index, or (with [`LEAF`] set) a leaf's first item in
+/// bits 0..28 and its item count minus one in bits 28..31.
+type ChildRef = u32;
+
+/// Marks a [`ChildRef`] as a leaf.
+const LEAF: u32 = 1 << 31;
+/// An unused child slot (its box is empty, so no ray reaches it).
+const EMPTY: ChildRef = u32::MAX;
+/// Largest item count of a leaf.
+pub(crate) const MAX_LEAF_ITEMS: u32 = 8;
+/// Largest first item of a leaf.
+const MAX_LEAF_FIRST: u32 = (1 << 28) - 1;
+/// Stack entries kept on the call stack (enough for 15 levels of 4-wide nodes, a tree
+/// of ~4^15 leaves when balanced); deeper trees get a heap stack. Kept small because
+/// the array is zeroed for every ray.
+const INLINE_STACK: usize = 46;
+
+/// A ray ready for box tests: its inverse direction and the near/far box plane of each
+/// axis, chosen once by the sign of the direction.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct TraceRay {
+    pub origin: Vec3A,
+    pub direction: Vec3A,
+    /// Per axis, the inverse direction and `origin * inverse` in all four lanes: a box
+    /// plane `p` is crossed at `p * inverse - origin_scaled`.
+    inverse: [Vec4; 3],
+    origin_scaled: [Vec4; 3],
+    /// For each axis, the index of the near plane's row in [`WideNode::planes`].
+    near: [usize; 3],
+    pub t_min: f32,
+    pub t_max: f32,
+}
+
+impl TraceRay {
+    /// A ray along `origin + t * direction` for `t` in `[t_min, t_max]`. Components of
+    /// the direction closer to zero than 1e-20 (including -0.0) are replaced by +1e-20:
+    /// the inverse stays finite, so a box plane through the origin gives 0, never NaN.
+    #[inline(always)]
+    pub fn new(origin: Vec3A, direction: Vec3A, t_min: f32, t_max: f32) -> Self {
+        const TINY: f32 = 1e-20;
+        let safe = Vec3A::select(direction.abs().cmplt(Vec3A::splat(TINY)), Vec3A::splat(TINY), direction);
+        let inverse_direction = Vec3A::ONE / safe;
+        let near = [
+            if inverse_direction.x < 0.0 { 3 } else { 0 },
+            if inverse_direction.y < 0.0 { 4 } else { 1 },
+            if inverse_direction.z < 0.0 { 5 } else { 2 },
+        ];
+        let scaled = origin * inverse_direction;
+        Self {
+            origin,
+            direction,
+            inverse: inverse_direction.to_array().map(Vec4::splat),
+            origin_scaled: scaled.to_array().map(Vec4::splat),
+            near,
+            t_min,
+            t_max,
+        }
+    }
+}
+
+/// Four children's boxes, one plane per row (min x, min y, min z, max x, max y, max z),
+/// one child per lane, and the four child references.
+#[derive(Clone, Copy, Debug)]
+#[repr(C, align(64))]
+struct WideNode {
+    planes: [Vec4; 6],
+    children: [ChildRef; 4],
+}
+
+impl WideNode {
+    const UNUSED: Self = Self {
+        planes: [
+            Vec4::INFINITY,
+            Vec4::INFINITY,
+            Vec4::INFINITY,
+            Vec4::NEG_INFINITY,
+            Vec4::NEG_INFINITY,
+            Vec4::NEG_INFINITY,
+        ],
+        children: [EMPTY; 4],
+    };
+
+    /// Entry distances of the ray into the four boxes, and a bit mask (bit i: child i)
+    /// of the boxes it crosses within `[ray.t_min, t_max]`.
+    #[inline(always)]
+    fn intersect(&self, ray: &TraceRay, t_max: f32) -> (Vec4, u32) {
+        let [nx, ny, nz] = ray.near;
+        // Axis a's planes are rows a and a + 3: the far one is the other.
+        let (fx, fy, fz) = (3 - nx, 5 - ny, 7 - nz);
+        let slab = |row: usize, axis: usize| self.planes[row] * ray.inverse[axis] - ray.origin_scaled[axis];
+        let near = slab(nx, 0)
+            .max(slab(ny, 1))
+            .max(slab(nz, 2).max(Vec4::splat(ray.t_min)));
+        let far = slab(fx, 0).min(slab(fy, 1)).min(slab(fz, 2).min(Vec4::splat(t_max)));
+        (near, near.cmple(far).bitmask())
+    }
+}
+
+/// A 4-wide BVH over items the caller stores (triangle packets, instances); leaves
+/// hold ranges of those items.
+#[derive(Clone, Debug)]
+pub(crate) struct WideBvh {
+    nodes: Vec<WideNode>,
+    root: ChildRef,
+    /// Stack entries a traversal may need (3 per level below the root, plus one).
+    stack_needed: usize,
+}
+
+impl WideBvh {
+    /// Collapses a binary BVH into 4-wide nodes. `make_leaf` receives each binary leaf's
+    /// primitive indices (as obvhs stores them) and returns the range of items it
+    /// stored for them, at most [`MAX_LEAF_ITEMS`] long.
+    pub fn from_bvh2(bvh2: &Bvh2, mut make_leaf: impl FnMut(&[u32]) -> (u32, u32)) -> Self {
+        let mut leaf_ref = |index: usize| -> ChildRef {
+            let node = &bvh2.nodes[index];
+            let first = node.first_index as usize;
+            let primitives = &bvh2.primitive_indices[first..first + node.prim_count as usize];
+            let (item, count) = make_leaf(primitives);
+            assert!(
+                (1..=MAX_LEAF_ITEMS).contains(&count) && item <= MAX_LEAF_FIRST,
+                "a leaf holds 1..=8 items below 2^28 (got {count} at {item})"
+            );
+            LEAF | item | ((count - 1) << 28)
+        };
+        if bvh2.nodes.is_empty() {
+            return Self {
+                nodes: Vec::new(),
+                root: EMPTY,
+                stack_needed: 1,
+            };
+        }
+        if bvh2.nodes[0].is_leaf() {
+            return Self {
+                nodes: Vec::new(),
+                root: leaf_ref(0),
+                stack_needed: 1,
+            };
+        }
+        let mut nodes = vec![WideNode::UNUSED];
+        let mut work = vec![(0usize, 0usize, 1usize)];
+        let mut depth = 1;
+        while let Some((binary, wide, level)) = work.pop() {
+            depth = depth.max(level);
+            for (slot, child) in open_children(bvh2, binary).into_iter().enumerate() {
+                let Some(child) = child else { continue };
+                let aabb = bvh2.nodes[child].aabb;
+                let node = &mut nodes[wide];
+                for axis in 0..3 {
+                    node.planes[axis][slot] = aabb.min[axis];
+                    node.planes[axis + 3][slot] = aabb.max[axis];
+                }
+                let reference = if bvh2.nodes[child].is_leaf() {
+                    leaf_ref(child)
+                } else {
+                    nodes.push(WideNode::UNUSED);
+                    work.push((child, nodes.len() - 1, level + 1));
+                    (nodes.len() - 1) as ChildRef
+                };
+                nodes[wide].children[slot] = reference;
+            }
+        }
+        Self {
+            nodes,
+            root: 0,
+            stack_needed: 3 * depth + 1,
+        }
+    }
+
+    /// Visits, nearest box first, every leaf the ray may hit closer than `*t_max`.
+    /// `leaf(first, count, t_max)` tests the leaf's items and lowers `*t_max` to the
+    /// closest hit it finds; boxes beyond it are skipped from then on.
+    #[inline(always)]
+    pub fn closest_hit(&self, ray: &TraceRay, t_max: &mut f32, mut leaf: impl FnMut(u32, u32, &mut f32)) {
+        if self.stack_needed <= INLINE_STACK {
+            let mut stack = [(0u32, 0f32); INLINE_STACK];
+            self.closest_hit_with(&mut stack, ray, t_max, &mut leaf);
+        } else {
+            let mut stack = vec![(0u32, 0f32); self.stack_needed];
+            self.closest_hit_with(&mut stack, ray, t_max, &mut leaf);
+        }
+    }
+
+    #[inline(always)]
+    fn closest_hit_with(
+        &self,
+        stack: &mut [(ChildRef, f32)],
+        ray: &TraceRay,
+        t_max: &mut f32,
+        leaf: &mut impl FnMut(u32, u32, &mut f32),
+    ) {
+        if self.root == EMPTY {
+            return;
+        }
+        let mut top = 0;
+        let mut current = self.root;
+        loop {
+            // Descend toward the nearest child, leaving the others on the stack.
+            while current & LEAF == 0 {
+                let node = &self.nodes[current as usize];
+                let (near, mut mask) = node.intersect(ray, *t_max);
+                if mask == 0 {
+                    current = EMPTY;
+                    break;
+                }
+                let near = near.to_array();
+                let mut hits = [(0u32, 0f32); 4];
+                let mut count = 0;
+                while mask != 0 {
+                    let slot = mask.trailing_zeros() as usize;
+                    mask &= mask - 1;
+                    // Insertion sort, farthest first.
+                    let entry = (node.children[slot], near[slot]);
+                    let mut at = count;
+                    while at > 0 && hits[at - 1].1 < entry.1 {
+                        hits[at] = hits[at - 1];
+                        at -= 1;
+                    }
+                    hits[at] = entry;
+                    count += 1;
+                }
+                stack[top..top + count - 1].copy_from_slice(&hits[..count - 1]);
+                top += count - 1;
+                current = hits[count - 1].0;
+            }
+            if current != EMPTY {
+                leaf(current & MAX_LEAF_FIRST, ((current >> 28) & 7) + 1, t_max);
+            }
+            // The next box not yet beyond the closest hit.
+            loop {
+                if top == 0 {
+                    return;
+                }
+                top -= 1;
+                let (reference, near) = stack[top];
+                if near <= *t_max {
+                    current = reference;
+                    break;
+                }
+            }
+        }
+    }
+
+    /// True as soon as `leaf(first, count)` reports a hit for a leaf the ray reaches
+    /// within `[ray.t_min, ray.t_max]`.
+    #[inline(always)]
+    pub fn any_hit(&self, ray: &TraceRay, mut leaf: impl FnMut(u32, u32) -> bool) -> bool {
+        if self.stack_needed <= INLINE_STACK {
+            let mut stack = [0u32; INLINE_STACK];
+            self.any_hit_with(&mut stack, ray, &mut leaf)
+        } else {
+            let mut stack = vec![0u32; self.stack_needed];
+            self.any_hit_with(&mut stack, ray, &mut leaf)
+        }
+    }
+
+    #[inline(always)]
+    fn any_hit_with(&self, stack: &mut [ChildRef], ray: &TraceRay, leaf: &mut impl FnMut(u32, u32) -> bool) -> bool {
+        if self.root == EMPTY {
+            return false;
+        }
+        stack[0] = self.root;
+        let mut top = 1;
+        while top > 0 {
+            top -= 1;
+            let current = stack[top];
+            if current & LEAF != 0 {
+                if leaf(current & MAX_LEAF_FIRST, ((current >> 28) & 7) + 1) {
+                    return true;
+                }
+                continue;
+            }
+            let node = &self.nodes[current as usize];
+            let (_, mut mask) = node.intersect(ray, ray.t_max);
+            while mask != 0 {
+                let slot = mask.trailing_zeros() as usize;
+                mask &= mask - 1;
+                stack[top] = node.children[slot];
+                top += 1;
+            }
+        }
+        false
+    }
+
+    /// Number of 4-wide nodes.
+    pub fn node_count(&self) -> usize {
+        self.nodes.len()
+    }
+}
+
+/// Up to four binary nodes that replace `binary`'s two children: the inner child with
+/// the largest surface area is opened into its two children until four are found or
+/// only leaves are left.
+fn open_children(bvh2: &Bvh2, binary: usize) -> [Option<usize>; 4] {
+    let first = bvh2.nodes[binary].first_index as usize;
+    let mut children = [Some(first), Some(first + 1), None, None];
+    let mut count = 2;
+    while count < 4 {
+        let widest = (0..count)
+            .filter(|&i| children[i].is_some_and(|c| !bvh2.nodes[c].is_leaf()))
+            .max_by(|&a, &b| {
+                let area = |i: usize| bvh2.nodes[children[i].unwrap_or(0)].aabb.half_area();
+                area(a).total_cmp(&area(b))
+            });
+        let Some(widest) = widest else { break };
+        let opened = bvh2.nodes[children[widest].unwrap_or(0)].first_index as usize;
+        children[widest] = Some(opened);
+        children[count] = Some(opened + 1);
+        count += 1;
+    }
+    children
+}
+
+#[cfg(test)]
+mod tests {
+    use std::time::Duration;
+
+    use obvhs::BvhBuildParams;
+    use obvhs::aabb::Aabb;
+    use obvhs::bvh2::builder::build_bvh2;
+
+    use super::*;
+
+    /// Unit boxes on a 5x5x5 lattice, spaced 2 apart.
+    fn lattice() -> Vec<Aabb> {
+        let mut boxes = Vec::new();
+        for i in 0..125 {
+            let corner = Vec3A::new((i % 5) as f32, (i / 5 % 5) as f32, (i / 25) as f32) * 2.0;
+            boxes.push(Aabb::new(corner, corner + Vec3A::ONE));
+        }
+        boxes
+    }
+
+    fn ray_box(ray: &TraceRay, aabb: &Aabb) -> Option<f32> {
+        let t0 = (aabb.min - ray.origin) / ray.direction;
+        let t1 = (aabb.max - ray.origin) / ray.direction;
+        let near = t0.min(t1).max_element().max(ray.t_min);
+        let far = t0.max(t1).min_element().min(ray.t_max);
+        (near <= far).then_some(near)
+    }
+
+    #[test]
+    fn traversal_finds_the_same_boxes_as_brute_force() {
+        let boxes = lattice();
+        let bvh2 = build_bvh2(&boxes, BvhBuildParams::medium_build(), &mut Duration::default());
+        let mut items = Vec::new();
+        let bvh = WideBvh::from_bvh2(&bvh2, |primitives| {
+            let first = items.len() as u32;
+            items.extend_from_slice(primitives);
+            (first, primitives.len() as u32)
+        });
+        assert!(bvh.node_count() > 1);
+        for i in 0..2000u32 {
+            // Directions from a fixed low-discrepancy sequence, some with zero components.
+            let f = |k: u32| ((i * k) % 997) as f32 / 498.5 - 1.0;
+            let mut direction = Vec3A::new(f(7), f(13), f(29));
+            if i % 10 == 0 {
+                direction.x = -0.0;
+            }
+            let direction = direction.normalize_or(Vec3A::X);
+            let origin = Vec3A::new(4.5, 4.5, 4.5) + Vec3A::new(f(3), f(5), f(11)) * 6.0;
+            let ray = TraceRay::new(origin, direction, 0.0, f32::INFINITY);
+            let expected = boxes
+                .iter()
+                .filter_map(|b| ray_box(&ray, b))
+                .fold(f32::INFINITY, f32::min);
+            let mut closest = f32::INFINITY;
+            bvh.closest_hit(&ray, &mut closest, |first, count, t_max| {
+                for &index in &items[first as usize..(first + count) as usize] {
+                    if let Some(t) = ray_box(&ray, &boxes[index as usize]) {
+                        *t_max = t_max.min(t);
+                    }
+                }
+            });
+            assert!(
+                closest == expected || (closest - expected).abs() < 1e-4,
+                "ray {i}: {closest} against {expected}"
+            );
+            let any = bvh.any_hit(&ray, |first, count| {
+                items[first as usize..(first + count) as usize]
+                    .iter()
+                    .any(|&index| ray_box(&ray, &boxes[index as usize]).is_some())
+            });
+            assert_eq!(any, expected.is_finite(), "ray {i}");
+        }
+    }
+}
