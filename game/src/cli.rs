@@ -68,6 +68,9 @@ pub enum BenchCommand {
     /// The paper's Table 1: each paper scene without caustics, with a grid and with
     /// shells, in frames per second, and the bake's seconds per light sample.
     Table1(Table1Args),
+    /// Frame time against pixels, triangles, emitters and light samples, caustics
+    /// off and on, as tables and charts.
+    Scaling(crate::scaling::ScalingArgs),
 }
 
 /// Options of `bench table1`.

@@ -4,12 +4,14 @@
 mod app;
 mod asset_scenes;
 mod bake;
+mod chart;
 mod cli;
 mod commands;
 mod lookup_bench;
 mod metrics;
 mod overrides;
 mod quality;
+mod scaling;
 mod strip;
 mod table1;
 mod timing;
@@ -37,6 +39,7 @@ fn main() -> ExitCode {
         Command::Bench(BenchCommand::Rays(args)) => commands::bench_rays(&args),
         Command::Bench(BenchCommand::Frame(args)) => commands::bench_frame(&args),
         Command::Bench(BenchCommand::Table1(args)) => table1::table1(&args),
+        Command::Bench(BenchCommand::Scaling(args)) => scaling::scaling(&args),
         Command::Bench(BenchCommand::Lookup(args)) => lookup_bench::bench_lookup(&args),
         Command::MakeAssets { out_dir, bunny_obj } => {
             asset_scenes::write_asset_scenes(&out_dir, &bunny_obj).map(|paths| {

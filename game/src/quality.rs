@@ -3,11 +3,9 @@
 //! 162 to 2562 directions, and the directional storage of issue 5) is baked, rendered
 //! and compared with the photon map: bytes per light sample, bake seconds, lookup
 //! nanoseconds per hit, frame time, and the relative L1 error of the caustic. Writes
-//! `quality.md` and a memory-against-error plot `quality.png` (drawn with egui's
-//! painter into the software renderer, no window).
+//! `quality.md` and a memory-against-error plot `quality.png` (see `chart.rs`).
 
 use anyhow::{Context, Result};
-use egui_software_backend::{BufferMutRef, ColorFieldOrder, EguiSoftwareRender};
 use engine::caustics::{
     BakeSettings, CacheOutcome, DepositQuantity, LayoutSettings, LightInterpolation, OutsidePolicy, attach_emitters,
 };
@@ -15,8 +13,9 @@ use engine::prelude::*;
 use glam::Vec3A;
 use std::fmt::Write as _;
 
+use crate::chart::{Chart, PALETTE, Series, write_charts};
 use crate::cli::QualityArgs;
-use crate::strip::{Source, render, write_rgb8};
+use crate::strip::{Source, render};
 use crate::timing::median_frame_seconds;
 
 /// One representation at one size.
@@ -227,103 +226,39 @@ pub fn quality(args: &QualityArgs) -> Result<()> {
 
 /// Draws error against kB per light sample (log axis) into a PNG, one colour per family.
 fn plot(rows: &[Row], path: &std::path::Path) -> Result<()> {
-    const WIDTH: usize = 720;
-    const HEIGHT: usize = 440;
-    let context = egui::Context::default();
-    let mut renderer = EguiSoftwareRender::new(ColorFieldOrder::Rgba);
-    let mut pixels = vec![[255u8; 4]; WIDTH * HEIGHT];
-    let kb: Vec<f64> = rows.iter().map(|r| r.bytes_per_sample as f64 / 1e3).collect();
-    let (lo, hi) = kb.iter().fold((f64::MAX, f64::MIN), |(a, b), &k| (a.min(k), b.max(k)));
-    let (lo, hi) = ((lo * 0.7).log10(), (hi * 4.0).log10());
-    let top = rows.iter().map(|r| r.error).fold(0.0, f64::max).max(0.1) * 1.1;
-    // Two passes: the first also uploads the font texture.
-    for _ in 0..2 {
-        let input = egui::RawInput {
-            screen_rect: Some(egui::Rect::from_min_size(
-                egui::Pos2::ZERO,
-                egui::vec2(WIDTH as f32, HEIGHT as f32),
-            )),
-            ..Default::default()
-        };
-        let output = context.run_ui(input, |ui| {
-            let painter = ui.painter();
-            let plot = egui::Rect::from_min_max(
-                egui::pos2(70.0, 30.0),
-                egui::pos2(WIDTH as f32 - 20.0, HEIGHT as f32 - 50.0),
-            );
-            let x = |k: f64| plot.left() + plot.width() * ((k.log10() - lo) / (hi - lo)) as f32;
-            let y = |e: f64| plot.bottom() - plot.height() * (e / top) as f32;
-            let ink = egui::Color32::from_gray(40);
-            let font = egui::FontId::proportional(13.0);
-            painter.rect_filled(ui.max_rect(), 0.0, egui::Color32::WHITE);
-            painter.line_segment([plot.left_bottom(), plot.right_bottom()], (1.0, ink));
-            painter.line_segment([plot.left_bottom(), plot.left_top()], (1.0, ink));
-            for decade in [10.0, 100.0, 1000.0, 10000.0, 100000.0] {
-                if (lo..=hi).contains(&f64::log10(decade)) {
-                    let px = x(decade);
-                    painter.line_segment(
-                        [egui::pos2(px, plot.bottom()), egui::pos2(px, plot.bottom() + 5.0)],
-                        (1.0, ink),
-                    );
-                    painter.text(
-                        egui::pos2(px, plot.bottom() + 8.0),
-                        egui::Align2::CENTER_TOP,
-                        format!("{decade}"),
-                        font.clone(),
-                        ink,
-                    );
-                }
+    let families = [
+        ("grid", PALETTE[0]),
+        ("shells", PALETTE[2]),
+        ("directional", PALETTE[1]),
+    ];
+    let series = families
+        .iter()
+        .map(|&(family, colour)| {
+            let members: Vec<&Row> = rows
+                .iter()
+                .filter(|r| match family {
+                    "directional" => r.directional,
+                    "grid" => !r.directional && r.name.starts_with("grid"),
+                    _ => !r.directional && !r.name.starts_with("grid"),
+                })
+                .collect();
+            Series {
+                name: family.into(),
+                colour,
+                points: members
+                    .iter()
+                    .map(|r| (r.bytes_per_sample as f64 / 1e3, r.error))
+                    .collect(),
+                labels: members.iter().map(|r| r.name.clone()).collect(),
+                joined: false,
             }
-            for step in 0..=5 {
-                let e = top * f64::from(step) / 5.0;
-                painter.text(
-                    egui::pos2(plot.left() - 6.0, y(e)),
-                    egui::Align2::RIGHT_CENTER,
-                    format!("{e:.2}"),
-                    font.clone(),
-                    ink,
-                );
-            }
-            painter.text(
-                egui::pos2(plot.center().x, HEIGHT as f32 - 8.0),
-                egui::Align2::CENTER_BOTTOM,
-                "kB per light sample (log)",
-                font.clone(),
-                ink,
-            );
-            painter.text(
-                egui::pos2(8.0, 12.0),
-                egui::Align2::LEFT_CENTER,
-                "relative L1 of the caustic vs the photon map",
-                font.clone(),
-                ink,
-            );
-            for (row, &k) in rows.iter().zip(&kb) {
-                let colour = match (row.directional, row.name.starts_with("grid")) {
-                    (true, _) => egui::Color32::from_rgb(200, 60, 40),
-                    (false, true) => egui::Color32::from_rgb(40, 90, 200),
-                    (false, false) => egui::Color32::from_rgb(30, 150, 70),
-                };
-                let point = egui::pos2(x(k), y(row.error));
-                painter.circle_filled(point, 5.0, colour);
-                painter.text(
-                    point + egui::vec2(7.0, -7.0),
-                    egui::Align2::LEFT_BOTTOM,
-                    &row.name,
-                    font.clone(),
-                    colour,
-                );
-            }
-        });
-        let primitives = context.tessellate(output.shapes, output.pixels_per_point);
-        pixels.fill([255; 4]);
-        renderer.render(
-            &mut BufferMutRef::new(&mut pixels, WIDTH, HEIGHT),
-            &primitives,
-            &output.textures_delta,
-            output.pixels_per_point,
-        );
-    }
-    let rgb: Vec<u8> = pixels.iter().flat_map(|p| [p[0], p[1], p[2]]).collect();
-    write_rgb8(path, WIDTH as u32, HEIGHT as u32, &rgb)
+        })
+        .collect();
+    let chart = Chart {
+        title: "relative L1 of the caustic vs the photon map".into(),
+        x_label: "kB per light sample (log)".into(),
+        log_x: true,
+        series,
+    };
+    write_charts(path, &[chart], 1)
 }
