@@ -228,6 +228,11 @@ mod tests {
                 .filter(|(i, p)| (i % info.width as usize) / CELL.0 == half && p[0] > 200 && p[1] < 80 && p[2] < 80)
                 .count()
         };
-        assert!(reddish(0) > 200 && reddish(1) > 200, "{} and {} red pixels", reddish(0), reddish(1));
+        assert!(
+            reddish(0) > 200 && reddish(1) > 200,
+            "{} and {} red pixels",
+            reddish(0),
+            reddish(1)
+        );
     }
 }

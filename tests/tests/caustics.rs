@@ -284,6 +284,55 @@ fn the_photon_map_reference_matches_the_analytic_floor_power() {
     );
 }
 
+/// A bake whose cancel flag is raised stops before its next light sample with
+/// `Cancelled`, and a bake through the cache stores nothing for it.
+#[test]
+fn a_cancelled_bake_stops_at_the_next_light_sample() {
+    use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+    let cube = shapes::cuboid("cube", Vec3::splat(0.5));
+    let settings = BakeSettings {
+        light_samples: LightSampleSet::Geodesic {
+            level: 1,
+            placement: SamplePlacement::Vertices,
+        },
+        layout: LayoutSettings::Grid { resolution: 8 },
+        photons_per_sample: 1000,
+        ..BakeSettings::default()
+    };
+    let cancel = AtomicBool::new(false);
+    let samples = AtomicUsize::new(0);
+    let progress = |_| {
+        if samples.fetch_add(1, Ordering::Relaxed) + 1 == 3 {
+            cancel.store(true, Ordering::Relaxed);
+        }
+    };
+    let watch = engine::caustics::BakeWatch {
+        progress: &progress,
+        first_toward: None,
+        partial: None,
+        cancel: Some(&cancel),
+    };
+    let result = engine::caustics::bake_caustic_volume_watched(&cube, GLASS, &settings, &watch);
+    assert!(
+        matches!(result, Err(engine::caustics::BakeError::Cancelled)),
+        "{:?}",
+        result.map(|v| v.sample_count())
+    );
+    assert_eq!(
+        samples.load(Ordering::Relaxed),
+        3,
+        "42 samples, stopped after the third"
+    );
+
+    let dir = tempfile::tempdir().expect("temporary folder");
+    let cache = engine::caustics::BakeCache::new(dir.path().join(".baked"));
+    cancel.store(true, Ordering::Relaxed);
+    let outcome = cache.get_or_bake_watched(&cube, GLASS, &settings, false, &watch);
+    assert!(outcome.is_err(), "a cancelled bake is an error");
+    let stored = std::fs::read_dir(dir.path().join(".baked")).map_or(0, |entries| entries.count());
+    assert_eq!(stored, 0, "nothing is stored for a cancelled bake");
+}
+
 /// A progressive bake does the samples nearest the light first, hands over partial
 /// volumes after 1, 2, 4, ... samples, and ends bit-identical to a plain bake; a
 /// partial volume's selection uses only baked samples (the nearest baked one stands in,
@@ -308,6 +357,7 @@ fn a_progressive_bake_starts_near_the_light_and_ends_identical() {
         progress: &|_| {},
         first_toward: Some(toward),
         partial: Some(&keep),
+        cancel: None,
     };
     let ordered = engine::caustics::bake_caustic_volume_watched(&cube, GLASS, &settings, &watch).expect("bake");
     let plain = bake_caustic_volume(&cube, GLASS, &settings, &|_| {}).expect("bake");

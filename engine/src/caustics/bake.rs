@@ -15,6 +15,7 @@
 //! shared table were 20x slower: 18 contended read-modify-writes per shell step.)
 
 use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 use glam::{Vec3, Vec3A};
 use rayon::prelude::*;
@@ -51,6 +52,9 @@ pub enum BakeError {
     /// The volume could not be assembled.
     #[error(transparent)]
     Volume(#[from] VolumeError),
+    /// [`BakeWatch::cancel`] was set; nothing was kept.
+    #[error("the bake was cancelled")]
+    Cancelled,
 }
 
 /// Progress of a bake, reported after each light sample.
@@ -385,6 +389,7 @@ pub fn bake_caustic_volume(
             progress,
             first_toward: None,
             partial: None,
+            cancel: None,
         },
     )
 }
@@ -399,6 +404,9 @@ pub struct BakeWatch<'a> {
     /// Receives the volume with the samples baked so far, after 1, 2, 4, 8, ...
     /// samples (not after the last: that is the result).
     pub partial: Option<&'a (dyn Fn(CausticVolume) + Sync)>,
+    /// Checked before each light sample: once true, the bake stops with
+    /// [`BakeError::Cancelled`] (the demo sets it when another scene opens).
+    pub cancel: Option<&'a AtomicBool>,
 }
 
 /// [`bake_caustic_volume`] in the order and with the reports `watch` asks for. Each
@@ -470,6 +478,9 @@ pub fn bake_caustic_volume_watched(
     let mut vectors = vec![[0.0f32; 3]; if directional { lights.len() * cells } else { 0 }];
     let mut baked = vec![false; lights.len()];
     for (done, &index) in order.iter().enumerate() {
+        if watch.cancel.is_some_and(|cancel| cancel.load(Ordering::Relaxed)) {
+            return Err(BakeError::Cancelled);
+        }
         let (sample, sample_vectors) =
             baker.bake_light_sample(&layout, &outward, index as u32, lights[index], photons_per_axis);
         values[index * cells..(index + 1) * cells].copy_from_slice(&sample);

@@ -134,6 +134,7 @@ impl BakeCache {
             progress,
             first_toward: None,
             partial: None,
+            cancel: None,
         };
         self.get_or_bake_watched(mesh, material, settings, force, &watch)
     }

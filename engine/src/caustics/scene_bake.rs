@@ -6,6 +6,7 @@ use std::path::Path;
 
 use bevy_ecs::prelude::*;
 use std::sync::Arc;
+use std::sync::atomic::AtomicBool;
 use std::time::Instant;
 
 use glam::Vec3A;
@@ -44,7 +45,7 @@ pub fn bake_scene(
     force: bool,
     progress: &(dyn Fn(usize, usize, BakeProgress) + Sync),
 ) -> Result<Vec<BakedEmitter>, CacheError> {
-    bake_scene_watched(description, model, settings, force, progress, None)
+    bake_scene_watched(description, model, settings, force, progress, None, None)
 }
 
 /// A volume still baking: the light samples done so far, for the objects it serves.
@@ -66,6 +67,7 @@ pub fn bake_scene_watched(
     force: bool,
     progress: &(dyn Fn(usize, usize, BakeProgress) + Sync),
     progressive: Option<(Vec3A, &(dyn Fn(PartialVolume) + Sync))>,
+    cancel: Option<&AtomicBool>,
 ) -> Result<Vec<BakedEmitter>, CacheError> {
     let cache = BakeCache::for_model(model);
     let mut emitters: Vec<BakedEmitter> = Vec::new();
@@ -110,6 +112,7 @@ pub fn bake_scene_watched(
             partial: progressive
                 .is_some()
                 .then_some(&partial as &(dyn Fn(CausticVolume) + Sync)),
+            cancel,
         };
         let (volume, outcome) = cache.get_or_bake_watched(
             &description.meshes[mesh].mesh,

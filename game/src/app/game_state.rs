@@ -6,6 +6,7 @@
 
 use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::{Receiver, TryRecvError};
 use std::sync::{Arc, Mutex};
 use std::time::Instant;
@@ -163,6 +164,15 @@ struct PendingBake {
     messages: Receiver<BakeMessage>,
     progress: Arc<Mutex<Vec<(usize, usize)>>>,
     spawned: engine::scene::SpawnedScene,
+    /// Set when the bake is no longer wanted (another scene opened, the bake ended or
+    /// the game closed): the thread stops before its next light sample.
+    cancel: Arc<AtomicBool>,
+}
+
+impl Drop for PendingBake {
+    fn drop(&mut self) {
+        self.cancel.store(true, Ordering::Relaxed);
+    }
 }
 
 /// The demo's state.
@@ -289,6 +299,8 @@ impl GameState {
         let model = path.to_owned();
         let bake_description = description.clone();
         let bake_progress = progress.clone();
+        let cancel = Arc::new(AtomicBool::new(false));
+        let bake_cancel = cancel.clone();
         std::thread::spawn(move || {
             let report = |index: usize, total: usize, p: engine::caustics::BakeProgress| {
                 if let Ok(mut objects) = bake_progress.lock() {
@@ -309,13 +321,16 @@ impl GameState {
                 false,
                 &report,
                 Some((to_light.into(), &partial)),
+                Some(&bake_cancel),
             );
             sender.send(BakeMessage::Done(baked.map_err(|e| e.to_string()))).ok();
         });
+        // Replacing the pending bake cancels the previous scene's.
         self.pending = Some(PendingBake {
             messages,
             progress,
             spawned,
+            cancel,
         });
         self.bake = BakeState::Running(Vec::new());
         self.emitters.clear();
