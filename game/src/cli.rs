@@ -205,12 +205,19 @@ pub struct PlayArgs {
     /// Scene to open (default: assets/sphere.glb).
     #[arg(long)]
     pub scene: Option<PathBuf>,
-    /// Run this many frames, save the window's image to --screenshot, and exit.
+    /// Run this many frames once the caustic volumes are loaded or baked, save the
+    /// window's image to --screenshot, and exit.
     #[arg(long, requires = "screenshot", value_parser = clap::value_parser!(u64).range(1..))]
     pub frames: Option<u64>,
     /// Where --frames saves the image (PNG).
     #[arg(long, requires = "frames")]
     pub screenshot: Option<PathBuf>,
+    /// Start with the simulation paused (objects and the sun hold still; Space resumes).
+    #[arg(long)]
+    pub paused: bool,
+    /// Start with caustics on or off (the panel switches them).
+    #[arg(long, value_enum, default_value_t = Switch::On)]
+    pub caustics: Switch,
 }
 
 /// Symmetry the light samples exploit.
@@ -355,9 +362,10 @@ pub struct RenderArgs {
 }
 
 /// On or off.
-#[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(ValueEnum, Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum Switch {
     /// Enabled.
+    #[default]
     On,
     /// Disabled.
     Off,

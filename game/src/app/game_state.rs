@@ -720,6 +720,11 @@ impl GameState {
         }
     }
 
+    /// True while caustic volumes are loading or baking.
+    pub fn baking(&self) -> bool {
+        matches!(self.bake, BakeState::Running(_))
+    }
+
     /// Collects background results, advances one fixed step (unless paused) and
     /// traces the frame.
     pub fn tick(&mut self) {

@@ -37,7 +37,11 @@ const SUN_KEY_SPEED: f32 = 0.8;
 
 /// Runs the demo until the window closes (or `--frames` have run).
 pub fn run(args: &PlayArgs) -> Result<()> {
-    let state = GameState::new(args.scene.clone(), WINDOW_SIZE.0, WINDOW_SIZE.1)?;
+    let mut state = GameState::new(args.scene.clone(), WINDOW_SIZE.0, WINDOW_SIZE.1)?;
+    if args.paused {
+        state.handle(GameInput::TogglePause);
+    }
+    state.handle(GameInput::SetCaustics(args.caustics == crate::cli::Switch::On));
     let event_loop = EventLoop::new().map_err(|e| {
         anyhow!(
             "cannot open a window: {e}.\nThe demo needs a display (X11 or Wayland). Without one, use the headless CLI, \
@@ -204,7 +208,10 @@ impl App {
             present::save_png(&path, pixels, size.width, size.height)?;
             tracing::info!("saved {}", path.display());
         }
-        if let Some(left) = self.frames_left.as_mut() {
+        // `--frames` counts from when the caustic volumes are in.
+        if let Some(left) = self.frames_left.as_mut()
+            && !self.state.baking()
+        {
             *left -= 1;
             if *left == 0 {
                 if let (Some(path), Some(pixels)) = (&self.screenshot, &shot_pixels) {
