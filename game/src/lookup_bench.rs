@@ -8,7 +8,9 @@
 use std::time::Instant;
 
 use anyhow::{Context, Result};
-use engine::caustics::{LightInterpolation, OutsidePolicy, PreparedEmitter, attach_emitters};
+use engine::caustics::{
+    BakeSettings, DepositQuantity, LightInterpolation, OutsidePolicy, PreparedEmitter, ValueEncoding, attach_emitters,
+};
 use engine::prelude::*;
 use glam::{Vec3, Vec3A};
 
@@ -66,19 +68,32 @@ pub fn bench_lookup(args: &BenchArgs) -> Result<()> {
         args.runs
     );
     println!(
-        "| scene | layout | mode | cells per sample | scanline ns | shuffled ns | cluster ns (bound) | scanline / bound | shuffled / bound |"
+        "| scene | layout | mode | cells per sample | kB in memory per sample | scanline ns | shuffled ns | cluster ns (bound) | scanline / bound | shuffled / bound |"
     );
-    println!("|---|---|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|---|---|");
     for path in &args.scenes {
         let description = engine::import::import_gltf(path)?;
         let (shells, grid) = crate::bake::shells_and_grid(path, 64)?;
-        for settings in [shells, grid] {
+        // Each layout as 32-bit floats and, where the quantity allows, as 8-bit codes
+        // (kept as codes in memory).
+        let eight_bit = |s: &BakeSettings| BakeSettings {
+            encoding: ValueEncoding::U8,
+            ..s.clone()
+        };
+        let mut configs = vec![shells.clone(), grid.clone()];
+        if shells.quantity != DepositQuantity::Directional {
+            configs.extend([eight_bit(&shells), eight_bit(&grid)]);
+        }
+        for settings in configs {
             let emitters = crate::bake::bake_with_progress(&description, path, &settings, false)?;
             let first = emitters.first().context("the scene has no glass or metal object")?;
             let cells = first.volume.layout().cell_count();
-            let layout = match first.volume.layout() {
-                engine::caustics::layout::VolumeLayout::Grid(_) => "grid",
-                engine::caustics::layout::VolumeLayout::Shells(_) => "shells",
+            let kb = first.volume.memory_bytes() as f64 / first.volume.sample_count().max(1) as f64 / 1e3;
+            let layout = match (first.volume.layout(), settings.encoding) {
+                (engine::caustics::layout::VolumeLayout::Grid(_), ValueEncoding::U8) => "grid, 8-bit",
+                (engine::caustics::layout::VolumeLayout::Grid(_), _) => "grid",
+                (engine::caustics::layout::VolumeLayout::Shells(_), ValueEncoding::U8) => "shells, 8-bit",
+                (engine::caustics::layout::VolumeLayout::Shells(_), _) => "shells",
             };
             for (mode_name, mode) in [
                 ("nearest", LightInterpolation::Nearest),
@@ -113,7 +128,7 @@ pub fn bench_lookup(args: &BenchArgs) -> Result<()> {
                     time_lookups(emitter, &cluster, args.runs),
                 );
                 println!(
-                    "| {} | {layout} | {mode_name} | {cells} | {a:.1} | {b:.1} | {c:.1} | {:.2} | {:.2} |",
+                    "| {} | {layout} | {mode_name} | {cells} | {kb:.0} | {a:.1} | {b:.1} | {c:.1} | {:.2} | {:.2} |",
                     path.display(),
                     a / c,
                     b / c

@@ -135,12 +135,7 @@ impl PreparedEmitter {
                     weights
                 }
             };
-            let values = self.volume.sample_values(s.sample as usize);
-            let read: Vec3 = weights
-                .iter()
-                .map(|(cell, w)| Vec3::from(values[cell as usize]) * w)
-                .sum();
-            value += read * s.weight;
+            value += self.volume.weighted_sum(s.sample as usize, &weights) * s.weight;
             if let Some(vectors) = self.volume.sample_vectors(s.sample as usize) {
                 let vector: Vec3 = weights
                     .iter()

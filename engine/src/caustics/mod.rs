@@ -6,6 +6,7 @@
 mod bake;
 pub(crate) use bake::{concentric_disk, hash, unit_float};
 mod cache;
+mod cell_table;
 mod emitter;
 pub mod geodesic;
 pub mod layout;

@@ -16,11 +16,14 @@
 //! checksum              32 bytes: BLAKE3 of everything before it
 //! ```
 
+use std::borrow::Cow;
+
 use glam::{Vec3, Vec3A};
 use half::f16;
 use serde::{Deserialize, Serialize};
 
-use super::layout::{GridLayout, ShellLayout, VolumeLayout};
+use super::cell_table::CellTable;
+use super::layout::{CellWeights, GridLayout, ShellLayout, VolumeLayout};
 use super::light_samples::LightSampleSet;
 use super::settings::{DepositQuantity, ValueEncoding};
 
@@ -119,8 +122,9 @@ pub enum VolumeError {
 pub struct CausticVolume {
     header: VolumeHeader,
     layout: VolumeLayout,
-    /// `samples * cells` RGB values, sample-major, per unit light irradiance.
-    values: Vec<[f32; 3]>,
+    /// `samples * cells` RGB values, sample-major, per unit light irradiance, in the
+    /// memory form of the file they came from (8-bit files stay 8-bit).
+    values: CellTable,
     /// Vector irradiance per value (directional storage), else empty.
     vectors: Vec<[f32; 3]>,
     /// Which samples hold baked values, for a volume still baking (empty: all).
@@ -182,8 +186,8 @@ fn push_companded(out: &mut Vec<u8>, values: &[[f32; 3]], cells: usize) {
 }
 
 /// Reads 8-bit square-root codes of `samples` light samples of `cells` cells, after
-/// their peaks.
-fn read_companded(peaks: &[u8], codes: &[u8], cells: usize) -> Result<Vec<[f32; 3]>, VolumeError> {
+/// their peaks, and keeps them as codes.
+fn read_companded(peaks: &[u8], codes: &[u8], cells: usize) -> Result<CellTable, VolumeError> {
     let peaks: Vec<f32> = peaks
         .chunks_exact(4)
         .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
@@ -193,14 +197,11 @@ fn read_companded(peaks: &[u8], codes: &[u8], cells: usize) -> Result<Vec<[f32; 
             "a light sample's peak is not finite and >= 0".into(),
         ));
     }
-    Ok(codes
-        .chunks_exact(3)
-        .enumerate()
-        .map(|(i, c)| {
-            let peak = peaks[i / cells.max(1)];
-            [c[0], c[1], c[2]].map(|code| peak * (f32::from(code) / 255.0).powi(2))
-        })
-        .collect())
+    Ok(CellTable::Companded {
+        codes: codes.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect(),
+        peaks,
+        cells,
+    })
 }
 
 /// Reads `count` RGB triples in the encoding of `width` bytes per number.
@@ -231,6 +232,11 @@ impl CausticVolume {
         values: Vec<[f32; 3]>,
         vectors: Vec<[f32; 3]>,
     ) -> Result<Self, VolumeError> {
+        Self::from_table(header, CellTable::F32(values), vectors)
+    }
+
+    /// [`Self::with_vectors`] with the values in any memory form.
+    fn from_table(header: VolumeHeader, values: CellTable, vectors: Vec<[f32; 3]>) -> Result<Self, VolumeError> {
         let layout = header.layout.build().map_err(VolumeError::Malformed)?;
         match header.light_samples {
             LightSampleSet::Geodesic { level, .. } if level > super::geodesic::MAX_GEODESIC_LEVEL => {
@@ -244,18 +250,18 @@ impl CausticVolume {
             _ => {}
         }
         let expected = header.light_samples.len().saturating_mul(layout.cell_count());
-        if values.len() != expected {
+        if values.cell_count() != expected {
             return Err(VolumeError::Malformed(format!(
                 "{} values, expected {expected}",
-                values.len()
+                values.cell_count()
             )));
         }
         let directional = header.quantity == DepositQuantity::Directional;
-        if vectors.len() != if directional { values.len() } else { 0 } {
+        if vectors.len() != if directional { values.cell_count() } else { 0 } {
             return Err(VolumeError::Malformed(format!(
                 "{} vectors for {} values of a {} volume",
                 vectors.len(),
-                values.len(),
+                values.cell_count(),
                 if directional { "directional" } else { "non-directional" }
             )));
         }
@@ -322,23 +328,31 @@ impl CausticVolume {
         self.header.light_samples.len()
     }
 
-    /// The RGB values of light sample `sample`, one per cell.
-    pub fn sample_values(&self, sample: usize) -> &[[f32; 3]] {
+    /// The RGB values of light sample `sample`, one per cell (decoded for an 8-bit
+    /// volume).
+    pub fn sample_values(&self, sample: usize) -> Cow<'_, [[f32; 3]]> {
         let cells = self.layout.cell_count();
-        &self.values[sample * cells..(sample + 1) * cells]
+        self.values.range(sample * cells, cells)
+    }
+
+    /// `sum of w * value` of light sample `sample` over `weights`' cells: the lookup's
+    /// read, in whatever form the values are kept.
+    #[inline]
+    pub fn weighted_sum(&self, sample: usize, weights: &CellWeights) -> Vec3 {
+        self.values
+            .weighted_sum(sample, sample * self.layout.cell_count(), weights)
+    }
+
+    /// Bytes the volume's tables take in memory (8-bit volumes stay 8-bit).
+    pub fn memory_bytes(&self) -> usize {
+        self.values.memory_bytes() + self.vectors.len() * 12
     }
 
     /// The interpolated value of light sample `sample` at `point` (object frame), per
     /// unit light irradiance; `None` outside the sampled region.
     pub fn value_at(&self, sample: usize, point: Vec3A) -> Option<Vec3> {
         let weights = self.layout.interpolation(point - self.centre())?;
-        let values = self.sample_values(sample);
-        Some(
-            weights
-                .iter()
-                .map(|(cell, w)| Vec3::from(values[cell as usize]) * w)
-                .sum(),
-        )
+        Some(self.weighted_sum(sample, &weights))
     }
 
     /// Bytes one light sample takes in `encoding`.
@@ -360,13 +374,14 @@ impl CausticVolume {
             other => other,
         };
         let header = serde_json::to_vec(&self.header).unwrap_or_default();
-        let max = self.values.iter().flatten().fold(0.0f32, |m, &v| m.max(v.abs()));
+        let values = self.values.range(0, self.values.cell_count());
+        let max = values.iter().flatten().fold(0.0f32, |m, &v| m.max(v.abs()));
         // Keep f16 values below 60000 (its largest finite value is 65504).
         let scale = match encoding {
             ValueEncoding::F16 if max > 0.0 => max / 60_000.0,
             _ => 1.0,
         };
-        let mut out = Vec::with_capacity(64 + header.len() + self.values.len() * 12);
+        let mut out = Vec::with_capacity(64 + header.len() + values.len() * 12);
         out.extend_from_slice(MAGIC);
         out.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
         out.extend_from_slice(&(header.len() as u32).to_le_bytes());
@@ -381,13 +396,9 @@ impl CausticVolume {
         out.extend_from_slice(&(self.sample_count() as u32).to_le_bytes());
         out.extend_from_slice(&(self.layout.cell_count() as u32).to_le_bytes());
         if encoding == ValueEncoding::U8 {
-            push_companded(&mut out, &self.values, self.layout.cell_count());
+            push_companded(&mut out, &values, self.layout.cell_count());
         } else {
-            push_values(
-                &mut out,
-                &self.values,
-                (encoding == ValueEncoding::F16).then_some(scale),
-            );
+            push_values(&mut out, &values, (encoding == ValueEncoding::F16).then_some(scale));
         }
         if !self.vectors.is_empty() {
             let max = self.vectors.iter().flatten().fold(0.0f32, |m, &v| m.max(v.abs()));
@@ -459,7 +470,7 @@ impl CausticVolume {
             let peaks = reader.take(peak_bytes as usize)?;
             read_companded(peaks, reader.take(data_bytes as usize)?, cells as usize)?
         } else {
-            read_values(reader.take(data_bytes as usize)?, width, scale)
+            CellTable::F32(read_values(reader.take(data_bytes as usize)?, width, scale))
         };
         let vectors = if directional {
             let vector_scale = f32::from_le_bytes(reader.take(4)?.try_into().unwrap_or_default());
@@ -470,7 +481,7 @@ impl CausticVolume {
         } else {
             Vec::new()
         };
-        Self::with_vectors(header, values, vectors)
+        Self::from_table(header, values, vectors)
     }
 }
 
@@ -502,7 +513,8 @@ mod tests {
         assert_eq!(exact.values, volume.values);
         assert_eq!(exact.header, volume.header);
         let compact = CausticVolume::decode(&volume.encode(ValueEncoding::F16)).expect("f16 decodes");
-        for (a, b) in compact.values.iter().flatten().zip(volume.values.iter().flatten()) {
+        let (ours, theirs) = (compact.sample_values(0), volume.sample_values(0));
+        for (a, b) in ours.iter().flatten().zip(theirs.iter().flatten()) {
             assert!((a - b).abs() <= 1e-3 * b.abs() + 1e-6, "f16 error: {a} vs {b}");
         }
     }
@@ -529,6 +541,33 @@ mod tests {
         let mut truncated = bytes.clone();
         truncated.truncate(bytes.len() - 40);
         assert!(CausticVolume::decode(&truncated).is_err());
+        // The codes stay codes in memory: a quarter of the f32 table plus the peaks,
+        // read back exactly as their decoded floats, and written back unchanged.
+        let samples = volume.sample_count();
+        assert_eq!(back.memory_bytes(), samples * cells * 3 + samples * 4);
+        assert_eq!(volume.memory_bytes(), samples * cells * 12);
+        let decoded = CausticVolume::new(
+            back.header().clone(),
+            (0..samples).flat_map(|s| back.sample_values(s).into_owned()).collect(),
+        )
+        .expect("consistent");
+        for i in 0..50 {
+            let point = Vec3A::new(0.1 * i as f32 - 2.4, 1.0 + 0.03 * i as f32, 0.7);
+            for s in 0..samples {
+                let (a, b) = (back.value_at(s, point), decoded.value_at(s, point));
+                assert!(
+                    a.zip(b)
+                        .is_none_or(|(a, b)| (a - b).abs().max_element() <= 1e-6 * b.max_element().max(1.0)),
+                    "{a:?} vs {b:?}"
+                );
+                assert_eq!(a.is_some(), b.is_some());
+            }
+        }
+        assert_eq!(
+            back.encode(ValueEncoding::U8),
+            bytes,
+            "8-bit volumes re-encode unchanged"
+        );
     }
 
     #[test]
@@ -538,7 +577,7 @@ mod tests {
             quantity: DepositQuantity::Directional,
             ..plain.header().clone()
         };
-        let values = plain.values.clone();
+        let values = plain.values.range(0, plain.values.cell_count()).into_owned();
         let vectors: Vec<[f32; 3]> = (0..values.len()).map(|i| [-(i as f32), 0.5, 1e-3 * i as f32]).collect();
         assert!(
             CausticVolume::new(header.clone(), values.clone()).is_err(),

@@ -470,8 +470,7 @@ impl GameState {
                                 format!("{} shells x {}", radii.len(), 10 * 4usize.pow(*direction_level) + 2)
                             }
                         },
-                        bytes: e.volume.sample_count()
-                            * e.volume.bytes_per_sample(engine::caustics::ValueEncoding::F32),
+                        bytes: e.volume.memory_bytes(),
                     })
                     .collect();
                 self.bake = BakeState::Ready;
