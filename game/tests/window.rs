@@ -154,3 +154,63 @@ fn the_window_shows_the_caustic_where_the_renderer_puts_it() {
         2.0 * ey
     );
 }
+
+/// The same demo on a Wayland compositor (weston's headless backend, no X server):
+/// it opens, runs frames and saves a screenshot of the scene. Skipped, with a message,
+/// where `weston` is not installed.
+#[test]
+fn demo_window_runs_under_wayland() {
+    use std::os::unix::fs::PermissionsExt;
+    if Command::new("weston").arg("--version").output().is_err() {
+        eprintln!("skipped: weston is not installed (apt-get install weston)");
+        return;
+    }
+    let runtime_dir = tempfile::tempdir().expect("temp dir");
+    std::fs::set_permissions(runtime_dir.path(), std::fs::Permissions::from_mode(0o700)).expect("chmod");
+    let socket = "caustics-wayland-test";
+    let mut weston = Command::new("weston")
+        .args(["--backend=headless-backend.so", "--width=1280", "--height=800"])
+        .arg(format!("--socket={socket}"))
+        .env("XDG_RUNTIME_DIR", runtime_dir.path())
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .expect("start weston");
+    let ready = (0..100).any(|_| {
+        std::thread::sleep(std::time::Duration::from_millis(100));
+        runtime_dir.path().join(socket).exists()
+    });
+    let shot = runtime_dir.path().join("wayland.png");
+    let output = ready.then(|| {
+        Command::new(env!("CARGO_BIN_EXE_game"))
+            .args(["play", "--paused", "--frames", "3", "--screenshot"])
+            .arg(&shot)
+            .env("XDG_RUNTIME_DIR", runtime_dir.path())
+            .env("WAYLAND_DISPLAY", socket)
+            .env_remove("DISPLAY")
+            .current_dir(Path::new(env!("CARGO_MANIFEST_DIR")).join(".."))
+            .output()
+            .expect("run the game")
+    });
+    weston.kill().ok();
+    weston.wait().ok();
+    let output = output.expect("weston did not create its socket within 10 s");
+    assert!(
+        output.status.success(),
+        "the demo failed under Wayland: {}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    let (width, height, pixels) = read_rgb(&shot);
+    assert!(width >= 400 && height >= 300, "window image {width}x{height}");
+    let distinct: std::collections::HashSet<&[u8]> = pixels.chunks_exact(3).step_by(49).collect();
+    assert!(
+        distinct.len() > 20,
+        "nearly uniform ({} colours): blank window?",
+        distinct.len()
+    );
+    let floor = &pixels[3 * ((height - 5) * width + width / 2)..][..3];
+    assert!(
+        floor.iter().all(|&c| c > 120),
+        "the lit floor should fill the bottom rows, got {floor:?}"
+    );
+}

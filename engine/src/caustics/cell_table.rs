@@ -1,7 +1,7 @@
 //! A volume's RGB cell values as they sit in memory (paper sec. 4.3: the table is what
 //! costs memory). Either 32-bit floats, or the file's 8-bit square-root codes kept as
 //! they are, with each light sample's peak: a quarter of the memory, decoded per read
-//! by one table lookup and one multiply. Every representation answers the two
+//! by a conversion and two multiplies (`code^2 * peak / 255^2`). Every representation answers the two
 //! questions the renderer asks: one cell's value, and a weighted sum of cells.
 
 use std::borrow::Cow;
@@ -10,17 +10,15 @@ use glam::Vec3;
 
 use super::layout::CellWeights;
 
-/// `(code / 255)^2` for every 8-bit code: the inverse of the square-root companding.
-const SQUARES: [f32; 256] = {
-    let mut table = [0.0; 256];
-    let mut code = 0;
-    while code < 256 {
-        let x = code as f32 / 255.0;
-        table[code] = x * x;
-        code += 1;
-    }
-    table
-};
+/// The square of an 8-bit code, as a float.
+#[inline(always)]
+fn squared(code: [u8; 3]) -> Vec3 {
+    let v = Vec3::new(f32::from(code[0]), f32::from(code[1]), f32::from(code[2]));
+    v * v
+}
+
+/// `1 / 255^2`: a squared code's share of the peak.
+const INVERSE_FULL_SQUARE: f32 = 1.0 / 65025.0;
 
 /// The values of `samples * cells` cells, sample-major, per unit light irradiance.
 #[derive(Clone, Debug, PartialEq)]
@@ -61,7 +59,7 @@ impl CellTable {
             Self::F32(values) => values[index],
             Self::Companded { codes, peaks, cells } => {
                 let peak = peaks[index / (*cells).max(1)];
-                codes[index].map(|c| peak * SQUARES[c as usize])
+                (squared(codes[index]) * (peak * INVERSE_FULL_SQUARE)).to_array()
             }
         }
     }
@@ -78,12 +76,9 @@ impl CellTable {
             Self::Companded { codes, peaks, .. } => {
                 let sum: Vec3 = weights
                     .iter()
-                    .map(|(cell, w)| {
-                        let [r, g, b] = codes[first + cell as usize];
-                        Vec3::new(SQUARES[r as usize], SQUARES[g as usize], SQUARES[b as usize]) * w
-                    })
+                    .map(|(cell, w)| squared(codes[first + cell as usize]) * w)
                     .sum();
-                sum * peaks[sample]
+                sum * (peaks[sample] * INVERSE_FULL_SQUARE)
             }
         }
     }
