@@ -90,8 +90,10 @@ fn draw(painter: &egui::Painter, chart: &Chart, cell: egui::Rect) {
         return;
     }
     let axis = |x: f64| if chart.log_x { x.max(1e-12).log10() } else { x };
+    // Room on the right for point labels.
+    let labelled = chart.series.iter().any(|s| !s.labels.is_empty());
     let (lo, hi) = if chart.log_x {
-        ((x_lo * 0.7).log10(), (x_hi * 1.6).log10())
+        ((x_lo * 0.7).log10(), (x_hi * if labelled { 4.0 } else { 1.6 }).log10())
     } else {
         let pad = (x_hi - x_lo).max(1e-9) * 0.05;
         (x_lo - pad, x_hi + pad)
@@ -149,7 +151,26 @@ fn draw(painter: &egui::Painter, chart: &Chart, cell: egui::Rect) {
         font.clone(),
         ink,
     );
-    let mut legend = egui::pos2(plot.left() + 14.0, plot.top() + 8.0);
+    // The legend goes in the top corner with fewer points near it.
+    let crowded = |left: bool| {
+        points()
+            .filter(|&(a, b)| {
+                let px = x(a);
+                y(b) < plot.top() + 0.3 * plot.height()
+                    && if left {
+                        px < plot.left() + 0.4 * plot.width()
+                    } else {
+                        px > plot.right() - 0.4 * plot.width()
+                    }
+            })
+            .count()
+    };
+    let legend_x = if crowded(true) <= crowded(false) {
+        plot.left() + 14.0
+    } else {
+        plot.right() - 150.0
+    };
+    let mut legend = egui::pos2(legend_x, plot.top() + 8.0);
     for series in &chart.series {
         let screen: Vec<egui::Pos2> = series.points.iter().map(|&(a, b)| egui::pos2(x(a), y(b))).collect();
         if series.joined && screen.len() > 1 {
