@@ -123,7 +123,9 @@ impl RenderScene {
         tlas.bvh.closest_hit(&world_ray, &mut closest, |first, count, closest| {
             for &entry in tlas.leaf(first, count) {
                 let hit = if entry & TopLevel::MERGED != 0 {
-                    let ray = traversal_ray(origin, direction, 0.0, *closest);
+                    // Merged objects are in world space: the world ray, cut at the closest hit.
+                    let mut ray = world_ray;
+                    ray.t_max = *closest;
                     self.merged[(entry & !TopLevel::MERGED) as usize]
                         .objects
                         .bvh
