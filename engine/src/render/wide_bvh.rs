@@ -21,7 +21,7 @@ const LEAF: u32 = 1 << 31;
 /// An unused child slot (its box is empty, so no ray reaches it).
 const EMPTY: ChildRef = u32::MAX;
 /// Largest item count of a leaf.
-pub(crate) const MAX_LEAF_ITEMS: u32 = 8;
+const MAX_LEAF_ITEMS: u32 = 8;
 /// Largest first item of a leaf.
 const MAX_LEAF_FIRST: u32 = (1 << 28) - 1;
 /// Stack entries kept on the call stack (enough for 15 levels of 4-wide nodes, a tree
