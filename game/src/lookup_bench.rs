@@ -1,6 +1,7 @@
 //! `game bench lookup`: the per-hit caustic lookup alone (paper sec. 5.1 step 2), in
-//! nanoseconds per hit, for each layout (the sidecar's shells and a 64^3 grid) and
-//! interpolation mode, one thread. Three point orders over the floor under the
+//! nanoseconds per hit, for each layout (the sidecar's shells and a 64^3 grid, each also
+//! in 8-bit codes, and the grid as multi-resolution bricks) and interpolation mode, one
+//! thread. Three point orders over the floor under the
 //! object: scanline (coherent, like pixels), shuffled (every lookup a cache miss), and
 //! a 2 cm cluster (the cells stay in L1: the compute bound). Ratios to the bound say
 //! how much the memory costs.
@@ -9,7 +10,8 @@ use std::time::Instant;
 
 use anyhow::{Context, Result};
 use engine::caustics::{
-    BakeSettings, DepositQuantity, LightInterpolation, OutsidePolicy, PreparedEmitter, ValueEncoding, attach_emitters,
+    BakeSettings, DepositQuantity, LightInterpolation, MultiresolutionSettings, OutsidePolicy, PreparedEmitter,
+    ValueEncoding, attach_emitters,
 };
 use engine::prelude::*;
 use glam::{Vec3, Vec3A};
@@ -19,6 +21,8 @@ use crate::timing::median;
 
 /// Lookups per measurement.
 const POINTS: usize = 1 << 20;
+/// The multi-resolution rows' tolerance (a fraction of each light sample's peak).
+const BRICK_TOLERANCE: f32 = 0.003;
 
 /// Median ns per lookup of `emitter` over `points` (floor normal +Y).
 pub fn time_lookups(emitter: &PreparedEmitter, points: &[Vec3A], runs: u32) -> f64 {
@@ -83,6 +87,12 @@ pub fn bench_lookup(args: &BenchArgs) -> Result<()> {
         let mut configs = vec![shells.clone(), grid.clone()];
         if shells.quantity != DepositQuantity::Directional {
             configs.extend([eight_bit(&shells), eight_bit(&grid)]);
+            configs.push(BakeSettings {
+                multiresolution: Some(MultiresolutionSettings {
+                    tolerance: BRICK_TOLERANCE,
+                }),
+                ..grid.clone()
+            });
         }
         for settings in configs {
             let emitters = crate::bake::bake_with_progress(&description, path, &settings, false)?;
@@ -90,6 +100,7 @@ pub fn bench_lookup(args: &BenchArgs) -> Result<()> {
             let cells = first.volume.layout().cell_count();
             let kb = first.volume.memory_bytes() as f64 / first.volume.sample_count().max(1) as f64 / 1e3;
             let layout = match (first.volume.layout(), settings.encoding) {
+                _ if first.volume.is_multiresolution() => "grid, bricks",
                 (engine::caustics::layout::VolumeLayout::Grid(_), ValueEncoding::U8) => "grid, 8-bit",
                 (engine::caustics::layout::VolumeLayout::Grid(_), _) => "grid",
                 (engine::caustics::layout::VolumeLayout::Shells(_), ValueEncoding::U8) => "shells, 8-bit",

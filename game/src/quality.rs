@@ -1,13 +1,15 @@
 //! `game quality`: the paper's figure 11 made quantitative. For one scene and view, each
 //! caustic representation at several sizes (grids of 32^3 to 128^3 cells, shells of
-//! 162 to 2562 directions, and the directional storage of issue 5) is baked, rendered
+//! 162 to 2562 directions, multi-resolution bricks of the 64^3 and 128^3 grids at three
+//! tolerances, and the directional storage of issue 5) is baked, rendered
 //! and compared with the photon map: bytes per light sample, bake seconds, lookup
 //! nanoseconds per hit, frame time, and the relative L1 error of the caustic. Writes
 //! `quality.md` and a memory-against-error plot `quality.png` (see `chart.rs`).
 
 use anyhow::{Context, Result};
 use engine::caustics::{
-    BakeSettings, CacheOutcome, DepositQuantity, LayoutSettings, LightInterpolation, OutsidePolicy, attach_emitters,
+    BakeSettings, CacheOutcome, DepositQuantity, LayoutSettings, LightInterpolation, MultiresolutionSettings,
+    OutsidePolicy, attach_emitters,
 };
 use engine::prelude::*;
 use glam::Vec3A;
@@ -23,6 +25,7 @@ struct Config {
     name: String,
     layout: LayoutSettings,
     quantity: DepositQuantity,
+    multiresolution: Option<MultiresolutionSettings>,
 }
 
 fn configs() -> Vec<Config> {
@@ -37,6 +40,7 @@ fn configs() -> Vec<Config> {
         ),
         layout: LayoutSettings::Grid { resolution },
         quantity,
+        multiresolution: None,
     };
     let shells = |count: u32, direction_level: u32, quantity: DepositQuantity| Config {
         name: format!(
@@ -54,6 +58,20 @@ fn configs() -> Vec<Config> {
             radii: None,
         },
         quantity,
+        multiresolution: None,
+    };
+    let bricks = |resolution: u32, tolerance: f32, quantity: DepositQuantity| Config {
+        name: format!(
+            "bricks {resolution}^3, tolerance {tolerance}{}",
+            if quantity == DepositQuantity::Directional {
+                ", directional"
+            } else {
+                ""
+            }
+        ),
+        layout: LayoutSettings::Grid { resolution },
+        quantity,
+        multiresolution: Some(MultiresolutionSettings { tolerance }),
     };
     let paper = DepositQuantity::FacingCentre;
     let directional = DepositQuantity::Directional;
@@ -61,12 +79,22 @@ fn configs() -> Vec<Config> {
         grid(32, paper),
         grid(64, paper),
         grid(128, paper),
+        bricks(64, 0.001, paper),
+        bricks(64, 0.003, paper),
+        bricks(64, 0.01, paper),
+        bricks(128, 0.001, paper),
+        bricks(128, 0.003, paper),
+        bricks(128, 0.01, paper),
+        bricks(256, 0.001, paper),
         shells(16, 2, paper),
         shells(32, 3, paper),
         shells(48, 4, paper),
         grid(64, directional),
         shells(32, 3, directional),
         shells(48, 4, directional),
+        bricks(128, 0.0003, directional),
+        bricks(128, 0.001, directional),
+        bricks(256, 0.001, directional),
     ]
 }
 
@@ -141,7 +169,8 @@ pub fn quality(args: &QualityArgs) -> Result<()> {
             1
         };
         let megabytes = (cells * 12 * copies * sidecar.light_samples.len()) as f64 / 1e6;
-        if megabytes > f64::from(args.max_megabytes) {
+        // Bricks are made one light sample at a time and hold a fraction of the table.
+        if megabytes > f64::from(args.max_megabytes) && config.multiresolution.is_none() {
             eprintln!("{}: skipped, {megabytes:.0} MB is above --max-megabytes", config.name);
             continue;
         }
@@ -149,6 +178,7 @@ pub fn quality(args: &QualityArgs) -> Result<()> {
         let settings = BakeSettings {
             layout: config.layout,
             quantity: config.quantity,
+            multiresolution: config.multiresolution,
             ..sidecar.clone()
         };
         let emitters = crate::bake::bake_with_progress(&description, &args.scene, &settings, false)?;
@@ -174,7 +204,7 @@ pub fn quality(args: &QualityArgs) -> Result<()> {
         rows.push(Row {
             name: config.name,
             directional,
-            bytes_per_sample: first.volume.layout().cell_count() * 12 * if directional { 2 } else { 1 },
+            bytes_per_sample: first.volume.memory_bytes() / samples.max(1),
             samples,
             bake_seconds: (first.outcome != CacheOutcome::Hit).then_some(first.seconds),
             lookup_ns,
@@ -197,7 +227,7 @@ pub fn quality(args: &QualityArgs) -> Result<()> {
     writeln!(table)?;
     writeln!(
         table,
-        "| representation | kB per light sample (f32 in memory; f16 files are half) | light samples | bake s | \
+        "| representation | kB per light sample in memory (f32; f16 files are half the full tables) | light samples | bake s | \
          lookup ns per hit | frame ms | relative L1 of the caustic | caustic energy / reference |"
     )?;
     writeln!(table, "|---|---|---|---|---|---|---|---|")?;
@@ -229,6 +259,7 @@ fn plot(rows: &[Row], path: &std::path::Path) -> Result<()> {
     let families = [
         ("grid", PALETTE[0]),
         ("shells", PALETTE[2]),
+        ("bricks", PALETTE[3]),
         ("directional", PALETTE[1]),
     ];
     let series = families
@@ -238,8 +269,7 @@ fn plot(rows: &[Row], path: &std::path::Path) -> Result<()> {
                 .iter()
                 .filter(|r| match family {
                     "directional" => r.directional,
-                    "grid" => !r.directional && r.name.starts_with("grid"),
-                    _ => !r.directional && !r.name.starts_with("grid"),
+                    _ => !r.directional && r.name.starts_with(family),
                 })
                 .collect();
             Series {

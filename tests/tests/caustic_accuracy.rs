@@ -13,7 +13,7 @@ use std::sync::Arc;
 use bevy_ecs::prelude::Entity;
 use engine::caustics::{
     BakeSettings, CausticEmitter, CausticVolume, DepositQuantity, LayoutSettings, LightInterpolation, LightSampleSet,
-    SamplePlacement, ValueEncoding, bake_caustic_volume,
+    MultiresolutionSettings, SamplePlacement, ValueEncoding, bake_caustic_volume,
 };
 use engine::geometry::shapes;
 use engine::prelude::*;
@@ -382,5 +382,111 @@ fn a_light_with_a_size_blurs_the_caustic_and_keeps_its_power() {
     assert!(
         error < 0.45 && error < point_error + 0.1,
         "against the reference: {error:.3} (directional {point_error:.3})"
+    );
+}
+
+/// Multi-resolution bricks (issue 5) of the baked ball's 48^3 grid: every lookup is
+/// within the stated tolerance of the full table (`tolerance * peak`: trilinear weights
+/// sum to 1), the caustic against the photon map is as good as the full table's, and the
+/// bricks take a fraction of its memory. Baking with the setting gives the same bytes as
+/// converting the full table.
+#[test]
+fn multiresolution_bricks_keep_the_caustic_within_their_tolerance() {
+    let grid = LayoutSettings::Grid { resolution: 48 };
+    let full = bake(LightSampleSet::Sphere, grid.clone(), 600_000);
+    let peak = full.sample_values(0).iter().flatten().fold(0.0f32, |m, &v| m.max(v));
+    let to_light = Vec3::new(1.0, 1.0, 0.0);
+    let points = floor_points(caustic_centre(to_light), 2.5, 100);
+    let (rt, _) = scene(full.clone(), LightInterpolation::Blend, to_light);
+    let e_ref = reference(&rt, &points);
+    let full_error = relative_l1(&baked(&rt, &points, |_| Vec3A::Y), &e_ref);
+    // Measured: 0.0950 for the table; 0.0950 at 0.146 of its memory (tolerance 0.001),
+    // 0.0946 at 0.060 (0.003); a coarse 0.01 (0.032) blurs the floor caustic to 0.175.
+    for (tolerance, most_memory) in [(0.001, 0.2), (0.003, 0.1), (0.01, 0.05)] {
+        let bricks = Arc::new(full.to_multiresolution(tolerance).expect("a grid volume"));
+        assert!(bricks.is_multiresolution());
+        for k in 0..20_000 {
+            // Points through the whole cube [-4, 4]^3 around the centre.
+            let t = k as f32 / 20_000.0;
+            let point = full.centre()
+                + Vec3A::new(
+                    7.9 * ((t * 7.31).fract() - 0.5),
+                    7.9 * ((t * 13.17).fract() - 0.5),
+                    7.9 * (t - 0.5),
+                );
+            let (a, b) = (full.value_at(0, point), bricks.value_at(0, point));
+            let (a, b) = (a.expect("inside"), b.expect("inside"));
+            assert!(
+                (a - b).abs().max_element() <= tolerance * peak * 1.001,
+                "tolerance {tolerance}: {a} vs {b} at {point}"
+            );
+        }
+        let (rt, _) = scene(bricks.clone(), LightInterpolation::Blend, to_light);
+        let error = relative_l1(&baked(&rt, &points, |_| Vec3A::Y), &e_ref);
+        let memory = bricks.memory_bytes() as f64 / full.memory_bytes() as f64;
+        println!(
+            "tolerance {tolerance}: relative L1 {error:.4} (full table {full_error:.4}), memory {memory:.3} of the table"
+        );
+        if tolerance < 0.005 {
+            assert!(
+                (error - full_error).abs() < 0.005,
+                "tolerance {tolerance}: {error:.4} vs {full_error:.4}"
+            );
+        } else {
+            assert!(error > full_error + 0.03, "a coarse tolerance must show: {error:.4}");
+        }
+        assert!(
+            memory < most_memory,
+            "tolerance {tolerance}: {memory:.3} of the full table"
+        );
+        let back = CausticVolume::decode(&bricks.encode(ValueEncoding::F16)).expect("bricks decode");
+        assert!(back.is_multiresolution());
+        assert_eq!(back.encode(ValueEncoding::F32), bricks.encode(ValueEncoding::F32));
+    }
+    // Directional storage in bricks: the vectors are bricked within the same tolerance
+    // of their own peak, and the caustic stays that of the full directional table.
+    // Measured: 0.0264 against 0.0263 at 0.139 of the memory (tolerance 0.003: 0.034, as
+    // the fluence's peak in the focus is higher than the centre-facing one's).
+    let directional = bake_storing(LightSampleSet::Sphere, grid, 600_000, DepositQuantity::Directional);
+    let bricked = Arc::new(directional.to_multiresolution(0.001).expect("a grid volume"));
+    let errors: Vec<f32> = [directional.clone(), bricked.clone()]
+        .into_iter()
+        .map(|volume| {
+            let (rt, _) = scene(volume, LightInterpolation::Blend, to_light);
+            relative_l1(&baked(&rt, &points, |_| Vec3A::Y), &e_ref)
+        })
+        .collect();
+    let memory = bricked.memory_bytes() as f64 / directional.memory_bytes() as f64;
+    println!(
+        "directional, tolerance 0.001: relative L1 {:.4} (full table {:.4}), memory {memory:.3} of the table",
+        errors[1], errors[0]
+    );
+    assert!((errors[1] - errors[0]).abs() < 0.005, "{errors:?}");
+    assert!(memory < 0.2, "{memory:.3} of the directional table");
+    // The bake setting stores what the conversion makes.
+    let settings = |multiresolution| BakeSettings {
+        light_samples: LightSampleSet::Sphere,
+        layout: LayoutSettings::Grid { resolution: 24 },
+        photons_per_sample: 40_000,
+        encoding: ValueEncoding::F32,
+        multiresolution,
+        ..BakeSettings::default()
+    };
+    let ball = shapes::icosphere("ball", 1.0, 3);
+    let tolerance = 0.01;
+    let dense = bake_caustic_volume(&ball, GLASS, &settings(None), &|_| {}).expect("bake");
+    let sparse = bake_caustic_volume(
+        &ball,
+        GLASS,
+        &settings(Some(MultiresolutionSettings { tolerance })),
+        &|_| {},
+    )
+    .expect("bake");
+    assert_eq!(
+        sparse.encode(ValueEncoding::F32),
+        dense
+            .to_multiresolution(tolerance)
+            .expect("grid")
+            .encode(ValueEncoding::F32)
     );
 }

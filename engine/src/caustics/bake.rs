@@ -22,6 +22,7 @@ use rayon::prelude::*;
 
 use super::layout::{ShellLayout, VolumeLayout};
 use super::settings::{BakeSettings, DepositQuantity, LayoutSettings, SettingsError};
+use super::sparse_bricks::{SparseBricks, SparseSample};
 use super::volume::{CausticVolume, LayoutDescription, VolumeError, VolumeHeader};
 use crate::geometry::Mesh;
 use crate::optics::{beer_transmittance, orient_normals, reflect, scatter_dielectric};
@@ -473,9 +474,19 @@ pub fn bake_caustic_volume_watched(
         order.sort_by(|&a, &b| lights[b].dot(toward).total_cmp(&lights[a].dot(toward)));
     }
     let cells = layout.cell_count();
-    let mut values = vec![[0.0f32; 3]; lights.len() * cells];
+    // Multi-resolution bakes turn each sample into bricks as it finishes and keep no
+    // full table.
+    let bricked = match (&layout, settings.multiresolution) {
+        (VolumeLayout::Grid(grid), Some(multiresolution)) => Some((grid.resolution, multiresolution.tolerance)),
+        _ => None,
+    };
     let directional = settings.quantity == DepositQuantity::Directional;
-    let mut vectors = vec![[0.0f32; 3]; if directional { lights.len() * cells } else { 0 }];
+    let sparse_count = if bricked.is_some() { lights.len() } else { 0 };
+    let mut sparse = vec![SparseSample::default(); sparse_count];
+    let mut sparse_vectors = vec![SparseSample::default(); if directional { sparse_count } else { 0 }];
+    let dense_cells = if bricked.is_some() { 0 } else { lights.len() * cells };
+    let mut values = vec![[0.0f32; 3]; dense_cells];
+    let mut vectors = vec![[0.0f32; 3]; if directional { dense_cells } else { 0 }];
     let mut baked = vec![false; lights.len()];
     for (done, &index) in order.iter().enumerate() {
         if watch.cancel.is_some_and(|cancel| cancel.load(Ordering::Relaxed)) {
@@ -483,9 +494,21 @@ pub fn bake_caustic_volume_watched(
         }
         let (sample, sample_vectors) =
             baker.bake_light_sample(&layout, &outward, index as u32, lights[index], photons_per_axis);
-        values[index * cells..(index + 1) * cells].copy_from_slice(&sample);
-        if directional {
-            vectors[index * cells..(index + 1) * cells].copy_from_slice(&sample_vectors);
+        match bricked {
+            Some((resolution, tolerance)) => {
+                if directional {
+                    (sparse[index], sparse_vectors[index]) =
+                        SparseSample::pair_from_dense(resolution, &sample, &sample_vectors, tolerance);
+                } else {
+                    sparse[index] = SparseSample::from_dense(resolution, &sample, tolerance);
+                }
+            }
+            None => {
+                values[index * cells..(index + 1) * cells].copy_from_slice(&sample);
+                if directional {
+                    vectors[index * cells..(index + 1) * cells].copy_from_slice(&sample_vectors);
+                }
+            }
         }
         baked[index] = true;
         (watch.progress)(BakeProgress {
@@ -497,9 +520,23 @@ pub fn bake_caustic_volume_watched(
             && (done + 1).is_power_of_two()
             && done + 1 < lights.len()
         {
-            let snapshot = CausticVolume::with_vectors(header.clone(), values.clone(), vectors.clone())?;
+            let snapshot = match bricked {
+                Some((resolution, tolerance)) => CausticVolume::from_sparse(
+                    header.clone(),
+                    SparseBricks::from_samples(resolution, tolerance, sparse.clone()),
+                    directional.then(|| SparseBricks::from_samples(resolution, tolerance, sparse_vectors.clone())),
+                )?,
+                None => CausticVolume::with_vectors(header.clone(), values.clone(), vectors.clone())?,
+            };
             partial(snapshot.with_baked(baked.clone()));
         }
     }
-    Ok(CausticVolume::with_vectors(header, values, vectors)?)
+    Ok(match bricked {
+        Some((resolution, tolerance)) => CausticVolume::from_sparse(
+            header,
+            SparseBricks::from_samples(resolution, tolerance, sparse),
+            directional.then(|| SparseBricks::from_samples(resolution, tolerance, sparse_vectors)),
+        )?,
+        None => CausticVolume::with_vectors(header, values, vectors)?,
+    })
 }

@@ -1,14 +1,32 @@
 //! A volume's RGB cell values as they sit in memory (paper sec. 4.3: the table is what
-//! costs memory). Either 32-bit floats, or the file's 8-bit square-root codes kept as
-//! they are, with each light sample's peak: a quarter of the memory, decoded per read
-//! by a conversion and two multiplies (`code^2 * peak / 255^2`). Every representation answers the two
-//! questions the renderer asks: one cell's value, and a weighted sum of cells.
+//! costs memory), behind one trait, [`CellStorage`], that answers the two questions the
+//! renderer asks: one cell's value, and a weighted sum of cells. Three forms: 32-bit
+//! floats; the file's 8-bit square-root codes kept as they are, with each light sample's
+//! peak (a quarter of the memory, decoded per read by a conversion and two multiplies,
+//! `code^2 * peak / 255^2`); and the multi-resolution bricks of `sparse_bricks.rs`.
 
 use std::borrow::Cow;
 
 use glam::Vec3;
 
 use super::layout::CellWeights;
+use super::sparse_bricks::SparseBricks;
+
+/// What every in-memory form of a volume's values answers.
+pub(crate) trait CellStorage {
+    /// Number of cells over all samples.
+    fn cell_count(&self) -> usize;
+
+    /// Bytes the values take in memory.
+    fn memory_bytes(&self) -> usize;
+
+    /// The value of cell `index` (over all samples).
+    fn value(&self, index: usize) -> [f32; 3];
+
+    /// `sum of w * value` over `weights`' cells of light sample `sample` (whose cells
+    /// start at `first`).
+    fn weighted_sum(&self, sample: usize, first: usize, weights: &CellWeights) -> Vec3;
+}
 
 /// The square of an 8-bit code, as a float.
 #[inline(always)]
@@ -33,41 +51,41 @@ pub(crate) enum CellTable {
         /// Cells per light sample.
         cells: usize,
     },
+    /// Constant and full 4^3 bricks of a grid (multi-resolution).
+    Bricks(SparseBricks),
 }
 
-impl CellTable {
-    /// Number of cells over all samples.
-    pub fn cell_count(&self) -> usize {
+impl CellStorage for CellTable {
+    fn cell_count(&self) -> usize {
         match self {
             Self::F32(values) => values.len(),
             Self::Companded { codes, .. } => codes.len(),
+            Self::Bricks(bricks) => bricks.cell_count(),
         }
     }
 
-    /// Bytes the values take in memory.
-    pub fn memory_bytes(&self) -> usize {
+    fn memory_bytes(&self) -> usize {
         match self {
             Self::F32(values) => values.len() * 12,
             Self::Companded { codes, peaks, .. } => codes.len() * 3 + peaks.len() * 4,
+            Self::Bricks(bricks) => bricks.memory_bytes(),
         }
     }
 
-    /// The value of cell `index` (over all samples).
     #[inline]
-    pub fn value(&self, index: usize) -> [f32; 3] {
+    fn value(&self, index: usize) -> [f32; 3] {
         match self {
             Self::F32(values) => values[index],
             Self::Companded { codes, peaks, cells } => {
                 let peak = peaks[index / (*cells).max(1)];
                 (squared(codes[index]) * (peak * INVERSE_FULL_SQUARE)).to_array()
             }
+            Self::Bricks(bricks) => bricks.value(index),
         }
     }
 
-    /// `sum of w * value` over `weights`' cells of light sample `sample` (whose cells
-    /// start at `first`).
     #[inline]
-    pub fn weighted_sum(&self, sample: usize, first: usize, weights: &CellWeights) -> Vec3 {
+    fn weighted_sum(&self, sample: usize, first: usize, weights: &CellWeights) -> Vec3 {
         match self {
             Self::F32(values) => weights
                 .iter()
@@ -80,14 +98,19 @@ impl CellTable {
                     .sum();
                 sum * (peaks[sample] * INVERSE_FULL_SQUARE)
             }
+            Self::Bricks(bricks) => bricks.weighted_sum(sample, first, weights),
         }
     }
+}
 
+impl CellTable {
     /// The values of `count` cells from `first`, as floats (borrowed when they are).
     pub fn range(&self, first: usize, count: usize) -> Cow<'_, [[f32; 3]]> {
         match self {
             Self::F32(values) => Cow::Borrowed(&values[first..first + count]),
-            Self::Companded { .. } => Cow::Owned((first..first + count).map(|i| self.value(i)).collect()),
+            Self::Companded { .. } | Self::Bricks(_) => {
+                Cow::Owned((first..first + count).map(|i| self.value(i)).collect())
+            }
         }
     }
 }

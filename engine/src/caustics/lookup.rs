@@ -136,11 +136,7 @@ impl PreparedEmitter {
                 }
             };
             value += self.volume.weighted_sum(s.sample as usize, &weights) * s.weight;
-            if let Some(vectors) = self.volume.sample_vectors(s.sample as usize) {
-                let vector: Vec3 = weights
-                    .iter()
-                    .map(|(cell, w)| Vec3::from(vectors[cell as usize]) * w)
-                    .sum();
+            if let Some(vector) = self.volume.weighted_vector_sum(s.sample as usize, &weights) {
                 // Stored in the sample's frame: back to the object's.
                 towards_light += (s.rotation.inverse() * vector) * s.weight;
             }

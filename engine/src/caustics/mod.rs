@@ -15,6 +15,7 @@ mod lookup;
 mod region_index;
 mod scene_bake;
 mod settings;
+mod sparse_bricks;
 mod volume;
 
 pub use bake::{BakeError, BakeProgress, BakeWatch, bake_caustic_volume, bake_caustic_volume_watched, bounding_sphere};
@@ -27,5 +28,7 @@ pub use light_samples::{LightSampleSet, SamplePlacement};
 pub use lookup::PreparedEmitter;
 pub use region_index::EmitterRegions;
 pub use scene_bake::{BakedEmitter, PartialVolume, attach_emitters, bake_scene, bake_scene_watched};
-pub use settings::{BakeSettings, DepositQuantity, LayoutSettings, SettingsError, ValueEncoding};
+pub use settings::{
+    BakeSettings, DepositQuantity, LayoutSettings, MultiresolutionSettings, SettingsError, ValueEncoding,
+};
 pub use volume::{CausticVolume, FORMAT_VERSION, LayoutDescription, VolumeError, VolumeHeader};

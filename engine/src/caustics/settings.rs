@@ -63,6 +63,16 @@ pub enum ValueEncoding {
     U8,
 }
 
+/// Multi-resolution storage of a grid volume (`sparse_bricks.rs`): 4^3 bricks that
+/// vary by more than twice the tolerance keep their cells, the others one constant.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MultiresolutionSettings {
+    /// Largest error of any cell, as a fraction of its light sample's brightest cell,
+    /// 0 to 0.5 (0 keeps every brick that is not exactly constant).
+    pub tolerance: f32,
+}
+
 /// Everything that determines a baked volume (and so its cache key).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -85,6 +95,9 @@ pub struct BakeSettings {
     /// 1 lights the whole object; smaller values light only the rays near the centre
     /// line (paraxial rays), as optical checks do.
     pub aperture: f32,
+    /// Keep a grid volume as multi-resolution bricks (absent: the full table).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub multiresolution: Option<MultiresolutionSettings>,
 }
 
 impl Default for BakeSettings {
@@ -105,6 +118,7 @@ impl Default for BakeSettings {
             quantity: DepositQuantity::FacingCentre,
             encoding: ValueEncoding::F16,
             aperture: 1.0,
+            multiresolution: None,
         }
     }
 }
@@ -158,6 +172,20 @@ impl BakeSettings {
             "u8",
             "f32 or f16 with quantity = \"directional\" (its vectors are signed)",
         )?;
+        if let Some(multiresolution) = self.multiresolution {
+            check(
+                multiresolution.tolerance.is_finite() && (0.0..=0.5).contains(&multiresolution.tolerance),
+                "multiresolution.tolerance",
+                multiresolution.tolerance,
+                "0 to 0.5 (a fraction of the light sample's peak)",
+            )?;
+            check(
+                matches!(self.layout, LayoutSettings::Grid { .. }),
+                "multiresolution",
+                "with shells",
+                "only with layout kind = \"grid\" (bricks are blocks of grid cells)",
+            )?;
+        }
         match self.light_samples {
             LightSampleSet::Geodesic { level, .. } => check(
                 level <= MAX_GEODESIC_LEVEL,
@@ -306,6 +334,34 @@ mod tests {
         assert!(
             toml::from_str::<BakeSettings>("photon_count = 3\n").is_err(),
             "unknown fields are refused"
+        );
+        let bricked: BakeSettings =
+            toml::from_str("[layout]\nkind = \"grid\"\nresolution = 64\n[multiresolution]\ntolerance = 0.002\n")
+                .expect("valid toml");
+        assert_eq!(
+            bricked.multiresolution,
+            Some(MultiresolutionSettings { tolerance: 0.002 })
+        );
+        bricked.validate().expect("in range");
+        let shells = BakeSettings {
+            multiresolution: Some(MultiresolutionSettings { tolerance: 0.002 }),
+            ..BakeSettings::default()
+        };
+        let message = shells.validate().expect_err("bricks need a grid").to_string();
+        assert!(message.contains("grid"), "{message}");
+        let loose = BakeSettings {
+            multiresolution: Some(MultiresolutionSettings { tolerance: 0.9 }),
+            ..bricked.clone()
+        };
+        assert!(loose.validate().is_err());
+        assert_ne!(
+            bricked.canonical_bytes(),
+            BakeSettings {
+                multiresolution: None,
+                ..bricked.clone()
+            }
+            .canonical_bytes(),
+            "the tolerance is part of the cache key"
         );
     }
 }

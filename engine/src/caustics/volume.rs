@@ -9,12 +9,18 @@
 //! header length         u32, then the header as JSON (VolumeHeader: centre and
 //!                       bounding radius in the object frame, layout, light samples and
 //!                       symmetry, deposited quantity, photons, bounces)
-//! encoding              u8 (0 = f32, 1 = f16), 3 bytes zero
+//! encoding              u8 (0 = f32, 1 = f16, 2 = 8-bit, 3 = sparse bricks), 3 bytes zero
 //! scale                 f32: stored value = value / scale
 //! samples, cells        u32, u32
-//! data                  samples * cells * 3 values, sample-major
+//! data                  samples * cells * 3 values, sample-major (8-bit: after one
+//!                       f32 peak per sample; directional: then a scale and the vectors)
 //! checksum              32 bytes: BLAKE3 of everything before it
 //! ```
+//!
+//! Sparse bricks (multi-resolution, grid only) replace the data with: tolerance f32,
+//! constant count u32, full brick count u32, `samples * bricks` u32 slots, the
+//! constants (3 f32 each), the full bricks (64 * 3 f32 each); see `sparse_bricks.rs`.
+//! Directional volumes follow it with a second such section for the vectors.
 
 use std::borrow::Cow;
 
@@ -22,10 +28,11 @@ use glam::{Vec3, Vec3A};
 use half::f16;
 use serde::{Deserialize, Serialize};
 
-use super::cell_table::CellTable;
+use super::cell_table::{CellStorage, CellTable};
 use super::layout::{CellWeights, GridLayout, ShellLayout, VolumeLayout};
 use super::light_samples::LightSampleSet;
 use super::settings::{DepositQuantity, ValueEncoding};
+use super::sparse_bricks::{SparseBricks, SparseSample};
 
 /// Version of the file format; files of any other version are refused as stale.
 pub const FORMAT_VERSION: u32 = 1;
@@ -125,8 +132,9 @@ pub struct CausticVolume {
     /// `samples * cells` RGB values, sample-major, per unit light irradiance, in the
     /// memory form of the file they came from (8-bit files stay 8-bit).
     values: CellTable,
-    /// Vector irradiance per value (directional storage), else empty.
-    vectors: Vec<[f32; 3]>,
+    /// Vector irradiance per value (directional storage), else empty; in the same
+    /// memory form as the values (bricks when they are bricks).
+    vectors: CellTable,
     /// Which samples hold baked values, for a volume still baking (empty: all).
     baked: Vec<bool>,
 }
@@ -232,11 +240,11 @@ impl CausticVolume {
         values: Vec<[f32; 3]>,
         vectors: Vec<[f32; 3]>,
     ) -> Result<Self, VolumeError> {
-        Self::from_table(header, CellTable::F32(values), vectors)
+        Self::from_table(header, CellTable::F32(values), CellTable::F32(vectors))
     }
 
     /// [`Self::with_vectors`] with the values in any memory form.
-    fn from_table(header: VolumeHeader, values: CellTable, vectors: Vec<[f32; 3]>) -> Result<Self, VolumeError> {
+    fn from_table(header: VolumeHeader, values: CellTable, vectors: CellTable) -> Result<Self, VolumeError> {
         let layout = header.layout.build().map_err(VolumeError::Malformed)?;
         match header.light_samples {
             LightSampleSet::Geodesic { level, .. } if level > super::geodesic::MAX_GEODESIC_LEVEL => {
@@ -257,10 +265,10 @@ impl CausticVolume {
             )));
         }
         let directional = header.quantity == DepositQuantity::Directional;
-        if vectors.len() != if directional { values.cell_count() } else { 0 } {
+        if vectors.cell_count() != if directional { values.cell_count() } else { 0 } {
             return Err(VolumeError::Malformed(format!(
                 "{} vectors for {} values of a {} volume",
-                vectors.len(),
+                vectors.cell_count(),
                 values.cell_count(),
                 if directional { "directional" } else { "non-directional" }
             )));
@@ -276,13 +284,23 @@ impl CausticVolume {
 
     /// Whether the volume stores directions (see [`DepositQuantity::Directional`]).
     pub fn is_directional(&self) -> bool {
-        !self.vectors.is_empty()
+        self.vectors.cell_count() > 0
     }
 
     /// The vector irradiance of light sample `sample`, per cell (directional storage).
-    pub fn sample_vectors(&self, sample: usize) -> Option<&[[f32; 3]]> {
+    pub fn sample_vectors(&self, sample: usize) -> Option<Cow<'_, [[f32; 3]]>> {
         let cells = self.layout.cell_count();
-        self.vectors.get(sample * cells..(sample + 1) * cells)
+        self.is_directional().then(|| self.vectors.range(sample * cells, cells))
+    }
+
+    /// `sum of w * vector` of light sample `sample` over `weights`' cells (directional
+    /// storage), else `None`.
+    #[inline]
+    pub fn weighted_vector_sum(&self, sample: usize, weights: &CellWeights) -> Option<Vec3> {
+        self.is_directional().then(|| {
+            self.vectors
+                .weighted_sum(sample, sample * self.layout.cell_count(), weights)
+        })
     }
 
     /// The same volume marked as partly baked: only samples with `baked[s]` hold
@@ -345,7 +363,7 @@ impl CausticVolume {
 
     /// Bytes the volume's tables take in memory (8-bit volumes stay 8-bit).
     pub fn memory_bytes(&self) -> usize {
-        self.values.memory_bytes() + self.vectors.len() * 12
+        self.values.memory_bytes() + self.vectors.memory_bytes()
     }
 
     /// The interpolated value of light sample `sample` at `point` (object frame), per
@@ -355,8 +373,12 @@ impl CausticVolume {
         Some(self.weighted_sum(sample, &weights))
     }
 
-    /// Bytes one light sample takes in `encoding`.
+    /// Bytes one light sample takes in `encoding` (multi-resolution volumes: the
+    /// average of their bricks in memory, whatever the encoding).
     pub fn bytes_per_sample(&self, encoding: ValueEncoding) -> usize {
+        if self.is_multiresolution() {
+            return self.memory_bytes() / self.sample_count().max(1);
+        }
         let width = match encoding {
             ValueEncoding::F32 => 4,
             ValueEncoding::F16 => 2,
@@ -366,7 +388,101 @@ impl CausticVolume {
         self.layout.cell_count() * 3 * width * copies
     }
 
-    /// Encodes the volume in the file format.
+    /// The same volume in multi-resolution bricks that keep every cell within
+    /// `tolerance` times its light sample's peak (grid volumes without vectors only).
+    pub fn to_multiresolution(&self, tolerance: f32) -> Result<Self, VolumeError> {
+        let VolumeLayout::Grid(grid) = &self.layout else {
+            return Err(VolumeError::Malformed(
+                "multi-resolution bricks need a grid layout".into(),
+            ));
+        };
+        let resolution = grid.resolution;
+        let (values, vectors): (Vec<SparseSample>, Vec<SparseSample>) = (0..self.sample_count())
+            .map(|s| match self.sample_vectors(s) {
+                Some(vectors) => SparseSample::pair_from_dense(resolution, &self.sample_values(s), &vectors, tolerance),
+                None => (
+                    SparseSample::from_dense(resolution, &self.sample_values(s), tolerance),
+                    SparseSample::default(),
+                ),
+            })
+            .unzip();
+        let vectors = self
+            .is_directional()
+            .then(|| SparseBricks::from_samples(resolution, tolerance, vectors));
+        Self::from_sparse(
+            self.header.clone(),
+            SparseBricks::from_samples(resolution, tolerance, values),
+            vectors,
+        )
+    }
+
+    /// A grid volume from its header and per-sample bricks of values and, for
+    /// directional storage, of vectors (each kept within the tolerance of its own peak).
+    pub(crate) fn from_sparse(
+        header: VolumeHeader,
+        bricks: SparseBricks,
+        vectors: Option<SparseBricks>,
+    ) -> Result<Self, VolumeError> {
+        let fits = |b: &SparseBricks| matches!(header.layout, LayoutDescription::Grid { resolution, .. } if resolution == b.resolution());
+        if !fits(&bricks) || !vectors.as_ref().is_none_or(fits) {
+            return Err(VolumeError::Malformed("the sparse bricks do not fit the layout".into()));
+        }
+        let vectors = vectors.map_or(CellTable::F32(Vec::new()), CellTable::Bricks);
+        Self::from_table(header, CellTable::Bricks(bricks), vectors)
+    }
+
+    /// Whether the values are kept as multi-resolution bricks.
+    pub fn is_multiresolution(&self) -> bool {
+        matches!(self.values, CellTable::Bricks(_))
+    }
+
+    /// Appends the sparse-brick data section.
+    fn push_bricks(out: &mut Vec<u8>, bricks: &SparseBricks) {
+        let (tolerance, slots, constants, full) = bricks.parts();
+        out.extend_from_slice(&tolerance.to_le_bytes());
+        out.extend_from_slice(&(constants.len() as u32).to_le_bytes());
+        out.extend_from_slice(&(bricks.full_brick_count() as u32).to_le_bytes());
+        for slot in slots {
+            out.extend_from_slice(&slot.to_le_bytes());
+        }
+        push_values(out, constants, None);
+        push_values(out, full, None);
+    }
+
+    /// Reads the sparse-brick data section of `samples` light samples.
+    fn read_bricks(reader: &mut Reader, header: &VolumeHeader, samples: u64) -> Result<SparseBricks, VolumeError> {
+        let LayoutDescription::Grid { resolution, .. } = header.layout else {
+            return Err(VolumeError::Malformed("sparse bricks in a shell volume".into()));
+        };
+        if !(2..=256).contains(&resolution) {
+            return Err(VolumeError::Malformed(format!("bad grid {resolution} cells")));
+        }
+        let tolerance = f32::from_le_bytes(reader.take(4)?.try_into().unwrap_or_default());
+        let constants = u64::from(reader.u32()?);
+        let full = u64::from(reader.u32()?);
+        let slots = samples.saturating_mul(SparseBricks::bricks_per_sample(resolution) as u64);
+        let expected = slots
+            .saturating_mul(4)
+            .saturating_add(constants.saturating_mul(12))
+            .saturating_add(full.saturating_mul(64 * 12));
+        let left = (reader.bytes.len() - reader.at) as u64;
+        if expected > MAX_DATA_BYTES || expected > left {
+            return Err(VolumeError::Malformed(format!(
+                "{slots} slots, {constants} constants and {full} bricks do not match the {left} data bytes"
+            )));
+        }
+        let slots = reader
+            .take(slots as usize * 4)?
+            .chunks_exact(4)
+            .map(|c| u32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+            .collect();
+        let constants = read_values(reader.take(constants as usize * 12)?, 4, 1.0);
+        let full = read_values(reader.take(full as usize * 64 * 12)?, 4, 1.0);
+        SparseBricks::from_parts(resolution, tolerance, slots, constants, full).map_err(VolumeError::Malformed)
+    }
+
+    /// Encodes the volume in the file format (multi-resolution volumes keep their
+    /// bricks, in f32, whatever `encoding` says).
     pub fn encode(&self, encoding: ValueEncoding) -> Vec<u8> {
         // Signed vectors have no 8-bit form (the settings refuse it): keep them in f16.
         let encoding = match encoding {
@@ -374,6 +490,24 @@ impl CausticVolume {
             other => other,
         };
         let header = serde_json::to_vec(&self.header).unwrap_or_default();
+        if let CellTable::Bricks(bricks) = &self.values {
+            let mut out = Vec::with_capacity(64 + header.len() + bricks.memory_bytes());
+            out.extend_from_slice(MAGIC);
+            out.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
+            out.extend_from_slice(&(header.len() as u32).to_le_bytes());
+            out.extend_from_slice(&header);
+            out.extend_from_slice(&[3, 0, 0, 0]);
+            out.extend_from_slice(&1.0f32.to_le_bytes());
+            out.extend_from_slice(&(self.sample_count() as u32).to_le_bytes());
+            out.extend_from_slice(&(self.layout.cell_count() as u32).to_le_bytes());
+            Self::push_bricks(&mut out, bricks);
+            if let CellTable::Bricks(vectors) = &self.vectors {
+                Self::push_bricks(&mut out, vectors);
+            }
+            let checksum = blake3::hash(&out);
+            out.extend_from_slice(checksum.as_bytes());
+            return out;
+        }
         let values = self.values.range(0, self.values.cell_count());
         let max = values.iter().flatten().fold(0.0f32, |m, &v| m.max(v.abs()));
         // Keep f16 values below 60000 (its largest finite value is 65504).
@@ -400,8 +534,9 @@ impl CausticVolume {
         } else {
             push_values(&mut out, &values, (encoding == ValueEncoding::F16).then_some(scale));
         }
-        if !self.vectors.is_empty() {
-            let max = self.vectors.iter().flatten().fold(0.0f32, |m, &v| m.max(v.abs()));
+        if self.is_directional() {
+            let vectors = self.vectors.range(0, self.vectors.cell_count());
+            let max = vectors.iter().flatten().fold(0.0f32, |m, &v| m.max(v.abs()));
             let vector_scale = match encoding {
                 ValueEncoding::F16 if max > 0.0 => max / 60_000.0,
                 _ => 1.0,
@@ -409,7 +544,7 @@ impl CausticVolume {
             out.extend_from_slice(&vector_scale.to_le_bytes());
             push_values(
                 &mut out,
-                &self.vectors,
+                &vectors,
                 (encoding == ValueEncoding::F16).then_some(vector_scale),
             );
         }
@@ -439,6 +574,20 @@ impl CausticVolume {
         let scale = f32::from_le_bytes(reader.take(4)?.try_into().unwrap_or_default());
         let samples = reader.u32()? as u64;
         let cells = reader.u32()? as u64;
+        if encoding == 3 {
+            let bricks = Self::read_bricks(&mut reader, &header, samples)?;
+            let vectors = if header.quantity == DepositQuantity::Directional {
+                Some(Self::read_bricks(&mut reader, &header, samples)?)
+            } else {
+                None
+            };
+            if bricks.cell_count() as u64 != samples.saturating_mul(cells) || reader.at != body.len() {
+                return Err(VolumeError::Malformed(format!(
+                    "{samples} samples of {cells} cells do not match the bricks"
+                )));
+            }
+            return Self::from_sparse(header, bricks, vectors);
+        }
         let width: u64 = match encoding {
             0 => 4,
             1 => 2,
@@ -477,9 +626,9 @@ impl CausticVolume {
             if !vector_scale.is_finite() {
                 return Err(VolumeError::Malformed("the vector scale is not finite".into()));
             }
-            read_values(reader.take(data_bytes as usize)?, width, vector_scale)
+            CellTable::F32(read_values(reader.take(data_bytes as usize)?, width, vector_scale))
         } else {
-            Vec::new()
+            CellTable::F32(Vec::new())
         };
         Self::from_table(header, values, vectors)
     }
@@ -571,6 +720,46 @@ mod tests {
     }
 
     #[test]
+    fn multiresolution_bricks_round_trip_and_bad_bricks_are_refused() {
+        let volume = small_volume();
+        let bricks = volume.to_multiresolution(0.01).expect("a grid volume");
+        assert!(bricks.is_multiresolution());
+        let bytes = bricks.encode(ValueEncoding::F16);
+        let back = CausticVolume::decode(&bytes).expect("bricks decode");
+        assert_eq!(back.values, bricks.values);
+        assert_eq!(back.header, bricks.header);
+        for cut in [bytes.len() - 33, bytes.len() - 40, bytes.len() / 2] {
+            assert!(CausticVolume::decode(&bytes[..cut]).is_err(), "truncated at {cut}");
+        }
+        let mut flipped = bytes.clone();
+        flipped[bytes.len() - 50] ^= 1;
+        assert_eq!(CausticVolume::decode(&flipped).err(), Some(VolumeError::Corrupt));
+        // A slot naming a brick that is not stored, under a valid checksum.
+        let CellTable::Bricks(table) = &bricks.values else {
+            unreachable!("converted to bricks")
+        };
+        let (_, slots, constants, full) = table.parts();
+        let data = 12 + slots.len() * 4 + (constants.len() + full.len()) * 12;
+        let mut forged = bytes[..bytes.len() - 32].to_vec();
+        let first_slot = forged.len() - data + 12;
+        forged[first_slot..first_slot + 4].copy_from_slice(&7u32.to_le_bytes());
+        let checksum = blake3::hash(&forged);
+        forged.extend_from_slice(checksum.as_bytes());
+        let error = CausticVolume::decode(&forged).expect_err("a dangling slot");
+        assert!(error.to_string().contains("names no stored value"), "{error}");
+        // Bricks are blocks of grid cells: shells have none.
+        let shells = VolumeHeader {
+            layout: LayoutDescription::Shells {
+                radii: vec![1.0, 2.0],
+                direction_level: 0,
+            },
+            ..volume.header().clone()
+        };
+        let shell_volume = CausticVolume::new(shells, vec![[1.0; 3]; 2 * 24]).expect("consistent");
+        assert!(shell_volume.to_multiresolution(0.01).is_err());
+    }
+
+    #[test]
     fn directional_volumes_round_trip_and_need_their_vectors() {
         let plain = small_volume();
         let header = VolumeHeader {
@@ -585,11 +774,19 @@ mod tests {
         );
         assert!(CausticVolume::with_vectors(plain.header().clone(), values.clone(), vectors.clone()).is_err());
         let volume = CausticVolume::with_vectors(header, values, vectors.clone()).expect("consistent");
+        // As bricks, the vectors get bricks of their own.
+        let bricks = volume.to_multiresolution(0.0).expect("a grid volume");
+        let back = CausticVolume::decode(&bricks.encode(ValueEncoding::F32)).expect("decodes");
+        assert!(back.is_directional() && back.is_multiresolution());
+        assert_eq!(back.sample_vectors(1), volume.sample_vectors(1));
+        assert_eq!(back.sample_values(1), volume.sample_values(1));
         for encoding in [ValueEncoding::F32, ValueEncoding::F16] {
             let bytes = volume.encode(encoding);
             let back = CausticVolume::decode(&bytes).expect("decodes");
             assert!(back.is_directional());
-            for (a, b) in back.vectors.iter().flatten().zip(vectors.iter().flatten()) {
+            let back_vectors = back.sample_vectors(0).expect("directional").into_owned();
+            assert_eq!(back_vectors.len(), back.layout().cell_count());
+            for (a, b) in back_vectors.iter().flatten().zip(vectors.iter().flatten()) {
                 assert!((a - b).abs() <= 1e-3 * b.abs() + 1e-6 * 127.0, "{a} vs {b}");
             }
             assert!(CausticVolume::decode(&bytes[..bytes.len() - 40]).is_err(), "truncated");
