@@ -169,9 +169,13 @@ pub struct QualityArgs {
     /// Timed frames per frame-time measurement (the median is reported).
     #[arg(long, default_value_t = 5, value_parser = clap::value_parser!(u32).range(1..=1000))]
     pub runs: u32,
-    /// Skip representations whose volume (all light samples, in memory) is larger.
+    /// Skip full tables whose volume (all light samples, in memory) is larger.
     #[arg(long, default_value_t = 600)]
     pub max_megabytes: u32,
+    /// Measure only the representations whose name contains one of these (comma
+    /// separated, e.g. `grid 64,bricks 128^3`); all when absent.
+    #[arg(long, value_delimiter = ',')]
+    pub only: Vec<String>,
     /// View, light and reference.
     #[command(flatten)]
     pub view: ViewArgs,

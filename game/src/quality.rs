@@ -9,7 +9,7 @@
 use anyhow::{Context, Result};
 use engine::caustics::{
     BakeSettings, CacheOutcome, DepositQuantity, LayoutSettings, LightInterpolation, MultiresolutionSettings,
-    OutsidePolicy, attach_emitters,
+    OutsidePolicy, ValueEncoding, attach_emitters,
 };
 use engine::prelude::*;
 use glam::Vec3A;
@@ -26,6 +26,8 @@ struct Config {
     layout: LayoutSettings,
     quantity: DepositQuantity,
     multiresolution: Option<MultiresolutionSettings>,
+    /// 8-bit cells (bricks only; the full tables are timed and measured in f32).
+    eight_bit: bool,
 }
 
 fn configs() -> Vec<Config> {
@@ -41,6 +43,7 @@ fn configs() -> Vec<Config> {
         layout: LayoutSettings::Grid { resolution },
         quantity,
         multiresolution: None,
+        eight_bit: false,
     };
     let shells = |count: u32, direction_level: u32, quantity: DepositQuantity| Config {
         name: format!(
@@ -59,10 +62,12 @@ fn configs() -> Vec<Config> {
         },
         quantity,
         multiresolution: None,
+        eight_bit: false,
     };
-    let bricks = |resolution: u32, tolerance: f32, quantity: DepositQuantity| Config {
+    let bricks = |resolution: u32, eight_bit: bool, tolerance: f32, quantity: DepositQuantity| Config {
         name: format!(
-            "bricks {resolution}^3, tolerance {tolerance}{}",
+            "bricks {resolution}^3{}, tolerance {tolerance}{}",
+            if eight_bit { " 8-bit" } else { "" },
             if quantity == DepositQuantity::Directional {
                 ", directional"
             } else {
@@ -72,6 +77,7 @@ fn configs() -> Vec<Config> {
         layout: LayoutSettings::Grid { resolution },
         quantity,
         multiresolution: Some(MultiresolutionSettings { tolerance }),
+        eight_bit,
     };
     let paper = DepositQuantity::FacingCentre;
     let directional = DepositQuantity::Directional;
@@ -79,22 +85,27 @@ fn configs() -> Vec<Config> {
         grid(32, paper),
         grid(64, paper),
         grid(128, paper),
-        bricks(64, 0.001, paper),
-        bricks(64, 0.003, paper),
-        bricks(64, 0.01, paper),
-        bricks(128, 0.001, paper),
-        bricks(128, 0.003, paper),
-        bricks(128, 0.01, paper),
-        bricks(256, 0.001, paper),
+        bricks(64, false, 0.001, paper),
+        bricks(64, false, 0.003, paper),
+        bricks(64, false, 0.01, paper),
+        bricks(128, false, 0.001, paper),
+        bricks(128, false, 0.003, paper),
+        bricks(128, false, 0.01, paper),
+        bricks(128, true, 0.001, paper),
+        bricks(256, false, 0.001, paper),
+        bricks(256, true, 0.001, paper),
+        bricks(256, true, 0.0003, paper),
         shells(16, 2, paper),
         shells(32, 3, paper),
         shells(48, 4, paper),
         grid(64, directional),
         shells(32, 3, directional),
         shells(48, 4, directional),
-        bricks(128, 0.0003, directional),
-        bricks(128, 0.001, directional),
-        bricks(256, 0.001, directional),
+        bricks(128, false, 0.001, directional),
+        bricks(128, true, 0.001, directional),
+        bricks(256, false, 0.001, directional),
+        bricks(256, true, 0.001, directional),
+        bricks(256, true, 0.0003, directional),
     ]
 }
 
@@ -157,6 +168,9 @@ pub fn quality(args: &QualityArgs) -> Result<()> {
     let caustic_sum: f64 = region.iter().map(|&i| f64::from(caustic(i))).sum();
     let mut rows = Vec::new();
     for config in configs() {
+        if !args.only.is_empty() && !args.only.iter().any(|part| config.name.contains(part.as_str())) {
+            continue;
+        }
         let cells = match &config.layout {
             LayoutSettings::Grid { resolution } => (*resolution as usize).pow(3),
             LayoutSettings::Shells {
@@ -179,6 +193,11 @@ pub fn quality(args: &QualityArgs) -> Result<()> {
             layout: config.layout,
             quantity: config.quantity,
             multiresolution: config.multiresolution,
+            encoding: if config.eight_bit {
+                ValueEncoding::U8
+            } else {
+                ValueEncoding::F16
+            },
             ..sidecar.clone()
         };
         let emitters = crate::bake::bake_with_progress(&description, &args.scene, &settings, false)?;

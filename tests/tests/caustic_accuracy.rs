@@ -400,10 +400,13 @@ fn multiresolution_bricks_keep_the_caustic_within_their_tolerance() {
     let (rt, _) = scene(full.clone(), LightInterpolation::Blend, to_light);
     let e_ref = reference(&rt, &points);
     let full_error = relative_l1(&baked(&rt, &points, |_| Vec3A::Y), &e_ref);
-    // Measured: 0.0950 for the table; 0.0950 at 0.146 of its memory (tolerance 0.001),
-    // 0.0946 at 0.060 (0.003); a coarse 0.01 (0.032) blurs the floor caustic to 0.175.
+    // Measured: 0.0950 for the table; 0.0950 at 0.133 of its memory (tolerance 0.001),
+    // 0.0945 at 0.045 (0.003); a coarse 0.01 (0.017) blurs the floor caustic to 0.176.
     for (tolerance, most_memory) in [(0.001, 0.2), (0.003, 0.1), (0.01, 0.05)] {
-        let bricks = Arc::new(full.to_multiresolution(tolerance).expect("a grid volume"));
+        let bricks = Arc::new(
+            full.to_multiresolution(tolerance, ValueEncoding::F32)
+                .expect("a grid volume"),
+        );
         assert!(bricks.is_multiresolution());
         for k in 0..20_000 {
             // Points through the whole cube [-4, 4]^3 around the centre.
@@ -416,8 +419,10 @@ fn multiresolution_bricks_keep_the_caustic_within_their_tolerance() {
                 );
             let (a, b) = (full.value_at(0, point), bricks.value_at(0, point));
             let (a, b) = (a.expect("inside"), b.expect("inside"));
+            // The tolerance, plus the 10-bit rounding of a constant brick's value.
+            let rounding = peak * ((a.max_element() / peak).sqrt() / 511.0 + 1.0 / (511.0 * 511.0));
             assert!(
-                (a - b).abs().max_element() <= tolerance * peak * 1.001,
+                (a - b).abs().max_element() <= tolerance * peak * 1.001 + rounding,
                 "tolerance {tolerance}: {a} vs {b} at {point}"
             );
         }
@@ -445,10 +450,14 @@ fn multiresolution_bricks_keep_the_caustic_within_their_tolerance() {
     }
     // Directional storage in bricks: the vectors are bricked within the same tolerance
     // of their own peak, and the caustic stays that of the full directional table.
-    // Measured: 0.0264 against 0.0263 at 0.139 of the memory (tolerance 0.003: 0.034, as
+    // Measured: 0.0264 against 0.0263 at 0.125 of the memory (tolerance 0.003: 0.034, as
     // the fluence's peak in the focus is higher than the centre-facing one's).
     let directional = bake_storing(LightSampleSet::Sphere, grid, 600_000, DepositQuantity::Directional);
-    let bricked = Arc::new(directional.to_multiresolution(0.001).expect("a grid volume"));
+    let bricked = Arc::new(
+        directional
+            .to_multiresolution(0.001, ValueEncoding::F32)
+            .expect("a grid volume"),
+    );
     let errors: Vec<f32> = [directional.clone(), bricked.clone()]
         .into_iter()
         .map(|volume| {
@@ -463,6 +472,28 @@ fn multiresolution_bricks_keep_the_caustic_within_their_tolerance() {
     );
     assert!((errors[1] - errors[0]).abs() < 0.005, "{errors:?}");
     assert!(memory < 0.2, "{memory:.3} of the directional table");
+    // 8-bit bricks (codes against each brick's peak, signed for the vectors): a quarter
+    // of the bricks' cell memory, and the same caustic within 0.005. Measured: 0.0950 at
+    // 0.038 of the table, directional 0.0266 at 0.036.
+    for (volume, full_error) in [(&full, full_error), (&directional, errors[0])] {
+        let coded = Arc::new(
+            volume
+                .to_multiresolution(0.001, ValueEncoding::U8)
+                .expect("a grid volume"),
+        );
+        let (rt, _) = scene(coded.clone(), LightInterpolation::Blend, to_light);
+        let error = relative_l1(&baked(&rt, &points, |_| Vec3A::Y), &e_ref);
+        let memory = coded.memory_bytes() as f64 / volume.memory_bytes() as f64;
+        println!(
+            "8-bit bricks{}, tolerance 0.001: relative L1 {error:.4} (full table {full_error:.4}), memory {memory:.3} of the table",
+            if volume.is_directional() { ", directional" } else { "" }
+        );
+        assert!(
+            (error - full_error).abs() < 0.005,
+            "8-bit bricks: {error:.4} vs {full_error:.4}"
+        );
+        assert!(memory < 0.06, "8-bit bricks: {memory:.3} of the table");
+    }
     // The bake setting stores what the conversion makes.
     let settings = |multiresolution| BakeSettings {
         light_samples: LightSampleSet::Sphere,
@@ -485,7 +516,7 @@ fn multiresolution_bricks_keep_the_caustic_within_their_tolerance() {
     assert_eq!(
         sparse.encode(ValueEncoding::F32),
         dense
-            .to_multiresolution(tolerance)
+            .to_multiresolution(tolerance, ValueEncoding::F32)
             .expect("grid")
             .encode(ValueEncoding::F32)
     );

@@ -9,8 +9,8 @@
 //! Once a photon has bounced, every segment it travels deposits into the cells it
 //! crosses with the track-length estimator `Phi l max(0, -w . N_fixed) / V`.
 //!
-//! Deposits are summed in 64-bit fixed point: each parallel task fills its own integer
-//! table and the tables are added up. Integer sums do not depend on the order or the
+//! Deposits are summed in 64-bit fixed point: each thread fills its own integer table
+//! and the tables are added up. Integer sums do not depend on the order or the
 //! grouping, so the bytes are identical for any thread count. (Atomic adds on one
 //! shared table were 20x slower: 18 contended read-modify-writes per shell step.)
 
@@ -21,7 +21,7 @@ use glam::{Vec3, Vec3A};
 use rayon::prelude::*;
 
 use super::layout::{ShellLayout, VolumeLayout};
-use super::settings::{BakeSettings, DepositQuantity, LayoutSettings, SettingsError};
+use super::settings::{BakeSettings, DepositQuantity, LayoutSettings, SettingsError, ValueEncoding};
 use super::sparse_bricks::{SparseBricks, SparseSample};
 use super::volume::{CausticVolume, LayoutDescription, VolumeError, VolumeHeader};
 use crate::geometry::Mesh;
@@ -285,16 +285,22 @@ impl Baker<'_> {
             }
             table
         };
-        let table = (0..chunks)
+        // One table per thread, each taking every `threads`-th chunk (neighbouring
+        // chunks cost about the same): a fold per rayon split would allocate, zero and
+        // add a table per split, which dominated 256^3 bakes (400 MB per table).
+        let threads = (rayon::current_num_threads() as u64).clamp(1, chunks.max(1));
+        let table = (0..threads)
             .into_par_iter()
-            .fold(|| vec![0u64; entries], trace_chunk)
-            .reduce(
-                || vec![0u64; entries],
-                |mut sum, part| {
-                    sum.iter_mut().zip(part).for_each(|(s, p)| *s = s.wrapping_add(p));
-                    sum
-                },
-            );
+            .map(|thread| {
+                (thread..chunks)
+                    .step_by(threads as usize)
+                    .fold(vec![0u64; entries], &trace_chunk)
+            })
+            .reduce_with(|mut sum, part| {
+                sum.iter_mut().zip(part).for_each(|(s, p)| *s = s.wrapping_add(p));
+                sum
+            })
+            .unwrap_or_else(|| vec![0u64; entries]);
         let values = table
             .chunks_exact(width)
             .zip(&quanta)
@@ -480,6 +486,16 @@ pub fn bake_caustic_volume_watched(
         (VolumeLayout::Grid(grid), Some(multiresolution)) => Some((grid.resolution, multiresolution.tolerance)),
         _ => None,
     };
+    // 8-bit bricks hold codes against each brick's peak (signed for the vectors).
+    let assemble = |samples: Vec<SparseSample>, signed: bool| {
+        let (resolution, tolerance) = bricked.unwrap_or_default();
+        let bricks = SparseBricks::from_samples(resolution, tolerance, samples);
+        if settings.encoding == ValueEncoding::U8 {
+            bricks.with_codes(signed)
+        } else {
+            bricks
+        }
+    };
     let directional = settings.quantity == DepositQuantity::Directional;
     let sparse_count = if bricked.is_some() { lights.len() } else { 0 };
     let mut sparse = vec![SparseSample::default(); sparse_count];
@@ -521,10 +537,10 @@ pub fn bake_caustic_volume_watched(
             && done + 1 < lights.len()
         {
             let snapshot = match bricked {
-                Some((resolution, tolerance)) => CausticVolume::from_sparse(
+                Some(_) => CausticVolume::from_sparse(
                     header.clone(),
-                    SparseBricks::from_samples(resolution, tolerance, sparse.clone()),
-                    directional.then(|| SparseBricks::from_samples(resolution, tolerance, sparse_vectors.clone())),
+                    assemble(sparse.clone(), false),
+                    directional.then(|| assemble(sparse_vectors.clone(), true)),
                 )?,
                 None => CausticVolume::with_vectors(header.clone(), values.clone(), vectors.clone())?,
             };
@@ -532,10 +548,10 @@ pub fn bake_caustic_volume_watched(
         }
     }
     Ok(match bricked {
-        Some((resolution, tolerance)) => CausticVolume::from_sparse(
+        Some(_) => CausticVolume::from_sparse(
             header,
-            SparseBricks::from_samples(resolution, tolerance, sparse),
-            directional.then(|| SparseBricks::from_samples(resolution, tolerance, sparse_vectors)),
+            assemble(sparse, false),
+            directional.then(|| assemble(sparse_vectors, true)),
         )?,
         None => CausticVolume::with_vectors(header, values, vectors)?,
     })

@@ -59,7 +59,8 @@ pub enum ValueEncoding {
     /// (instead of the paper's fixed [0, 3]): code `round(255 sqrt(v / peak))`, so a
     /// value `v` comes back within `peak (2 sqrt(v / peak) + 1/510) / 510` (0.4% at
     /// the peak, 4% at a hundredth of it). Non-negative values only: not for
-    /// directional storage.
+    /// directional storage, except in multi-resolution bricks, whose codes are against
+    /// each brick's own peak and signed for the vectors (see `sparse_bricks.rs`).
     U8,
 }
 
@@ -167,10 +168,13 @@ impl BakeSettings {
     /// Checks every value against its range.
     pub fn validate(&self) -> Result<(), SettingsError> {
         check(
-            !(self.encoding == ValueEncoding::U8 && self.quantity == DepositQuantity::Directional),
+            !(self.encoding == ValueEncoding::U8
+                && self.quantity == DepositQuantity::Directional
+                && self.multiresolution.is_none()),
             "encoding",
             "u8",
-            "f32 or f16 with quantity = \"directional\" (its vectors are signed)",
+            "f32 or f16 for a full table with quantity = \"directional\" (its vectors are signed; \
+             multi-resolution bricks have signed 8-bit codes)",
         )?;
         if let Some(multiresolution) = self.multiresolution {
             check(

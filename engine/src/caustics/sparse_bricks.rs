@@ -1,10 +1,19 @@
 //! Multi-resolution storage of a grid volume (paper sec. 4.3 and fig. 11, its
 //! "multi-resolution" data). The grid's cells are grouped in 4 x 4 x 4 bricks. Per
 //! light sample, a brick whose values vary by more than twice the tolerance keeps its 64
-//! values; every other brick keeps one constant, the middle of its range, so that every
-//! cell reads back within `tolerance * peak` of its dense value (`peak`: the sample's
-//! brightest channel). Most of a caustic volume is dark or smooth, and such a brick costs
-//! a 4-byte slot (plus 12 bytes when its constant is not zero) instead of 768 bytes.
+//! values; every other brick keeps one constant, the middle of its range, written into
+//! its 4-byte slot as three signed 10-bit square-root codes against the sample's peak
+//! (`c |c| peak / 511^2`). Every cell of a constant brick reads back within
+//! `tolerance * peak + peak (sqrt(|v| / peak) / 511 + 1 / (2 * 511^2))` of its dense value
+//! (`peak`: the sample's largest |channel|), a full brick's within its own rounding
+//! below. Most of a caustic volume is dark or smooth (a glass ball's reflections light
+//! it dimly throughout), and such a brick costs its 4-byte slot instead of 768 bytes.
+//!
+//! A full brick's cells are 32-bit floats, or (block compression, beyond the paper)
+//! 8-bit square-root codes against the brick's own peak `P`: `code^2 P / 255^2`, or for
+//! the signed vectors of directional storage `c |c| P / 127^2`. A cell then reads back
+//! within `tolerance * peak` plus the rounding, `P (sqrt(|v| / P) / L + 1 / (2 L^2))`
+//! with `L` = 255 (vectors: 127), at a quarter of the memory.
 //!
 //! Two levels, constant bricks and full bricks, rather than the paper's deeper
 //! hierarchy: the full bricks are where the caustic is, and a deeper tree would save
@@ -20,10 +29,31 @@ use super::layout::CellWeights;
 pub(crate) const BRICK_EDGE: u32 = 4;
 /// Cells in a brick.
 pub(crate) const BRICK_CELLS: usize = 64;
-/// Set in a slot that names a constant rather than a full brick.
+/// Set in a slot that holds a constant rather than the number of a full brick.
 const CONSTANT: u32 = 1 << 31;
-/// The slot of a brick that is zero throughout (constant 0 is always zero).
-const ZERO_SLOT: u32 = CONSTANT;
+/// Largest magnitude of a constant's 10-bit code, and the offset that stores it unsigned.
+const CONSTANT_LEVELS: f32 = 511.0;
+const CONSTANT_OFFSET: u32 = 512;
+/// The slot of a brick that is zero throughout.
+const ZERO_SLOT: u32 = CONSTANT | CONSTANT_OFFSET | (CONSTANT_OFFSET << 10) | (CONSTANT_OFFSET << 20);
+
+/// The slot of constant `value` against the sample's `peak`.
+fn constant_slot(value: Vec3, peak: f32) -> u32 {
+    let code = |x: f32| {
+        let magnitude = if peak > 0.0 { (x.abs() / peak).sqrt() } else { 0.0 };
+        let c = (CONSTANT_LEVELS * magnitude).round().min(CONSTANT_LEVELS).copysign(x) as i32;
+        (c + CONSTANT_OFFSET as i32) as u32
+    };
+    CONSTANT | code(value.x) | (code(value.y) << 10) | (code(value.z) << 20)
+}
+
+/// The value of a constant slot against the sample's `peak`.
+#[inline(always)]
+fn constant_value(slot: u32, peak: f32) -> Vec3 {
+    let field = |shift: u32| ((slot >> shift) & 1023) as f32 - CONSTANT_OFFSET as f32;
+    let c = Vec3::new(field(0), field(10), field(20));
+    c * c.abs() * (peak / (CONSTANT_LEVELS * CONSTANT_LEVELS))
+}
 
 /// Exact division of any `u32` by a fixed divisor with one 64 x 64-bit multiply
 /// (Lemire, Kaser and Kurz 2019, "Faster remainder by direct computation"): the grid's
@@ -54,10 +84,10 @@ impl Divisor {
 /// One light sample's bricks, before they are put together with the others.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub(crate) struct SparseSample {
-    /// Per brick: the number of a full brick, or `CONSTANT |` the number of a constant.
+    /// Per brick: the number of a full brick, or `CONSTANT |` its constant's codes.
     slots: Vec<u32>,
-    /// Constant values; the first is zero.
-    constants: Vec<[f32; 3]>,
+    /// The largest |channel| of the sample, which the constants' codes scale.
+    peak: f32,
     /// Full bricks, 64 values each.
     full: Vec<[f32; 3]>,
 }
@@ -113,7 +143,7 @@ impl SparseSample {
     pub fn with_full_bricks(resolution: u32, values: &[[f32; 3]], full: &[bool]) -> Self {
         let mut sample = Self {
             slots: Vec::with_capacity(full.len()),
-            constants: vec![[0.0; 3]],
+            peak: values.iter().flatten().fold(0.0f32, |m, &v| m.max(v.abs())),
             full: Vec::new(),
         };
         let mut cells = [[0.0f32; 3]; BRICK_CELLS];
@@ -122,11 +152,8 @@ impl SparseSample {
             let slot = if keep {
                 sample.full.extend_from_slice(&cells);
                 (sample.full.len() / BRICK_CELLS - 1) as u32
-            } else if high.max_element() == 0.0 && low.min_element() == 0.0 {
-                ZERO_SLOT
             } else {
-                sample.constants.push(((low + high) * 0.5).to_array());
-                CONSTANT | (sample.constants.len() - 1) as u32
+                constant_slot((low + high) * 0.5, sample.peak)
             };
             sample.slots.push(slot);
         }
@@ -149,6 +176,95 @@ impl SparseSample {
     }
 }
 
+/// The cells of the full bricks, 64 per brick (x fastest within the brick).
+#[derive(Clone, Debug, PartialEq)]
+pub(crate) enum BrickCells {
+    /// 12 bytes per cell.
+    F32(Vec<[f32; 3]>),
+    /// 3 bytes per cell and 4 per brick.
+    Codes {
+        /// Per full brick, its largest |value| (finite, >= 0).
+        peaks: Vec<f32>,
+        /// Per cell, square-root codes against its brick's peak.
+        codes: Vec<[u8; 3]>,
+        /// Two's complement codes of signed values (vectors), else unsigned.
+        signed: bool,
+    },
+}
+
+/// `1 / 255^2` and `1 / 127^2`: a squared code's share of the peak.
+const UNSIGNED_SCALE: f32 = 1.0 / 65025.0;
+const SIGNED_SCALE: f32 = 1.0 / 16129.0;
+
+impl BrickCells {
+    /// Number of cells.
+    pub fn len(&self) -> usize {
+        match self {
+            Self::F32(cells) => cells.len(),
+            Self::Codes { codes, .. } => codes.len(),
+        }
+    }
+
+    /// Bytes in memory.
+    fn memory_bytes(&self) -> usize {
+        match self {
+            Self::F32(cells) => cells.len() * 12,
+            Self::Codes { peaks, codes, .. } => peaks.len() * 4 + codes.len() * 3,
+        }
+    }
+
+    /// Cell `index`.
+    #[inline(always)]
+    fn get(&self, index: usize) -> Vec3 {
+        match self {
+            Self::F32(cells) => Vec3::from(cells[index]),
+            Self::Codes { peaks, codes, signed } => {
+                let peak = peaks[index / BRICK_CELLS];
+                let code = codes[index];
+                if *signed {
+                    let c = Vec3::new(
+                        f32::from(code[0] as i8),
+                        f32::from(code[1] as i8),
+                        f32::from(code[2] as i8),
+                    );
+                    c * c.abs() * (peak * SIGNED_SCALE)
+                } else {
+                    let c = Vec3::new(f32::from(code[0]), f32::from(code[1]), f32::from(code[2]));
+                    c * c * (peak * UNSIGNED_SCALE)
+                }
+            }
+        }
+    }
+
+    /// The same cells as 8-bit codes (signed for values of either sign).
+    fn to_codes(&self, signed: bool) -> Self {
+        let cells: Vec<Vec3> = (0..self.len()).map(|i| self.get(i)).collect();
+        let peaks: Vec<f32> = cells
+            .chunks(BRICK_CELLS)
+            .map(|brick| brick.iter().fold(0.0f32, |m, v| m.max(v.abs().max_element())))
+            .collect();
+        let levels = if signed { 127.0 } else { 255.0 };
+        let codes = cells
+            .chunks(BRICK_CELLS)
+            .zip(&peaks)
+            .flat_map(|(brick, &peak)| {
+                brick.iter().map(move |v| {
+                    v.to_array().map(|x| {
+                        let magnitude = if peak > 0.0 { (x.abs() / peak).sqrt() } else { 0.0 };
+                        let code = (levels * magnitude).round().min(levels);
+                        if signed {
+                            (code.copysign(x) as i8) as u8
+                        } else {
+                            code as u8
+                        }
+                    })
+                })
+            })
+            .collect();
+        Self::Codes { peaks, codes, signed }
+    }
+}
+
 /// A grid volume's values for all light samples in constant and full bricks.
 #[derive(Clone, Debug, PartialEq)]
 pub(crate) struct SparseBricks {
@@ -159,10 +275,10 @@ pub(crate) struct SparseBricks {
     tolerance: f32,
     /// `samples * bricks` slots, sample-major.
     slots: Vec<u32>,
-    /// Constant values of all samples; the first is zero.
-    constants: Vec<[f32; 3]>,
-    /// Full bricks of all samples, 64 values each (x fastest within the brick).
-    full: Vec<[f32; 3]>,
+    /// Per sample, the peak its constants' codes scale (finite, >= 0).
+    peaks: Vec<f32>,
+    /// Full bricks of all samples.
+    full: BrickCells,
 }
 
 impl SparseBricks {
@@ -181,36 +297,44 @@ impl SparseBricks {
             bricks_per_axis: resolution.div_ceil(BRICK_EDGE),
             tolerance,
             slots: Vec::with_capacity(samples.len() * bricks),
-            constants: vec![[0.0; 3]],
-            full: Vec::new(),
+            peaks: Vec::with_capacity(samples.len()),
+            full: BrickCells::F32(Vec::new()),
         };
+        let mut full = Vec::new();
         for sample in samples {
             if sample.slots.len() != bricks {
                 table.slots.extend(std::iter::repeat_n(ZERO_SLOT, bricks));
+                table.peaks.push(0.0);
                 continue;
             }
-            let (constant_base, full_base) = (
-                table.constants.len() as u32 - 1,
-                (table.full.len() / BRICK_CELLS) as u32,
+            let full_base = (full.len() / BRICK_CELLS) as u32;
+            table.slots.extend(
+                sample
+                    .slots
+                    .iter()
+                    .map(|&slot| if slot & CONSTANT != 0 { slot } else { slot + full_base }),
             );
-            table.slots.extend(sample.slots.iter().map(|&slot| match slot {
-                ZERO_SLOT => ZERO_SLOT,
-                s if s & CONSTANT != 0 => s + constant_base,
-                s => s + full_base,
-            }));
-            table.constants.extend_from_slice(&sample.constants[1..]);
-            table.full.extend_from_slice(&sample.full);
+            table.peaks.push(sample.peak);
+            full.extend_from_slice(&sample.full);
         }
+        table.full = BrickCells::F32(full);
         table
     }
 
-    /// A table from its stored parts; checks that every slot names a stored value.
+    /// The same bricks with their cells in 8-bit codes against each brick's peak
+    /// (`signed` for vectors).
+    pub fn with_codes(mut self, signed: bool) -> Self {
+        self.full = self.full.to_codes(signed);
+        self
+    }
+
+    /// A table from its stored parts; checks that every slot names a stored brick.
     pub fn from_parts(
         resolution: u32,
         tolerance: f32,
         slots: Vec<u32>,
-        constants: Vec<[f32; 3]>,
-        full: Vec<[f32; 3]>,
+        peaks: Vec<f32>,
+        full: BrickCells,
     ) -> Result<Self, String> {
         if !(2..=256).contains(&resolution) {
             return Err(format!("a sparse grid of {resolution} cells per axis"));
@@ -221,21 +345,24 @@ impl SparseBricks {
         if !slots.len().is_multiple_of(Self::bricks_per_sample(resolution)) || !full.len().is_multiple_of(BRICK_CELLS) {
             return Err("the sparse slots or full bricks are cut short".into());
         }
-        if constants.first() != Some(&[0.0; 3]) {
-            return Err("the first sparse constant is not zero".into());
+        if peaks.len() * Self::bricks_per_sample(resolution) != slots.len() {
+            return Err(format!("{} sparse peaks for {} slots", peaks.len(), slots.len()));
         }
         let full_bricks = full.len() / BRICK_CELLS;
-        if let Some(bad) = slots.iter().find(|&&slot| {
-            if slot & CONSTANT != 0 {
-                (slot & !CONSTANT) as usize >= constants.len()
-            } else {
-                slot as usize >= full_bricks
-            }
-        }) {
-            return Err(format!("sparse slot {bad:#x} names no stored value"));
+        if let Some(bad) = slots
+            .iter()
+            .find(|&&slot| slot & CONSTANT == 0 && slot as usize >= full_bricks)
+        {
+            return Err(format!("sparse slot {bad:#x} names no stored brick"));
         }
-        if constants.iter().chain(&full).flatten().any(|v| !v.is_finite()) {
-            return Err("a sparse value is not finite".into());
+        let finite = match &full {
+            BrickCells::F32(cells) => cells.iter().flatten().all(|v| v.is_finite()),
+            BrickCells::Codes { peaks, codes, .. } => {
+                peaks.len() * BRICK_CELLS == codes.len() && peaks.iter().all(|p| p.is_finite() && *p >= 0.0)
+            }
+        };
+        if !finite || peaks.iter().any(|p| !p.is_finite() || *p < 0.0) {
+            return Err("a sparse value or brick peak is not finite (or the peaks do not match the bricks)".into());
         }
         Ok(Self {
             resolution,
@@ -243,14 +370,19 @@ impl SparseBricks {
             bricks_per_axis: resolution.div_ceil(BRICK_EDGE),
             tolerance,
             slots,
-            constants,
+            peaks,
             full,
         })
     }
 
-    /// The stored parts: tolerance, slots, constants, full bricks.
-    pub fn parts(&self) -> (f32, &[u32], &[[f32; 3]], &[[f32; 3]]) {
-        (self.tolerance, &self.slots, &self.constants, &self.full)
+    /// The stored parts: tolerance, slots, per-sample peaks, full bricks.
+    pub fn parts(&self) -> (f32, &[u32], &[f32], &BrickCells) {
+        (self.tolerance, &self.slots, &self.peaks, &self.full)
+    }
+
+    /// Whether the full bricks hold 8-bit codes.
+    pub fn has_codes(&self) -> bool {
+        matches!(self.full, BrickCells::Codes { .. })
     }
 
     /// Cells per axis of the grid.
@@ -272,10 +404,10 @@ impl SparseBricks {
         let brick = (x >> 2) + b * ((y >> 2) + b * (z >> 2));
         let slot = self.slots[sample * (b * b * b) as usize + brick as usize];
         if slot & CONSTANT != 0 {
-            Vec3::from(self.constants[(slot & !CONSTANT) as usize])
+            constant_value(slot, self.peaks[sample])
         } else {
             let within = (x & 3) | ((y & 3) << 2) | ((z & 3) << 4);
-            Vec3::from(self.full[slot as usize * BRICK_CELLS + within as usize])
+            self.full.get(slot as usize * BRICK_CELLS + within as usize)
         }
     }
 
@@ -290,7 +422,7 @@ impl CellStorage for SparseBricks {
     }
 
     fn memory_bytes(&self) -> usize {
-        self.slots.len() * 4 + (self.constants.len() + self.full.len()) * 12
+        self.slots.len() * 4 + self.peaks.len() * 4 + self.full.memory_bytes()
     }
 
     fn value(&self, index: usize) -> [f32; 3] {
@@ -343,17 +475,41 @@ mod tests {
             for (i, v) in values.iter().enumerate() {
                 let back = table.value(cells + i);
                 for c in 0..3 {
+                    // The constants' 10-bit rounding comes on top of the tolerance.
+                    let rounding = peak * ((v[c].abs() / peak).sqrt() / 511.0 + 1.0 / 511.0_f32.powi(2));
                     assert!(
-                        (back[c] - v[c]).abs() <= tolerance * peak * 1.0001,
+                        (back[c] - v[c]).abs() <= tolerance * peak * 1.0001 + rounding,
                         "tolerance {tolerance}: {back:?} vs {v:?}"
                     );
                 }
                 assert_eq!(table.value(i), [0.0; 3], "the unbaked sample reads zero");
             }
             let parts = table.parts();
-            let rebuilt = SparseBricks::from_parts(n, parts.0, parts.1.to_vec(), parts.2.to_vec(), parts.3.to_vec())
+            let rebuilt = SparseBricks::from_parts(n, parts.0, parts.1.to_vec(), parts.2.to_vec(), parts.3.clone())
                 .expect("its own parts are valid");
             assert_eq!(rebuilt, table);
+            // 8-bit cells: within the tolerance plus the rounding against the brick's peak
+            // (at most the sample's), signed codes as close for values of either sign.
+            for signed in [false, true] {
+                let coded = table.clone().with_codes(signed);
+                let levels = if signed { 127.0 } else { 255.0 };
+                for (i, v) in values.iter().enumerate() {
+                    let (back, exact) = (coded.value(cells + i), table.value(cells + i));
+                    for c in 0..3 {
+                        let rounding = peak * ((exact[c].abs() / peak).sqrt() / levels + 0.5 / (levels * levels))
+                            + peak * ((v[c].abs() / peak).sqrt() / 511.0 + 1.0 / 511.0_f32.powi(2));
+                        assert!(
+                            (back[c] - v[c]).abs() <= tolerance * peak * 1.0001 + rounding,
+                            "8-bit, tolerance {tolerance}: {back:?} vs {v:?}"
+                        );
+                    }
+                }
+                assert!(coded.memory_bytes() <= table.memory_bytes());
+                let parts = coded.parts();
+                let rebuilt = SparseBricks::from_parts(n, parts.0, parts.1.to_vec(), parts.2.to_vec(), parts.3.clone())
+                    .expect("its own parts are valid");
+                assert_eq!(rebuilt, coded);
+            }
             // The unbaked sample costs its slots only; a coarser tolerance costs less.
             if tolerance >= 0.01 {
                 assert!(table.memory_bytes() * 2 < cells * 12, "{} bytes", table.memory_bytes());
@@ -368,14 +524,59 @@ mod tests {
     }
 
     #[test]
-    fn parts_that_name_missing_values_are_refused() {
+    fn signed_codes_keep_the_sign() {
+        let cells: Vec<[f32; 3]> = (0..BRICK_CELLS).map(|i| [i as f32 - 32.0, -0.5, 0.0]).collect();
+        let coded = BrickCells::F32(cells.clone()).to_codes(true);
+        for (i, v) in cells.iter().enumerate() {
+            let back = coded.get(i);
+            for c in 0..3 {
+                let rounding = 32.0 * ((v[c].abs() / 32.0).sqrt() / 127.0 + 0.5 / (127.0 * 127.0));
+                assert!((back[c] - v[c]).abs() <= rounding, "{back} vs {v:?}");
+                assert!(back[c] * v[c] >= 0.0, "{back} vs {v:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn constants_in_slots_round_trip_within_their_rounding() {
+        let peak = 6.0;
+        for value in [[0.0, 0.0, 0.0], [6.0, -6.0, 0.001], [1e-4, 0.3, -2.5]] {
+            let back = constant_value(constant_slot(Vec3::from(value), peak), peak);
+            for c in 0..3 {
+                let rounding = peak * ((value[c].abs() / peak).sqrt() / CONSTANT_LEVELS + 0.5 / (511.0 * 511.0));
+                assert!((back[c] - value[c]).abs() <= rounding, "{back} vs {value:?}");
+            }
+        }
+        assert_eq!(constant_slot(Vec3::ZERO, peak), ZERO_SLOT);
+        assert_eq!(constant_value(ZERO_SLOT, peak), Vec3::ZERO);
+    }
+
+    #[test]
+    fn parts_that_name_missing_bricks_are_refused() {
         let bricks = SparseBricks::bricks_per_sample(8);
-        let zero = vec![[0.0; 3]];
-        assert!(SparseBricks::from_parts(8, 0.01, vec![ZERO_SLOT; bricks], zero.clone(), Vec::new()).is_ok());
-        assert!(SparseBricks::from_parts(8, 0.01, vec![0; bricks], zero.clone(), Vec::new()).is_err());
-        assert!(SparseBricks::from_parts(8, 0.01, vec![CONSTANT | 1; bricks], zero.clone(), Vec::new()).is_err());
-        assert!(SparseBricks::from_parts(8, 0.01, vec![ZERO_SLOT; bricks - 1], zero.clone(), Vec::new()).is_err());
-        assert!(SparseBricks::from_parts(8, 2.0, vec![ZERO_SLOT; bricks], zero, Vec::new()).is_err());
-        assert!(SparseBricks::from_parts(8, 0.01, vec![ZERO_SLOT; bricks], vec![[f32::NAN; 3]], Vec::new()).is_err());
+        let parts = |slots: Vec<u32>, peaks: Vec<f32>, tolerance: f32| {
+            SparseBricks::from_parts(8, tolerance, slots, peaks, BrickCells::F32(Vec::new()))
+        };
+        assert!(parts(vec![ZERO_SLOT; bricks], vec![1.0], 0.01).is_ok());
+        assert!(parts(vec![0; bricks], vec![1.0], 0.01).is_err(), "no full brick 0");
+        assert!(
+            parts(vec![ZERO_SLOT; bricks - 1], vec![1.0], 0.01).is_err(),
+            "cut short"
+        );
+        assert!(
+            parts(vec![ZERO_SLOT; bricks], vec![1.0, 1.0], 0.01).is_err(),
+            "a peak too many"
+        );
+        assert!(parts(vec![ZERO_SLOT; bricks], vec![1.0], 2.0).is_err(), "tolerance");
+        assert!(
+            parts(vec![ZERO_SLOT; bricks], vec![f32::NAN], 0.01).is_err(),
+            "NaN peak"
+        );
+        let coded = BrickCells::Codes {
+            peaks: vec![1.0],
+            codes: vec![[0; 3]; 10],
+            signed: false,
+        };
+        assert!(SparseBricks::from_parts(8, 0.01, vec![ZERO_SLOT; bricks], vec![1.0], coded).is_err());
     }
 }

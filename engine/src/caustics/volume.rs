@@ -9,7 +9,7 @@
 //! header length         u32, then the header as JSON (VolumeHeader: centre and
 //!                       bounding radius in the object frame, layout, light samples and
 //!                       symmetry, deposited quantity, photons, bounces)
-//! encoding              u8 (0 = f32, 1 = f16, 2 = 8-bit, 3 = sparse bricks), 3 bytes zero
+//! encoding              u8 (0 = f32, 1 = f16, 2 = 8-bit, 3 and 4 = sparse bricks), 3 bytes zero
 //! scale                 f32: stored value = value / scale
 //! samples, cells        u32, u32
 //! data                  samples * cells * 3 values, sample-major (8-bit: after one
@@ -17,9 +17,12 @@
 //! checksum              32 bytes: BLAKE3 of everything before it
 //! ```
 //!
-//! Sparse bricks (multi-resolution, grid only) replace the data with: tolerance f32,
-//! constant count u32, full brick count u32, `samples * bricks` u32 slots, the
-//! constants (3 f32 each), the full bricks (64 * 3 f32 each); see `sparse_bricks.rs`.
+//! Sparse bricks (multi-resolution, grid only; encoding 3, or 4 with 8-bit cells)
+//! replace the data with: tolerance f32, full brick count u32, `samples * bricks` u32
+//! slots, one f32 peak per sample (which the constants in the slots scale), then the
+//! full bricks: 64 * 3
+//! f32 each, or (encoding 4) one f32 peak per brick followed by 64 * 3 codes per brick;
+//! see `sparse_bricks.rs`.
 //! Directional volumes follow it with a second such section for the vectors.
 
 use std::borrow::Cow;
@@ -32,7 +35,7 @@ use super::cell_table::{CellStorage, CellTable};
 use super::layout::{CellWeights, GridLayout, ShellLayout, VolumeLayout};
 use super::light_samples::LightSampleSet;
 use super::settings::{DepositQuantity, ValueEncoding};
-use super::sparse_bricks::{SparseBricks, SparseSample};
+use super::sparse_bricks::{BrickCells, SparseBricks, SparseSample};
 
 /// Version of the file format; files of any other version are refused as stale.
 pub const FORMAT_VERSION: u32 = 1;
@@ -389,8 +392,9 @@ impl CausticVolume {
     }
 
     /// The same volume in multi-resolution bricks that keep every cell within
-    /// `tolerance` times its light sample's peak (grid volumes without vectors only).
-    pub fn to_multiresolution(&self, tolerance: f32) -> Result<Self, VolumeError> {
+    /// `tolerance` times its light sample's peak (grid volumes only), their cells in
+    /// 8-bit codes for [`ValueEncoding::U8`] and in f32 otherwise.
+    pub fn to_multiresolution(&self, tolerance: f32, encoding: ValueEncoding) -> Result<Self, VolumeError> {
         let VolumeLayout::Grid(grid) = &self.layout else {
             return Err(VolumeError::Malformed(
                 "multi-resolution bricks need a grid layout".into(),
@@ -406,12 +410,14 @@ impl CausticVolume {
                 ),
             })
             .unzip();
+        let eight_bit = encoding == ValueEncoding::U8;
+        let compress = |bricks: SparseBricks, signed: bool| if eight_bit { bricks.with_codes(signed) } else { bricks };
         let vectors = self
             .is_directional()
-            .then(|| SparseBricks::from_samples(resolution, tolerance, vectors));
+            .then(|| compress(SparseBricks::from_samples(resolution, tolerance, vectors), true));
         Self::from_sparse(
             self.header.clone(),
-            SparseBricks::from_samples(resolution, tolerance, values),
+            compress(SparseBricks::from_samples(resolution, tolerance, values), false),
             vectors,
         )
     }
@@ -438,19 +444,34 @@ impl CausticVolume {
 
     /// Appends the sparse-brick data section.
     fn push_bricks(out: &mut Vec<u8>, bricks: &SparseBricks) {
-        let (tolerance, slots, constants, full) = bricks.parts();
+        let (tolerance, slots, peaks, full) = bricks.parts();
         out.extend_from_slice(&tolerance.to_le_bytes());
-        out.extend_from_slice(&(constants.len() as u32).to_le_bytes());
         out.extend_from_slice(&(bricks.full_brick_count() as u32).to_le_bytes());
         for slot in slots {
             out.extend_from_slice(&slot.to_le_bytes());
         }
-        push_values(out, constants, None);
-        push_values(out, full, None);
+        for peak in peaks {
+            out.extend_from_slice(&peak.to_le_bytes());
+        }
+        match full {
+            BrickCells::F32(cells) => push_values(out, cells, None),
+            BrickCells::Codes { peaks, codes, .. } => {
+                for peak in peaks {
+                    out.extend_from_slice(&peak.to_le_bytes());
+                }
+                out.extend(codes.iter().flatten());
+            }
+        }
     }
 
     /// Reads the sparse-brick data section of `samples` light samples.
-    fn read_bricks(reader: &mut Reader, header: &VolumeHeader, samples: u64) -> Result<SparseBricks, VolumeError> {
+    /// `codes`: the full bricks hold 8-bit codes (`signed` ones for vectors).
+    fn read_bricks(
+        reader: &mut Reader,
+        header: &VolumeHeader,
+        samples: u64,
+        codes: Option<bool>,
+    ) -> Result<SparseBricks, VolumeError> {
         let LayoutDescription::Grid { resolution, .. } = header.layout else {
             return Err(VolumeError::Malformed("sparse bricks in a shell volume".into()));
         };
@@ -458,17 +479,16 @@ impl CausticVolume {
             return Err(VolumeError::Malformed(format!("bad grid {resolution} cells")));
         }
         let tolerance = f32::from_le_bytes(reader.take(4)?.try_into().unwrap_or_default());
-        let constants = u64::from(reader.u32()?);
         let full = u64::from(reader.u32()?);
         let slots = samples.saturating_mul(SparseBricks::bricks_per_sample(resolution) as u64);
         let expected = slots
             .saturating_mul(4)
-            .saturating_add(constants.saturating_mul(12))
-            .saturating_add(full.saturating_mul(64 * 12));
+            .saturating_add(samples.saturating_mul(4))
+            .saturating_add(full.saturating_mul(if codes.is_some() { 4 + 64 * 3 } else { 64 * 12 }));
         let left = (reader.bytes.len() - reader.at) as u64;
         if expected > MAX_DATA_BYTES || expected > left {
             return Err(VolumeError::Malformed(format!(
-                "{slots} slots, {constants} constants and {full} bricks do not match the {left} data bytes"
+                "{slots} slots and {full} bricks do not match the {left} data bytes"
             )));
         }
         let slots = reader
@@ -476,13 +496,32 @@ impl CausticVolume {
             .chunks_exact(4)
             .map(|c| u32::from_le_bytes([c[0], c[1], c[2], c[3]]))
             .collect();
-        let constants = read_values(reader.take(constants as usize * 12)?, 4, 1.0);
-        let full = read_values(reader.take(full as usize * 64 * 12)?, 4, 1.0);
-        SparseBricks::from_parts(resolution, tolerance, slots, constants, full).map_err(VolumeError::Malformed)
+        let peaks = reader
+            .take(samples as usize * 4)?
+            .chunks_exact(4)
+            .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+            .collect();
+        let full = match codes {
+            None => BrickCells::F32(read_values(reader.take(full as usize * 64 * 12)?, 4, 1.0)),
+            Some(signed) => BrickCells::Codes {
+                peaks: reader
+                    .take(full as usize * 4)?
+                    .chunks_exact(4)
+                    .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+                    .collect(),
+                codes: reader
+                    .take(full as usize * 64 * 3)?
+                    .chunks_exact(3)
+                    .map(|c| [c[0], c[1], c[2]])
+                    .collect(),
+                signed,
+            },
+        };
+        SparseBricks::from_parts(resolution, tolerance, slots, peaks, full).map_err(VolumeError::Malformed)
     }
 
     /// Encodes the volume in the file format (multi-resolution volumes keep their
-    /// bricks, in f32, whatever `encoding` says).
+    /// bricks as they are in memory, whatever `encoding` says).
     pub fn encode(&self, encoding: ValueEncoding) -> Vec<u8> {
         // Signed vectors have no 8-bit form (the settings refuse it): keep them in f16.
         let encoding = match encoding {
@@ -496,7 +535,8 @@ impl CausticVolume {
             out.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
             out.extend_from_slice(&(header.len() as u32).to_le_bytes());
             out.extend_from_slice(&header);
-            out.extend_from_slice(&[3, 0, 0, 0]);
+            let code = if bricks.has_codes() { 4 } else { 3 };
+            out.extend_from_slice(&[code, 0, 0, 0]);
             out.extend_from_slice(&1.0f32.to_le_bytes());
             out.extend_from_slice(&(self.sample_count() as u32).to_le_bytes());
             out.extend_from_slice(&(self.layout.cell_count() as u32).to_le_bytes());
@@ -574,10 +614,11 @@ impl CausticVolume {
         let scale = f32::from_le_bytes(reader.take(4)?.try_into().unwrap_or_default());
         let samples = reader.u32()? as u64;
         let cells = reader.u32()? as u64;
-        if encoding == 3 {
-            let bricks = Self::read_bricks(&mut reader, &header, samples)?;
+        if encoding == 3 || encoding == 4 {
+            let codes = encoding == 4;
+            let bricks = Self::read_bricks(&mut reader, &header, samples, codes.then_some(false))?;
             let vectors = if header.quantity == DepositQuantity::Directional {
-                Some(Self::read_bricks(&mut reader, &header, samples)?)
+                Some(Self::read_bricks(&mut reader, &header, samples, codes.then_some(true))?)
             } else {
                 None
             };
@@ -722,7 +763,9 @@ mod tests {
     #[test]
     fn multiresolution_bricks_round_trip_and_bad_bricks_are_refused() {
         let volume = small_volume();
-        let bricks = volume.to_multiresolution(0.01).expect("a grid volume");
+        let bricks = volume
+            .to_multiresolution(0.01, ValueEncoding::F32)
+            .expect("a grid volume");
         assert!(bricks.is_multiresolution());
         let bytes = bricks.encode(ValueEncoding::F16);
         let back = CausticVolume::decode(&bytes).expect("bricks decode");
@@ -738,15 +781,15 @@ mod tests {
         let CellTable::Bricks(table) = &bricks.values else {
             unreachable!("converted to bricks")
         };
-        let (_, slots, constants, full) = table.parts();
-        let data = 12 + slots.len() * 4 + (constants.len() + full.len()) * 12;
+        let (_, slots, peaks, full) = table.parts();
+        let data = 8 + slots.len() * 4 + peaks.len() * 4 + full.len() * 12;
         let mut forged = bytes[..bytes.len() - 32].to_vec();
-        let first_slot = forged.len() - data + 12;
+        let first_slot = forged.len() - data + 8;
         forged[first_slot..first_slot + 4].copy_from_slice(&7u32.to_le_bytes());
         let checksum = blake3::hash(&forged);
         forged.extend_from_slice(checksum.as_bytes());
         let error = CausticVolume::decode(&forged).expect_err("a dangling slot");
-        assert!(error.to_string().contains("names no stored value"), "{error}");
+        assert!(error.to_string().contains("names no stored brick"), "{error}");
         // Bricks are blocks of grid cells: shells have none.
         let shells = VolumeHeader {
             layout: LayoutDescription::Shells {
@@ -756,7 +799,7 @@ mod tests {
             ..volume.header().clone()
         };
         let shell_volume = CausticVolume::new(shells, vec![[1.0; 3]; 2 * 24]).expect("consistent");
-        assert!(shell_volume.to_multiresolution(0.01).is_err());
+        assert!(shell_volume.to_multiresolution(0.01, ValueEncoding::F32).is_err());
     }
 
     #[test]
@@ -774,12 +817,38 @@ mod tests {
         );
         assert!(CausticVolume::with_vectors(plain.header().clone(), values.clone(), vectors.clone()).is_err());
         let volume = CausticVolume::with_vectors(header, values, vectors.clone()).expect("consistent");
-        // As bricks, the vectors get bricks of their own.
-        let bricks = volume.to_multiresolution(0.0).expect("a grid volume");
+        // As bricks, the vectors get bricks of their own; as 8-bit bricks, signed codes.
+        let bricks = volume
+            .to_multiresolution(0.0, ValueEncoding::F32)
+            .expect("a grid volume");
         let back = CausticVolume::decode(&bricks.encode(ValueEncoding::F32)).expect("decodes");
         assert!(back.is_directional() && back.is_multiresolution());
         assert_eq!(back.sample_vectors(1), volume.sample_vectors(1));
         assert_eq!(back.sample_values(1), volume.sample_values(1));
+        let coded = volume
+            .to_multiresolution(0.0, ValueEncoding::U8)
+            .expect("a grid volume");
+        let bytes = coded.encode(ValueEncoding::F32);
+        let back = CausticVolume::decode(&bytes).expect("decodes");
+        assert_eq!(
+            back.encode(ValueEncoding::F16),
+            bytes,
+            "8-bit bricks re-encode unchanged"
+        );
+        assert!(back.memory_bytes() < bricks.memory_bytes());
+        let peak = vectors.iter().flatten().fold(0.0f32, |m, &v| m.max(v.abs()));
+        for (a, b) in back
+            .sample_vectors(1)
+            .expect("directional")
+            .iter()
+            .flatten()
+            .zip(volume.sample_vectors(1).expect("directional").iter().flatten())
+        {
+            let rounding = peak * ((b.abs() / peak).sqrt() / 127.0 + 0.5 / (127.0 * 127.0));
+            assert!((a - b).abs() <= rounding, "{a} vs {b}");
+            assert!(a * b >= 0.0, "{a} vs {b}");
+        }
+        assert!(CausticVolume::decode(&bytes[..bytes.len() - 40]).is_err(), "truncated");
         for encoding in [ValueEncoding::F32, ValueEncoding::F16] {
             let bytes = volume.encode(encoding);
             let back = CausticVolume::decode(&bytes).expect("decodes");
