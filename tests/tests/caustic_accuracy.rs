@@ -400,8 +400,8 @@ fn multiresolution_bricks_keep_the_caustic_within_their_tolerance() {
     let (rt, _) = scene(full.clone(), LightInterpolation::Blend, to_light);
     let e_ref = reference(&rt, &points);
     let full_error = relative_l1(&baked(&rt, &points, |_| Vec3A::Y), &e_ref);
-    // Measured: 0.0950 for the table; 0.0950 at 0.133 of its memory (tolerance 0.001),
-    // 0.0945 at 0.045 (0.003); a coarse 0.01 (0.017) blurs the floor caustic to 0.176.
+    // Measured: 0.0950 for the table; 0.0950 at 0.131 of its memory (tolerance 0.001),
+    // 0.0971 at 0.040 (0.003); a coarse 0.01 (0.012) blurs the floor caustic to 0.177.
     for (tolerance, most_memory) in [(0.001, 0.2), (0.003, 0.1), (0.01, 0.05)] {
         let bricks = Arc::new(
             full.to_multiresolution(tolerance, ValueEncoding::F32)
@@ -450,7 +450,7 @@ fn multiresolution_bricks_keep_the_caustic_within_their_tolerance() {
     }
     // Directional storage in bricks: the vectors are bricked within the same tolerance
     // of their own peak, and the caustic stays that of the full directional table.
-    // Measured: 0.0264 against 0.0263 at 0.125 of the memory (tolerance 0.003: 0.034, as
+    // Measured: 0.0264 against 0.0263 at 0.124 of the memory (tolerance 0.003: 0.034, as
     // the fluence's peak in the focus is higher than the centre-facing one's).
     let directional = bake_storing(LightSampleSet::Sphere, grid, 600_000, DepositQuantity::Directional);
     let bricked = Arc::new(
@@ -474,7 +474,7 @@ fn multiresolution_bricks_keep_the_caustic_within_their_tolerance() {
     assert!(memory < 0.2, "{memory:.3} of the directional table");
     // 8-bit bricks (codes against each brick's peak, signed for the vectors): a quarter
     // of the bricks' cell memory, and the same caustic within 0.005. Measured: 0.0950 at
-    // 0.038 of the table, directional 0.0266 at 0.036.
+    // 0.036 of the table, directional 0.0266 at 0.034.
     for (volume, full_error) in [(&full, full_error), (&directional, errors[0])] {
         let coded = Arc::new(
             volume

@@ -15,10 +15,12 @@
 //! within `tolerance * peak` plus the rounding, `P (sqrt(|v| / P) / L + 1 / (2 L^2))`
 //! with `L` = 255 (vectors: 127), at a quarter of the memory.
 //!
-//! Two levels, constant bricks and full bricks, rather than the paper's deeper
-//! hierarchy: the full bricks are where the caustic is, and a deeper tree would save
-//! only on the slots (1/16 byte per cell). Refining below the baked grid's cell size
-//! (issue 5's focal-spot refinement) is not done: the finest level is the bake's grid.
+//! Three levels: regions of 4^3 bricks (16^3 cells), bricks, cells. A region none of
+//! whose bricks is full and whose range is within twice the tolerance keeps one constant
+//! in its 4-byte entry; any other region points at a block of 64 brick slots. A lookup
+//! reads at most the region entry, a brick slot and a cell. Refining below the baked
+//! grid's cell size (issue 5's focal-spot refinement) is not done: the finest level is
+//! the bake's grid.
 
 use glam::Vec3;
 
@@ -29,6 +31,9 @@ use super::layout::CellWeights;
 pub(crate) const BRICK_EDGE: u32 = 4;
 /// Cells in a brick.
 pub(crate) const BRICK_CELLS: usize = 64;
+/// Bricks along a region's edge (a region is 16^3 cells), and bricks in a region.
+const REGION_EDGE: u32 = 4;
+const REGION_BRICKS: usize = 64;
 /// Set in a slot that holds a constant rather than the number of a full brick.
 const CONSTANT: u32 = 1 << 31;
 /// Largest magnitude of a constant's 10-bit code, and the offset that stores it unsigned.
@@ -84,7 +89,11 @@ impl Divisor {
 /// One light sample's bricks, before they are put together with the others.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub(crate) struct SparseSample {
-    /// Per brick: the number of a full brick, or `CONSTANT |` its constant's codes.
+    /// Per region of 4^3 bricks: `CONSTANT |` its constant's codes, or the number of
+    /// its block of 64 brick slots.
+    regions: Vec<u32>,
+    /// Blocks of 64 brick slots: the number of a full brick, or `CONSTANT |` its
+    /// constant's codes.
     slots: Vec<u32>,
     /// The largest |channel| of the sample, which the constants' codes scale.
     peak: f32,
@@ -120,10 +129,16 @@ fn bricks(resolution: u32) -> impl Iterator<Item = [usize; 3]> {
     (0..per_axis.pow(3)).map(move |b| [b % per_axis, (b / per_axis) % per_axis, b / (per_axis * per_axis)])
 }
 
+/// Regions (of 4^3 bricks) along each axis of a `resolution^3` grid.
+fn regions_per_axis(resolution: u32) -> u32 {
+    resolution.div_ceil(BRICK_EDGE * REGION_EDGE)
+}
+
 impl SparseSample {
     /// The bricks of one light sample's dense grid values (`resolution^3`, x fastest).
     pub fn from_dense(resolution: u32, values: &[[f32; 3]], tolerance: f32) -> Self {
-        Self::with_full_bricks(resolution, values, &Self::varying_bricks(resolution, values, tolerance))
+        let full = Self::varying_bricks(resolution, values, tolerance);
+        Self::with_full_bricks(resolution, values, &full, tolerance)
     }
 
     /// Which bricks vary by more than twice `tolerance` times the sample's peak.
@@ -139,23 +154,59 @@ impl SparseSample {
     }
 
     /// The bricks of `values` that keep all their cells where `full` says so, and the
-    /// middle of their range elsewhere.
-    pub fn with_full_bricks(resolution: u32, values: &[[f32; 3]], full: &[bool]) -> Self {
+    /// middle of their range elsewhere; a region of 4^3 bricks none of which is full
+    /// and whose range is within twice `tolerance` times the peak keeps one constant.
+    pub fn with_full_bricks(resolution: u32, values: &[[f32; 3]], full: &[bool], tolerance: f32) -> Self {
+        let peak = values.iter().flatten().fold(0.0f32, |m, &v| m.max(v.abs()));
         let mut sample = Self {
-            slots: Vec::with_capacity(full.len()),
-            peak: values.iter().flatten().fold(0.0f32, |m, &v| m.max(v.abs())),
+            regions: Vec::new(),
+            slots: Vec::new(),
+            peak,
             full: Vec::new(),
         };
         let mut cells = [[0.0f32; 3]; BRICK_CELLS];
+        let mut brick_slots = Vec::with_capacity(full.len());
+        let mut ranges = Vec::with_capacity(full.len());
         for (brick, &keep) in bricks(resolution).zip(full) {
             let (low, high) = gather(values, resolution as usize, brick, &mut cells);
-            let slot = if keep {
+            brick_slots.push(if keep {
                 sample.full.extend_from_slice(&cells);
                 (sample.full.len() / BRICK_CELLS - 1) as u32
             } else {
-                constant_slot((low + high) * 0.5, sample.peak)
-            };
-            sample.slots.push(slot);
+                constant_slot((low + high) * 0.5, peak)
+            });
+            ranges.push((low, high));
+        }
+        let bricks_axis = resolution.div_ceil(BRICK_EDGE) as usize;
+        let regions_axis = regions_per_axis(resolution) as usize;
+        for region in 0..regions_axis.pow(3) {
+            let origin = [
+                region % regions_axis * 4,
+                region / regions_axis % regions_axis * 4,
+                region / (regions_axis * regions_axis) * 4,
+            ];
+            // The region's 64 bricks (None beyond the grid), x fastest.
+            let members: Vec<Option<usize>> = (0..REGION_BRICKS)
+                .map(|k| {
+                    let b = [origin[0] + (k & 3), origin[1] + ((k >> 2) & 3), origin[2] + (k >> 4)];
+                    (b.iter().all(|&c| c < bricks_axis)).then(|| b[0] + bricks_axis * (b[1] + bricks_axis * b[2]))
+                })
+                .collect();
+            let (mut low, mut high) = (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY));
+            let mut any_full = false;
+            for &b in members.iter().flatten() {
+                any_full |= full[b];
+                low = low.min(ranges[b].0);
+                high = high.max(ranges[b].1);
+            }
+            if !any_full && (high - low).max_element() <= 2.0 * tolerance * peak {
+                sample.regions.push(constant_slot((low + high) * 0.5, peak));
+            } else {
+                sample.regions.push((sample.slots.len() / REGION_BRICKS) as u32);
+                sample
+                    .slots
+                    .extend(members.iter().map(|b| b.map_or(ZERO_SLOT, |b| brick_slots[b])));
+            }
         }
         sample
     }
@@ -170,8 +221,8 @@ impl SparseSample {
             .map(|(a, b)| a || b)
             .collect();
         (
-            Self::with_full_bricks(resolution, values, &full),
-            Self::with_full_bricks(resolution, vectors, &full),
+            Self::with_full_bricks(resolution, values, &full, tolerance),
+            Self::with_full_bricks(resolution, vectors, &full, tolerance),
         )
     }
 }
@@ -270,10 +321,12 @@ impl BrickCells {
 pub(crate) struct SparseBricks {
     resolution: u32,
     cells_per_axis: Divisor,
-    bricks_per_axis: u32,
+    regions_per_axis: u32,
     /// Largest error of a cell, as a fraction of its sample's peak.
     tolerance: f32,
-    /// `samples * bricks` slots, sample-major.
+    /// `samples * regions` entries, sample-major: a constant, or a block of slots.
+    regions: Vec<u32>,
+    /// Blocks of 64 brick slots (x fastest within the region).
     slots: Vec<u32>,
     /// Per sample, the peak its constants' codes scale (finite, >= 0).
     peaks: Vec<f32>,
@@ -282,38 +335,45 @@ pub(crate) struct SparseBricks {
 }
 
 impl SparseBricks {
-    /// Bricks per light sample of a grid of `resolution^3` cells.
-    pub fn bricks_per_sample(resolution: u32) -> usize {
-        (resolution.div_ceil(BRICK_EDGE) as usize).pow(3)
+    /// Regions per light sample of a grid of `resolution^3` cells.
+    pub fn regions_per_sample(resolution: u32) -> usize {
+        (regions_per_axis(resolution) as usize).pow(3)
     }
 
     /// Puts per-sample bricks together, in light-sample order. A default
     /// [`SparseSample`] stands for a sample not baked yet (zero throughout).
     pub fn from_samples(resolution: u32, tolerance: f32, samples: Vec<SparseSample>) -> Self {
-        let bricks = Self::bricks_per_sample(resolution);
+        let regions = Self::regions_per_sample(resolution);
         let mut table = Self {
             resolution,
             cells_per_axis: Divisor::new(resolution),
-            bricks_per_axis: resolution.div_ceil(BRICK_EDGE),
+            regions_per_axis: regions_per_axis(resolution),
             tolerance,
-            slots: Vec::with_capacity(samples.len() * bricks),
+            regions: Vec::with_capacity(samples.len() * regions),
+            slots: Vec::new(),
             peaks: Vec::with_capacity(samples.len()),
             full: BrickCells::F32(Vec::new()),
         };
         let mut full = Vec::new();
+        // Block and brick numbers are per sample: offset them by what came before.
+        let renumber = |entry: u32, base: usize| {
+            if entry & CONSTANT != 0 {
+                entry
+            } else {
+                entry + base as u32
+            }
+        };
         for sample in samples {
-            if sample.slots.len() != bricks {
-                table.slots.extend(std::iter::repeat_n(ZERO_SLOT, bricks));
+            if sample.regions.len() != regions {
+                table.regions.extend(std::iter::repeat_n(ZERO_SLOT, regions));
                 table.peaks.push(0.0);
                 continue;
             }
-            let full_base = (full.len() / BRICK_CELLS) as u32;
-            table.slots.extend(
-                sample
-                    .slots
-                    .iter()
-                    .map(|&slot| if slot & CONSTANT != 0 { slot } else { slot + full_base }),
-            );
+            let (block_base, full_base) = (table.slots.len() / REGION_BRICKS, full.len() / BRICK_CELLS);
+            table
+                .regions
+                .extend(sample.regions.iter().map(|&r| renumber(r, block_base)));
+            table.slots.extend(sample.slots.iter().map(|&s| renumber(s, full_base)));
             table.peaks.push(sample.peak);
             full.extend_from_slice(&sample.full);
         }
@@ -328,10 +388,12 @@ impl SparseBricks {
         self
     }
 
-    /// A table from its stored parts; checks that every slot names a stored brick.
+    /// A table from its stored parts; checks that every entry names a stored block or
+    /// brick.
     pub fn from_parts(
         resolution: u32,
         tolerance: f32,
+        regions: Vec<u32>,
         slots: Vec<u32>,
         peaks: Vec<f32>,
         full: BrickCells,
@@ -342,17 +404,22 @@ impl SparseBricks {
         if !(tolerance.is_finite() && (0.0..=0.5).contains(&tolerance)) {
             return Err(format!("sparse tolerance {tolerance} outside 0 to 0.5"));
         }
-        if !slots.len().is_multiple_of(Self::bricks_per_sample(resolution)) || !full.len().is_multiple_of(BRICK_CELLS) {
+        if !slots.len().is_multiple_of(REGION_BRICKS) || !full.len().is_multiple_of(BRICK_CELLS) {
             return Err("the sparse slots or full bricks are cut short".into());
         }
-        if peaks.len() * Self::bricks_per_sample(resolution) != slots.len() {
-            return Err(format!("{} sparse peaks for {} slots", peaks.len(), slots.len()));
+        if peaks.len() * Self::regions_per_sample(resolution) != regions.len() {
+            return Err(format!("{} sparse peaks for {} regions", peaks.len(), regions.len()));
         }
-        let full_bricks = full.len() / BRICK_CELLS;
-        if let Some(bad) = slots
-            .iter()
-            .find(|&&slot| slot & CONSTANT == 0 && slot as usize >= full_bricks)
-        {
+        let dangling = |entries: &[u32], stored: usize| {
+            entries
+                .iter()
+                .copied()
+                .find(|&e| e & CONSTANT == 0 && e as usize >= stored)
+        };
+        if let Some(bad) = dangling(&regions, slots.len() / REGION_BRICKS) {
+            return Err(format!("sparse region {bad:#x} names no stored block"));
+        }
+        if let Some(bad) = dangling(&slots, full.len() / BRICK_CELLS) {
             return Err(format!("sparse slot {bad:#x} names no stored brick"));
         }
         let finite = match &full {
@@ -367,17 +434,18 @@ impl SparseBricks {
         Ok(Self {
             resolution,
             cells_per_axis: Divisor::new(resolution),
-            bricks_per_axis: resolution.div_ceil(BRICK_EDGE),
+            regions_per_axis: regions_per_axis(resolution),
             tolerance,
+            regions,
             slots,
             peaks,
             full,
         })
     }
 
-    /// The stored parts: tolerance, slots, per-sample peaks, full bricks.
-    pub fn parts(&self) -> (f32, &[u32], &[f32], &BrickCells) {
-        (self.tolerance, &self.slots, &self.peaks, &self.full)
+    /// The stored parts: tolerance, regions, slots, per-sample peaks, full bricks.
+    pub fn parts(&self) -> (f32, &[u32], &[u32], &[f32], &BrickCells) {
+        (self.tolerance, &self.regions, &self.slots, &self.peaks, &self.full)
     }
 
     /// Whether the full bricks hold 8-bit codes.
@@ -400,9 +468,14 @@ impl SparseBricks {
     fn read(&self, sample: usize, cell: u32) -> Vec3 {
         let (rest, x) = self.cells_per_axis.divide(cell);
         let (z, y) = self.cells_per_axis.divide(rest);
-        let b = self.bricks_per_axis;
-        let brick = (x >> 2) + b * ((y >> 2) + b * (z >> 2));
-        let slot = self.slots[sample * (b * b * b) as usize + brick as usize];
+        let r = self.regions_per_axis;
+        let region = (x >> 4) + r * ((y >> 4) + r * (z >> 4));
+        let entry = self.regions[sample * (r * r * r) as usize + region as usize];
+        if entry & CONSTANT != 0 {
+            return constant_value(entry, self.peaks[sample]);
+        }
+        let brick = ((x >> 2) & 3) | (((y >> 2) & 3) << 2) | (((z >> 2) & 3) << 4);
+        let slot = self.slots[entry as usize * REGION_BRICKS + brick as usize];
         if slot & CONSTANT != 0 {
             constant_value(slot, self.peaks[sample])
         } else {
@@ -418,11 +491,11 @@ impl SparseBricks {
 
 impl CellStorage for SparseBricks {
     fn cell_count(&self) -> usize {
-        self.slots.len() / Self::bricks_per_sample(self.resolution) * self.cells_per_sample()
+        self.regions.len() / Self::regions_per_sample(self.resolution) * self.cells_per_sample()
     }
 
     fn memory_bytes(&self) -> usize {
-        self.slots.len() * 4 + self.peaks.len() * 4 + self.full.memory_bytes()
+        (self.regions.len() + self.slots.len() + self.peaks.len()) * 4 + self.full.memory_bytes()
     }
 
     fn value(&self, index: usize) -> [f32; 3] {
@@ -485,8 +558,15 @@ mod tests {
                 assert_eq!(table.value(i), [0.0; 3], "the unbaked sample reads zero");
             }
             let parts = table.parts();
-            let rebuilt = SparseBricks::from_parts(n, parts.0, parts.1.to_vec(), parts.2.to_vec(), parts.3.clone())
-                .expect("its own parts are valid");
+            let rebuilt = SparseBricks::from_parts(
+                n,
+                parts.0,
+                parts.1.to_vec(),
+                parts.2.to_vec(),
+                parts.3.to_vec(),
+                parts.4.clone(),
+            )
+            .expect("its own parts are valid");
             assert_eq!(rebuilt, table);
             // 8-bit cells: within the tolerance plus the rounding against the brick's peak
             // (at most the sample's), signed codes as close for values of either sign.
@@ -506,8 +586,15 @@ mod tests {
                 }
                 assert!(coded.memory_bytes() <= table.memory_bytes());
                 let parts = coded.parts();
-                let rebuilt = SparseBricks::from_parts(n, parts.0, parts.1.to_vec(), parts.2.to_vec(), parts.3.clone())
-                    .expect("its own parts are valid");
+                let rebuilt = SparseBricks::from_parts(
+                    n,
+                    parts.0,
+                    parts.1.to_vec(),
+                    parts.2.to_vec(),
+                    parts.3.to_vec(),
+                    parts.4.clone(),
+                )
+                .expect("its own parts are valid");
                 assert_eq!(rebuilt, coded);
             }
             // The unbaked sample costs its slots only; a coarser tolerance costs less.
@@ -538,6 +625,22 @@ mod tests {
     }
 
     #[test]
+    fn uniform_regions_cost_one_entry() {
+        // A 64^3 grid, dark but for one bright cell: one region holds a block of 64
+        // slots and one full brick, the other 63 regions one entry each.
+        let n = 64u32;
+        let mut values = vec![[1e-4f32; 3]; (n as usize).pow(3)];
+        values[5 + 64 * (40 + 64 * 20)] = [1.0, 2.0, 3.0];
+        let table = SparseBricks::from_samples(n, 0.001, vec![SparseSample::from_dense(n, &values, 0.001)]);
+        let (_, regions, slots, peaks, full) = table.parts();
+        assert_eq!((regions.len(), slots.len(), peaks.len(), full.len()), (64, 64, 1, 64));
+        assert_eq!(table.memory_bytes(), (64 + 64 + 1) * 4 + 64 * 12);
+        assert_eq!(table.value(5 + 64 * (40 + 64 * 20)), [1.0, 2.0, 3.0]);
+        let dark = Vec3::from(table.value(0));
+        assert!((dark - Vec3::splat(1e-4)).abs().max_element() <= 0.001 * 3.0 + 3.0 * (1e-4f32 / 3.0).sqrt() / 511.0);
+    }
+
+    #[test]
     fn constants_in_slots_round_trip_within_their_rounding() {
         let peak = 6.0;
         for value in [[0.0, 0.0, 0.0], [6.0, -6.0, 0.001], [1e-4, 0.3, -2.5]] {
@@ -552,24 +655,40 @@ mod tests {
     }
 
     #[test]
-    fn parts_that_name_missing_bricks_are_refused() {
-        let bricks = SparseBricks::bricks_per_sample(8);
-        let parts = |slots: Vec<u32>, peaks: Vec<f32>, tolerance: f32| {
-            SparseBricks::from_parts(8, tolerance, slots, peaks, BrickCells::F32(Vec::new()))
+    fn parts_that_name_missing_blocks_or_bricks_are_refused() {
+        let regions = SparseBricks::regions_per_sample(40);
+        let parts = |regions: Vec<u32>, slots: Vec<u32>, peaks: Vec<f32>, tolerance: f32| {
+            SparseBricks::from_parts(40, tolerance, regions, slots, peaks, BrickCells::F32(Vec::new()))
         };
-        assert!(parts(vec![ZERO_SLOT; bricks], vec![1.0], 0.01).is_ok());
-        assert!(parts(vec![0; bricks], vec![1.0], 0.01).is_err(), "no full brick 0");
+        let block = vec![ZERO_SLOT; REGION_BRICKS];
+        assert!(parts(vec![ZERO_SLOT; regions], Vec::new(), vec![1.0], 0.01).is_ok());
+        assert!(parts(vec![0; regions], block.clone(), vec![1.0], 0.01).is_ok());
         assert!(
-            parts(vec![ZERO_SLOT; bricks - 1], vec![1.0], 0.01).is_err(),
+            parts(vec![1; regions], block.clone(), vec![1.0], 0.01).is_err(),
+            "no block 1"
+        );
+        assert!(
+            parts(vec![0; regions], vec![0; REGION_BRICKS], vec![1.0], 0.01).is_err(),
+            "no full brick 0"
+        );
+        assert!(
+            parts(vec![0; regions], vec![ZERO_SLOT; 10], vec![1.0], 0.01).is_err(),
+            "a block cut short"
+        );
+        assert!(
+            parts(vec![ZERO_SLOT; regions - 1], Vec::new(), vec![1.0], 0.01).is_err(),
             "cut short"
         );
         assert!(
-            parts(vec![ZERO_SLOT; bricks], vec![1.0, 1.0], 0.01).is_err(),
+            parts(vec![ZERO_SLOT; regions], Vec::new(), vec![1.0, 1.0], 0.01).is_err(),
             "a peak too many"
         );
-        assert!(parts(vec![ZERO_SLOT; bricks], vec![1.0], 2.0).is_err(), "tolerance");
         assert!(
-            parts(vec![ZERO_SLOT; bricks], vec![f32::NAN], 0.01).is_err(),
+            parts(vec![ZERO_SLOT; regions], Vec::new(), vec![1.0], 2.0).is_err(),
+            "tolerance"
+        );
+        assert!(
+            parts(vec![ZERO_SLOT; regions], Vec::new(), vec![f32::NAN], 0.01).is_err(),
             "NaN peak"
         );
         let coded = BrickCells::Codes {
@@ -577,6 +696,6 @@ mod tests {
             codes: vec![[0; 3]; 10],
             signed: false,
         };
-        assert!(SparseBricks::from_parts(8, 0.01, vec![ZERO_SLOT; bricks], vec![1.0], coded).is_err());
+        assert!(SparseBricks::from_parts(40, 0.01, vec![ZERO_SLOT; regions], Vec::new(), vec![1.0], coded).is_err());
     }
 }

@@ -18,9 +18,9 @@
 //! ```
 //!
 //! Sparse bricks (multi-resolution, grid only; encoding 3, or 4 with 8-bit cells)
-//! replace the data with: tolerance f32, full brick count u32, `samples * bricks` u32
-//! slots, one f32 peak per sample (which the constants in the slots scale), then the
-//! full bricks: 64 * 3
+//! replace the data with: tolerance f32, block count u32, full brick count u32,
+//! `samples * regions` u32 region entries, `blocks * 64` u32 brick slots, one f32 peak
+//! per sample (which the constants in the entries scale), then the full bricks: 64 * 3
 //! f32 each, or (encoding 4) one f32 peak per brick followed by 64 * 3 codes per brick;
 //! see `sparse_bricks.rs`.
 //! Directional volumes follow it with a second such section for the vectors.
@@ -444,11 +444,12 @@ impl CausticVolume {
 
     /// Appends the sparse-brick data section.
     fn push_bricks(out: &mut Vec<u8>, bricks: &SparseBricks) {
-        let (tolerance, slots, peaks, full) = bricks.parts();
+        let (tolerance, regions, slots, peaks, full) = bricks.parts();
         out.extend_from_slice(&tolerance.to_le_bytes());
+        out.extend_from_slice(&((slots.len() / 64) as u32).to_le_bytes());
         out.extend_from_slice(&(bricks.full_brick_count() as u32).to_le_bytes());
-        for slot in slots {
-            out.extend_from_slice(&slot.to_le_bytes());
+        for entry in regions.iter().chain(slots) {
+            out.extend_from_slice(&entry.to_le_bytes());
         }
         for peak in peaks {
             out.extend_from_slice(&peak.to_le_bytes());
@@ -479,23 +480,29 @@ impl CausticVolume {
             return Err(VolumeError::Malformed(format!("bad grid {resolution} cells")));
         }
         let tolerance = f32::from_le_bytes(reader.take(4)?.try_into().unwrap_or_default());
+        let blocks = u64::from(reader.u32()?);
         let full = u64::from(reader.u32()?);
-        let slots = samples.saturating_mul(SparseBricks::bricks_per_sample(resolution) as u64);
-        let expected = slots
+        let regions = samples.saturating_mul(SparseBricks::regions_per_sample(resolution) as u64);
+        let slots = blocks.saturating_mul(64);
+        let expected = regions
+            .saturating_add(slots)
             .saturating_mul(4)
             .saturating_add(samples.saturating_mul(4))
             .saturating_add(full.saturating_mul(if codes.is_some() { 4 + 64 * 3 } else { 64 * 12 }));
         let left = (reader.bytes.len() - reader.at) as u64;
         if expected > MAX_DATA_BYTES || expected > left {
             return Err(VolumeError::Malformed(format!(
-                "{slots} slots and {full} bricks do not match the {left} data bytes"
+                "{regions} regions, {slots} slots and {full} bricks do not match the {left} data bytes"
             )));
         }
-        let slots = reader
-            .take(slots as usize * 4)?
-            .chunks_exact(4)
-            .map(|c| u32::from_le_bytes([c[0], c[1], c[2], c[3]]))
-            .collect();
+        let mut words = |count: u64| -> Result<Vec<u32>, VolumeError> {
+            Ok(reader
+                .take(count as usize * 4)?
+                .chunks_exact(4)
+                .map(|c| u32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+                .collect())
+        };
+        let (regions, slots) = (words(regions)?, words(slots)?);
         let peaks = reader
             .take(samples as usize * 4)?
             .chunks_exact(4)
@@ -517,7 +524,7 @@ impl CausticVolume {
                 signed,
             },
         };
-        SparseBricks::from_parts(resolution, tolerance, slots, peaks, full).map_err(VolumeError::Malformed)
+        SparseBricks::from_parts(resolution, tolerance, regions, slots, peaks, full).map_err(VolumeError::Malformed)
     }
 
     /// Encodes the volume in the file format (multi-resolution volumes keep their
@@ -781,15 +788,15 @@ mod tests {
         let CellTable::Bricks(table) = &bricks.values else {
             unreachable!("converted to bricks")
         };
-        let (_, slots, peaks, full) = table.parts();
-        let data = 8 + slots.len() * 4 + peaks.len() * 4 + full.len() * 12;
+        let (_, regions, slots, peaks, full) = table.parts();
+        let data = 12 + (regions.len() + slots.len() + peaks.len()) * 4 + full.len() * 12;
         let mut forged = bytes[..bytes.len() - 32].to_vec();
-        let first_slot = forged.len() - data + 8;
-        forged[first_slot..first_slot + 4].copy_from_slice(&7u32.to_le_bytes());
+        let first_region = forged.len() - data + 12;
+        forged[first_region..first_region + 4].copy_from_slice(&7u32.to_le_bytes());
         let checksum = blake3::hash(&forged);
         forged.extend_from_slice(checksum.as_bytes());
-        let error = CausticVolume::decode(&forged).expect_err("a dangling slot");
-        assert!(error.to_string().contains("names no stored brick"), "{error}");
+        let error = CausticVolume::decode(&forged).expect_err("a dangling region");
+        assert!(error.to_string().contains("names no stored block"), "{error}");
         // Bricks are blocks of grid cells: shells have none.
         let shells = VolumeHeader {
             layout: LayoutDescription::Shells {
