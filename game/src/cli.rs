@@ -172,9 +172,10 @@ pub struct QualityArgs {
     /// Skip full tables whose volume (all light samples, in memory) is larger.
     #[arg(long, default_value_t = 600)]
     pub max_megabytes: u32,
-    /// Measure only the representations whose name contains one of these (comma
-    /// separated, e.g. `grid 64,bricks 128^3`); all when absent.
-    #[arg(long, value_delimiter = ',')]
+    /// Measure only the representations whose name contains one of these (separated
+    /// by `;`, as the names hold commas: `"grid 64;bricks 128^3 8-bit, tolerance"`); all
+    /// when absent.
+    #[arg(long, value_delimiter = ';')]
     pub only: Vec<String>,
     /// View, light and reference.
     #[command(flatten)]

@@ -90,6 +90,7 @@ pub fn bench_lookup(args: &BenchArgs) -> Result<()> {
             configs.push(BakeSettings {
                 multiresolution: Some(MultiresolutionSettings {
                     tolerance: BRICK_TOLERANCE,
+                    max_kilobytes_per_sample: None,
                 }),
                 ..grid.clone()
             });

@@ -76,8 +76,29 @@ fn configs() -> Vec<Config> {
         ),
         layout: LayoutSettings::Grid { resolution },
         quantity,
-        multiresolution: Some(MultiresolutionSettings { tolerance }),
+        multiresolution: Some(MultiresolutionSettings {
+            tolerance,
+            max_kilobytes_per_sample: None,
+        }),
         eight_bit,
+    };
+    // 8-bit bricks as fine as a memory budget allows (tolerance from 0.0001 up).
+    let budgeted = |resolution: u32, kilobytes: f32, quantity: DepositQuantity| Config {
+        name: format!(
+            "bricks {resolution}^3 8-bit, {kilobytes} kB budget{}",
+            if quantity == DepositQuantity::Directional {
+                ", directional"
+            } else {
+                ""
+            }
+        ),
+        layout: LayoutSettings::Grid { resolution },
+        quantity,
+        multiresolution: Some(MultiresolutionSettings {
+            tolerance: 0.0001,
+            max_kilobytes_per_sample: Some(kilobytes),
+        }),
+        eight_bit: true,
     };
     let paper = DepositQuantity::FacingCentre;
     let directional = DepositQuantity::Directional;
@@ -85,27 +106,31 @@ fn configs() -> Vec<Config> {
         grid(32, paper),
         grid(64, paper),
         grid(128, paper),
+        bricks(64, false, 0.0003, paper),
         bricks(64, false, 0.001, paper),
         bricks(64, false, 0.003, paper),
-        bricks(64, false, 0.01, paper),
+        bricks(128, false, 0.0003, paper),
         bricks(128, false, 0.001, paper),
-        bricks(128, false, 0.003, paper),
-        bricks(128, false, 0.01, paper),
-        bricks(128, true, 0.001, paper),
-        bricks(256, false, 0.001, paper),
-        bricks(256, true, 0.001, paper),
+        bricks(128, true, 0.0001, paper),
+        bricks(128, true, 0.0003, paper),
+        bricks(256, false, 0.0003, paper),
+        bricks(256, true, 0.0001, paper),
         bricks(256, true, 0.0003, paper),
+        bricks(256, true, 0.001, paper),
+        budgeted(256, 1500.0, paper),
         shells(16, 2, paper),
         shells(32, 3, paper),
         shells(48, 4, paper),
         grid(64, directional),
         shells(32, 3, directional),
         shells(48, 4, directional),
-        bricks(128, false, 0.001, directional),
-        bricks(128, true, 0.001, directional),
-        bricks(256, false, 0.001, directional),
-        bricks(256, true, 0.001, directional),
+        bricks(128, false, 0.0003, directional),
+        bricks(128, true, 0.0003, directional),
+        bricks(256, false, 0.0003, directional),
+        bricks(256, true, 0.0001, directional),
         bricks(256, true, 0.0003, directional),
+        bricks(256, true, 0.001, directional),
+        budgeted(256, 1500.0, directional),
     ]
 }
 

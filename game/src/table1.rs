@@ -1,6 +1,7 @@
 //! `game bench table1`: the paper's Table 1 on this machine. Each paper scene renders
-//! at 360x360 (by default) without caustics, with a 64^3 grid and with the shells of
-//! its sidecar, through the real schedule; frames per second are medians, and the
+//! at 360x360 (by default) without caustics, with a 64^3 grid, with that grid as 8-bit
+//! multi-resolution bricks (tolerance [`BRICK_TOLERANCE`] of each sample's peak) and with
+//! the shells of its sidecar, through the real schedule; frames per second are medians, and the
 //! bake's seconds per light sample are given when the volumes baked in this run.
 //! Prints Markdown, and writes it to `--markdown` when given.
 
@@ -8,7 +9,10 @@ use std::fmt::Write as _;
 use std::path::Path;
 
 use anyhow::{Context, Result};
-use engine::caustics::{BakeSettings, BakedEmitter, CacheOutcome, LightInterpolation, OutsidePolicy, attach_emitters};
+use engine::caustics::{
+    BakeSettings, BakedEmitter, CacheOutcome, LightInterpolation, MultiresolutionSettings, OutsidePolicy,
+    ValueEncoding, attach_emitters,
+};
 use engine::prelude::*;
 
 use crate::cli::Table1Args;
@@ -24,6 +28,9 @@ const PAPER: [(&str, f32, f32, f32, f32); 6] = [
     ("building", 1.94, 2.01, 2.29, 4.5),
     ("bunny", 2.16, 2.30, 2.55, 25.0),
 ];
+
+/// The multi-resolution column's tolerance, a fraction of each light sample's peak.
+const BRICK_TOLERANCE: f32 = 0.001;
 
 /// Median frames per second of the scene with `emitters` attached (none: no caustics).
 fn frames_per_second(description: &SceneDescription, emitters: Option<&[BakedEmitter]>, args: &Table1Args) -> f64 {
@@ -67,10 +74,11 @@ pub fn table1(args: &Table1Args) -> Result<()> {
     writeln!(out)?;
     writeln!(
         out,
-        "| scene | triangles | light samples | no caustics fps | grid 64^3 fps | shells fps | grid overhead | \
-         shells overhead | paper grid / shells / none fps | bake s per sample: grid, shells (paper, 1 CPU) |"
+        "| scene | triangles | light samples | no caustics fps | grid 64^3 fps | bricks fps | shells fps | \
+         grid overhead | bricks overhead | shells overhead | bricks kB per sample (grid: 3146) | \
+         paper grid / shells / none fps | bake s per sample: grid, shells (paper, 1 CPU) |"
     )?;
-    writeln!(out, "|---|---|---|---|---|---|---|---|---|---|")?;
+    writeln!(out, "|---|---|---|---|---|---|---|---|---|---|---|---|---|")?;
     for (stem, paper_grid, paper_shells, paper_none, paper_bake) in PAPER {
         let path = args.assets.join(format!("{stem}.glb"));
         let description =
@@ -79,18 +87,32 @@ pub fn table1(args: &Table1Args) -> Result<()> {
         let bake = |settings: &BakeSettings| {
             crate::bake::bake_with_progress(&description, Path::new(&path), settings, args.rebake)
         };
-        let (grid_volumes, shell_volumes) = (bake(&grid)?, bake(&shells)?);
+        let bricks = BakeSettings {
+            multiresolution: Some(MultiresolutionSettings {
+                tolerance: BRICK_TOLERANCE,
+                max_kilobytes_per_sample: None,
+            }),
+            encoding: ValueEncoding::U8,
+            ..grid.clone()
+        };
+        let (grid_volumes, brick_volumes, shell_volumes) = (bake(&grid)?, bake(&bricks)?, bake(&shells)?);
         let none = frames_per_second(&description, None, args);
         let with_grid = frames_per_second(&description, Some(&grid_volumes), args);
+        let with_bricks = frames_per_second(&description, Some(&brick_volumes), args);
+        let brick_kb = brick_volumes
+            .iter()
+            .map(|e| e.volume.memory_bytes() as f64 / e.volume.sample_count().max(1) as f64 / 1e3)
+            .fold(0.0, f64::max);
         let with_shells = frames_per_second(&description, Some(&shell_volumes), args);
         let samples: usize = shell_volumes.iter().map(|e| e.volume.sample_count()).max().unwrap_or(0);
         let bake_time = |e: &[BakedEmitter]| seconds_per_sample(e).map_or("cached".to_owned(), |s| format!("{s:.2}"));
         writeln!(
             out,
-            "| {stem} | {} | {samples} | {none:.1} | {with_grid:.1} | {with_shells:.1} | {:+.0}% | {:+.0}% | \
-             {paper_grid} / {paper_shells} / {paper_none} | {}, {} ({paper_bake}) |",
+            "| {stem} | {} | {samples} | {none:.1} | {with_grid:.1} | {with_bricks:.1} | {with_shells:.1} | \
+             {:+.0}% | {:+.0}% | {:+.0}% | {brick_kb:.0} | {paper_grid} / {paper_shells} / {paper_none} | {}, {} ({paper_bake}) |",
             description.instanced_triangle_count(),
             100.0 * (none / with_grid - 1.0),
+            100.0 * (none / with_bricks - 1.0),
             100.0 * (none / with_shells - 1.0),
             bake_time(&grid_volumes),
             bake_time(&shell_volumes),

@@ -509,7 +509,10 @@ fn multiresolution_bricks_keep_the_caustic_within_their_tolerance() {
     let sparse = bake_caustic_volume(
         &ball,
         GLASS,
-        &settings(Some(MultiresolutionSettings { tolerance })),
+        &settings(Some(MultiresolutionSettings {
+            tolerance,
+            max_kilobytes_per_sample: None,
+        })),
         &|_| {},
     )
     .expect("bake");
@@ -520,4 +523,39 @@ fn multiresolution_bricks_keep_the_caustic_within_their_tolerance() {
             .expect("grid")
             .encode(ValueEncoding::F32)
     );
+    // A memory budget: the bake raises the tolerance until each sample fits.
+    let eight_bit = |multiresolution| BakeSettings {
+        encoding: ValueEncoding::U8,
+        ..settings(Some(multiresolution))
+    };
+    let unbudgeted = bake_caustic_volume(
+        &ball,
+        GLASS,
+        &eight_bit(MultiresolutionSettings {
+            tolerance: 0.0001,
+            max_kilobytes_per_sample: None,
+        }),
+        &|_| {},
+    )
+    .expect("bake");
+    let budget = unbudgeted.memory_bytes() as f32 / 2.0 / 1e3;
+    let budgeted = bake_caustic_volume(
+        &ball,
+        GLASS,
+        &eight_bit(MultiresolutionSettings {
+            tolerance: 0.0001,
+            max_kilobytes_per_sample: Some(budget),
+        }),
+        &|_| {},
+    )
+    .expect("bake");
+    let kept = budgeted.multiresolution_tolerance().expect("bricks");
+    println!(
+        "budget {budget:.1} kB: {:.1} kB at tolerance {kept:.5} (unbudgeted {:.1} kB at 0.0001)",
+        budgeted.memory_bytes() as f32 / 1e3,
+        unbudgeted.memory_bytes() as f32 / 1e3
+    );
+    assert!(budgeted.memory_bytes() as f32 <= budget * 1e3, "over the budget");
+    assert!(kept > 0.0001 && kept < 0.5, "tolerance {kept}");
+    assert_eq!(unbudgeted.multiresolution_tolerance(), Some(0.0001));
 }

@@ -483,18 +483,16 @@ pub fn bake_caustic_volume_watched(
     // Multi-resolution bakes turn each sample into bricks as it finishes and keep no
     // full table.
     let bricked = match (&layout, settings.multiresolution) {
-        (VolumeLayout::Grid(grid), Some(multiresolution)) => Some((grid.resolution, multiresolution.tolerance)),
+        (VolumeLayout::Grid(grid), Some(multiresolution)) => Some((grid.resolution, multiresolution)),
         _ => None,
     };
+    let eight_bit = settings.encoding == ValueEncoding::U8;
+    // The largest tolerance a sample needed to fit the budget: the volume's guarantee.
+    let mut kept_tolerance = bricked.map_or(0.0, |(_, m)| m.tolerance);
     // 8-bit bricks hold codes against each brick's peak (signed for the vectors).
-    let assemble = |samples: Vec<SparseSample>, signed: bool| {
-        let (resolution, tolerance) = bricked.unwrap_or_default();
-        let bricks = SparseBricks::from_samples(resolution, tolerance, samples);
-        if settings.encoding == ValueEncoding::U8 {
-            bricks.with_codes(signed)
-        } else {
-            bricks
-        }
+    let assemble = |samples: Vec<SparseSample>, signed: bool, tolerance: f32| {
+        let bricks = SparseBricks::from_samples(bricked.map_or(2, |(r, _)| r), tolerance, samples);
+        if eight_bit { bricks.with_codes(signed) } else { bricks }
     };
     let directional = settings.quantity == DepositQuantity::Directional;
     let sparse_count = if bricked.is_some() { lights.len() } else { 0 };
@@ -511,13 +509,23 @@ pub fn bake_caustic_volume_watched(
         let (sample, sample_vectors) =
             baker.bake_light_sample(&layout, &outward, index as u32, lights[index], photons_per_axis);
         match bricked {
-            Some((resolution, tolerance)) => {
-                if directional {
-                    (sparse[index], sparse_vectors[index]) =
-                        SparseSample::pair_from_dense(resolution, &sample, &sample_vectors, tolerance);
-                } else {
-                    sparse[index] = SparseSample::from_dense(resolution, &sample, tolerance);
+            Some((resolution, multiresolution)) => {
+                let budget = multiresolution
+                    .max_kilobytes_per_sample
+                    .map(|kb| (f64::from(kb) * 1e3) as usize);
+                let (values, vectors, tolerance) = SparseSample::within_budget(
+                    resolution,
+                    &sample,
+                    directional.then_some(&sample_vectors[..]),
+                    multiresolution.tolerance,
+                    budget,
+                    eight_bit,
+                );
+                sparse[index] = values;
+                if let Some(vectors) = vectors {
+                    sparse_vectors[index] = vectors;
                 }
+                kept_tolerance = kept_tolerance.max(tolerance);
             }
             None => {
                 values[index * cells..(index + 1) * cells].copy_from_slice(&sample);
@@ -539,8 +547,8 @@ pub fn bake_caustic_volume_watched(
             let snapshot = match bricked {
                 Some(_) => CausticVolume::from_sparse(
                     header.clone(),
-                    assemble(sparse.clone(), false),
-                    directional.then(|| assemble(sparse_vectors.clone(), true)),
+                    assemble(sparse.clone(), false, kept_tolerance),
+                    directional.then(|| assemble(sparse_vectors.clone(), true, kept_tolerance)),
                 )?,
                 None => CausticVolume::with_vectors(header.clone(), values.clone(), vectors.clone())?,
             };
@@ -550,8 +558,8 @@ pub fn bake_caustic_volume_watched(
     Ok(match bricked {
         Some(_) => CausticVolume::from_sparse(
             header,
-            assemble(sparse, false),
-            directional.then(|| assemble(sparse_vectors, true)),
+            assemble(sparse, false, kept_tolerance),
+            directional.then(|| assemble(sparse_vectors, true, kept_tolerance)),
         )?,
         None => CausticVolume::with_vectors(header, values, vectors)?,
     })

@@ -72,6 +72,11 @@ pub struct MultiresolutionSettings {
     /// Largest error of any cell, as a fraction of its light sample's brightest cell,
     /// 0 to 0.5 (0 keeps every brick that is not exactly constant).
     pub tolerance: f32,
+    /// A memory budget per light sample (kB, in memory): a sample whose bricks do not
+    /// fit at `tolerance` gets the smallest larger tolerance that fits (up to 0.5),
+    /// so the bricks refine wherever the caustic varies most within the budget.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_kilobytes_per_sample: Option<f32>,
 }
 
 /// Everything that determines a baked volume (and so its cache key).
@@ -182,6 +187,14 @@ impl BakeSettings {
                 "multiresolution.tolerance",
                 multiresolution.tolerance,
                 "0 to 0.5 (a fraction of the light sample's peak)",
+            )?;
+            check(
+                multiresolution
+                    .max_kilobytes_per_sample
+                    .is_none_or(|kb| kb.is_finite() && kb > 0.0),
+                "multiresolution.max_kilobytes_per_sample",
+                format!("{:?}", multiresolution.max_kilobytes_per_sample),
+                "above 0",
             )?;
             check(
                 matches!(self.layout, LayoutSettings::Grid { .. }),
@@ -344,17 +357,26 @@ mod tests {
                 .expect("valid toml");
         assert_eq!(
             bricked.multiresolution,
-            Some(MultiresolutionSettings { tolerance: 0.002 })
+            Some(MultiresolutionSettings {
+                tolerance: 0.002,
+                max_kilobytes_per_sample: None
+            })
         );
         bricked.validate().expect("in range");
         let shells = BakeSettings {
-            multiresolution: Some(MultiresolutionSettings { tolerance: 0.002 }),
+            multiresolution: Some(MultiresolutionSettings {
+                tolerance: 0.002,
+                max_kilobytes_per_sample: None,
+            }),
             ..BakeSettings::default()
         };
         let message = shells.validate().expect_err("bricks need a grid").to_string();
         assert!(message.contains("grid"), "{message}");
         let loose = BakeSettings {
-            multiresolution: Some(MultiresolutionSettings { tolerance: 0.9 }),
+            multiresolution: Some(MultiresolutionSettings {
+                tolerance: 0.9,
+                max_kilobytes_per_sample: None,
+            }),
             ..bricked.clone()
         };
         assert!(loose.validate().is_err());

@@ -31,6 +31,8 @@ use super::layout::CellWeights;
 pub(crate) const BRICK_EDGE: u32 = 4;
 /// Cells in a brick.
 pub(crate) const BRICK_CELLS: usize = 64;
+/// The largest tolerance (a fraction of the peak) a bake may grow to for its budget.
+pub(crate) const MAX_TOLERANCE: f32 = 0.5;
 /// Bricks along a region's edge (a region is 16^3 cells), and bricks in a region.
 const REGION_EDGE: u32 = 4;
 const REGION_BRICKS: usize = 64;
@@ -209,6 +211,66 @@ impl SparseSample {
             }
         }
         sample
+    }
+
+    /// Bytes the sample's bricks take in memory (`eight_bit`: full bricks as codes).
+    pub fn memory_bytes(&self, eight_bit: bool) -> usize {
+        let per_brick = if eight_bit {
+            4 + BRICK_CELLS * 3
+        } else {
+            BRICK_CELLS * 12
+        };
+        (self.regions.len() + self.slots.len() + 1) * 4 + self.full.len() / BRICK_CELLS * per_brick
+    }
+
+    /// Bricks of one sample's values (and, for directional storage, vectors) at
+    /// `tolerance`, or, when that does not fit `budget` bytes, at the smallest larger
+    /// tolerance that does (found by bisection to within 10%; at most 0.5). Returns the
+    /// bricks and the tolerance they keep.
+    pub fn within_budget(
+        resolution: u32,
+        values: &[[f32; 3]],
+        vectors: Option<&[[f32; 3]]>,
+        tolerance: f32,
+        budget: Option<usize>,
+        eight_bit: bool,
+    ) -> (Self, Option<Self>, f32) {
+        let build = |tolerance: f32| match vectors {
+            Some(vectors) => {
+                let (values, vectors) = Self::pair_from_dense(resolution, values, vectors, tolerance);
+                (values, Some(vectors))
+            }
+            None => (Self::from_dense(resolution, values, tolerance), None),
+        };
+        let fits = |bricks: &(Self, Option<Self>)| {
+            let bytes = bricks.0.memory_bytes(eight_bit) + bricks.1.as_ref().map_or(0, |v| v.memory_bytes(eight_bit));
+            budget.is_none_or(|budget| bytes <= budget)
+        };
+        let first = build(tolerance);
+        if fits(&first) {
+            return (first.0, first.1, tolerance);
+        }
+        // Grow fourfold until it fits, then bisect (geometrically) between the last
+        // tolerance that did not fit and the first that did.
+        let (mut low, mut high) = (tolerance.max(1e-6), tolerance.max(1e-6));
+        let mut fitting = loop {
+            high = (high * 4.0).min(MAX_TOLERANCE);
+            let bricks = build(high);
+            if fits(&bricks) || high >= MAX_TOLERANCE {
+                break bricks;
+            }
+            low = high;
+        };
+        while high > low * 1.1 {
+            let middle = (low * high).sqrt();
+            let bricks = build(middle);
+            if fits(&bricks) {
+                (high, fitting) = (middle, bricks);
+            } else {
+                low = middle;
+            }
+        }
+        (fitting.0, fitting.1, high)
     }
 
     /// Bricks of one sample's values and vectors (directional storage) that keep their

@@ -442,6 +442,15 @@ impl CausticVolume {
         matches!(self.values, CellTable::Bricks(_))
     }
 
+    /// The tolerance multi-resolution bricks keep (a fraction of each light sample's
+    /// peak; a budgeted bake's largest), or `None` for a full table.
+    pub fn multiresolution_tolerance(&self) -> Option<f32> {
+        match &self.values {
+            CellTable::Bricks(bricks) => Some(bricks.parts().0),
+            _ => None,
+        }
+    }
+
     /// Appends the sparse-brick data section.
     fn push_bricks(out: &mut Vec<u8>, bricks: &SparseBricks) {
         let (tolerance, regions, slots, peaks, full) = bricks.parts();
