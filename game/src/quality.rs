@@ -298,41 +298,71 @@ pub fn quality(args: &QualityArgs) -> Result<()> {
     Ok(())
 }
 
-/// Draws error against kB per light sample (log axis) into a PNG, one colour per family.
+/// Whether no other row of `family` has both less memory and less error.
+fn on_front(row: &Row, family: &[&Row]) -> bool {
+    !family.iter().any(|other| {
+        other.bytes_per_sample <= row.bytes_per_sample
+            && other.error <= row.error
+            && (other.bytes_per_sample < row.bytes_per_sample || other.error < row.error)
+    })
+}
+
+/// A row's name without its family's words, for a label beside its point.
+fn short_name(row: &Row) -> String {
+    row.name
+        .replace("bricks ", "")
+        .replace(", directional", "")
+        .replace(" directional", "")
+        .replace("tolerance ", "tol ")
+}
+
+/// Draws error against kB per light sample (log axis) into a PNG: the paper's
+/// centre-facing quantity and the directional storage side by side, one colour per
+/// layout; only the points no other of their layout beats on both axes are labelled.
 fn plot(rows: &[Row], path: &std::path::Path) -> Result<()> {
-    let families = [
-        ("grid", PALETTE[0]),
-        ("shells", PALETTE[2]),
-        ("bricks", PALETTE[3]),
-        ("directional", PALETTE[1]),
-    ];
-    let series = families
-        .iter()
-        .map(|&(family, colour)| {
-            let members: Vec<&Row> = rows
-                .iter()
-                .filter(|r| match family {
-                    "directional" => r.directional,
-                    _ => !r.directional && r.name.starts_with(family),
-                })
-                .collect();
-            Series {
-                name: family.into(),
-                colour,
-                points: members
+    let families = [("grid", PALETTE[0]), ("shells", PALETTE[2]), ("bricks", PALETTE[3])];
+    let chart = |directional: bool| {
+        let series = families
+            .iter()
+            .map(|&(family, colour)| {
+                let members: Vec<&Row> = rows
                     .iter()
-                    .map(|r| (r.bytes_per_sample as f64 / 1e3, r.error))
-                    .collect(),
-                labels: members.iter().map(|r| r.name.clone()).collect(),
-                joined: false,
-            }
-        })
-        .collect();
-    let chart = Chart {
-        title: "relative L1 of the caustic vs the photon map".into(),
-        x_label: "kB per light sample (log)".into(),
-        log_x: true,
-        series,
+                    .filter(|r| r.directional == directional && r.name.starts_with(family))
+                    .collect();
+                Series {
+                    name: family.into(),
+                    colour,
+                    points: members
+                        .iter()
+                        .map(|r| (r.bytes_per_sample as f64 / 1e3, r.error))
+                        .collect(),
+                    labels: members
+                        .iter()
+                        .map(|r| {
+                            if on_front(r, &members) {
+                                short_name(r)
+                            } else {
+                                String::new()
+                            }
+                        })
+                        .collect(),
+                    joined: false,
+                }
+            })
+            .collect();
+        Chart {
+            title: format!(
+                "relative L1 of the caustic vs the photon map: {}",
+                if directional {
+                    "directional"
+                } else {
+                    "centre-facing (paper)"
+                }
+            ),
+            x_label: "kB per light sample in memory (log)".into(),
+            log_x: true,
+            series,
+        }
     };
-    write_charts(path, &[chart], 1)
+    write_charts(path, &[chart(false), chart(true)], 2)
 }

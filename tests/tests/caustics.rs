@@ -405,6 +405,39 @@ fn a_progressive_bake_starts_near_the_light_and_ends_identical() {
         (turned - Vec3::from(directions[nearest])).length() < 1e-4,
         "the stand-in's rotation takes the light onto its sample: {turned}"
     );
+
+    // Multi-resolution bricks bake progressively too: each snapshot is bricks (the
+    // samples not baked yet read zero), and the end is the plain bake's bytes.
+    let bricks = BakeSettings {
+        multiresolution: Some(engine::caustics::MultiresolutionSettings {
+            tolerance: 0.001,
+            max_kilobytes_per_sample: None,
+        }),
+        encoding: ValueEncoding::U8,
+        ..settings
+    };
+    let snapshots = std::sync::Mutex::new(Vec::new());
+    let keep = |volume: engine::caustics::CausticVolume| snapshots.lock().expect("lock").push(volume);
+    let watch = engine::caustics::BakeWatch {
+        progress: &|_| {},
+        first_toward: Some(toward),
+        partial: Some(&keep),
+        cancel: None,
+    };
+    let cube = shapes::cuboid("cube", Vec3::splat(0.5));
+    let ordered = engine::caustics::bake_caustic_volume_watched(&cube, GLASS, &bricks, &watch).expect("bake");
+    let plain = bake_caustic_volume(&cube, GLASS, &bricks, &|_| {}).expect("bake");
+    assert!(plain.is_multiresolution());
+    assert_eq!(ordered.encode(ValueEncoding::U8), plain.encode(ValueEncoding::U8));
+    let snapshots = snapshots.into_inner().expect("lock");
+    assert_eq!(snapshots.len(), 6);
+    let first = &snapshots[0];
+    assert!(first.is_multiresolution() && first.is_baked(nearest));
+    let unbaked = (0..first.sample_count())
+        .find(|&s| !first.is_baked(s))
+        .expect("an unbaked sample");
+    assert!(first.sample_values(unbaked).iter().flatten().all(|&v| v == 0.0));
+    assert_eq!(first.sample_values(nearest), plain.sample_values(nearest));
 }
 
 /// Two emitters and two lights at once: every emitter gets a selection per light, and

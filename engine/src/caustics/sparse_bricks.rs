@@ -525,25 +525,44 @@ impl SparseBricks {
         self.full.len() / BRICK_CELLS
     }
 
-    /// The value of grid cell `cell` of light sample `sample`.
+    /// The grid coordinates of cell `cell`.
     #[inline(always)]
-    fn read(&self, sample: usize, cell: u32) -> Vec3 {
+    fn coordinates(&self, cell: u32) -> [u32; 3] {
         let (rest, x) = self.cells_per_axis.divide(cell);
         let (z, y) = self.cells_per_axis.divide(rest);
+        [x, y, z]
+    }
+
+    /// What holds cell `[x, y, z]` of light sample `sample`: a constant (a region's or
+    /// a brick's, both `CONSTANT |` codes) or the number of a full brick.
+    #[inline(always)]
+    fn slot(&self, sample: usize, [x, y, z]: [u32; 3]) -> u32 {
         let r = self.regions_per_axis;
         let region = (x >> 4) + r * ((y >> 4) + r * (z >> 4));
         let entry = self.regions[sample * (r * r * r) as usize + region as usize];
         if entry & CONSTANT != 0 {
-            return constant_value(entry, self.peaks[sample]);
+            return entry;
         }
         let brick = ((x >> 2) & 3) | (((y >> 2) & 3) << 2) | (((z >> 2) & 3) << 4);
-        let slot = self.slots[entry as usize * REGION_BRICKS + brick as usize];
+        self.slots[entry as usize * REGION_BRICKS + brick as usize]
+    }
+
+    /// The value of cell `[x, y, z]`, held by `slot`, of light sample `sample`.
+    #[inline(always)]
+    fn value_in(&self, slot: u32, sample: usize, [x, y, z]: [u32; 3]) -> Vec3 {
         if slot & CONSTANT != 0 {
             constant_value(slot, self.peaks[sample])
         } else {
             let within = (x & 3) | ((y & 3) << 2) | ((z & 3) << 4);
             self.full.get(slot as usize * BRICK_CELLS + within as usize)
         }
+    }
+
+    /// The value of grid cell `cell` of light sample `sample`.
+    #[inline(always)]
+    fn read(&self, sample: usize, cell: u32) -> Vec3 {
+        let at = self.coordinates(cell);
+        self.value_in(self.slot(sample, at), sample, at)
     }
 
     fn cells_per_sample(&self) -> usize {
@@ -565,9 +584,22 @@ impl CellStorage for SparseBricks {
         self.read(index / cells, (index % cells) as u32).to_array()
     }
 
+    /// The eight cells of a trilinear read mostly share one or two bricks: each brick's
+    /// slot is looked up once.
     #[inline]
     fn weighted_sum(&self, sample: usize, _first: usize, weights: &CellWeights) -> Vec3 {
-        weights.iter().map(|(cell, w)| self.read(sample, cell) * w).sum()
+        let mut sum = Vec3::ZERO;
+        let (mut brick, mut slot) = (u32::MAX, 0);
+        for (cell, w) in weights.iter() {
+            let at = self.coordinates(cell);
+            // Bricks per axis are at most 64: 8 bits each make a unique key.
+            let key = (at[0] >> 2) | ((at[1] >> 2) << 8) | ((at[2] >> 2) << 16);
+            if key != brick {
+                (brick, slot) = (key, self.slot(sample, at));
+            }
+            sum += self.value_in(slot, sample, at) * w;
+        }
+        sum
     }
 }
 
