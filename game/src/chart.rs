@@ -171,6 +171,9 @@ fn draw(painter: &egui::Painter, chart: &Chart, cell: egui::Rect) {
         plot.right() - 150.0
     };
     let mut legend = egui::pos2(legend_x, plot.top() + 8.0);
+    // Labels already drawn: a label that would cover one of them is left out (its
+    // point stays), so crowded clusters stay readable.
+    let mut taken: Vec<egui::Rect> = Vec::new();
     for series in &chart.series {
         let screen: Vec<egui::Pos2> = series.points.iter().map(|&(a, b)| egui::pos2(x(a), y(b))).collect();
         if series.joined && screen.len() > 1 {
@@ -178,14 +181,13 @@ fn draw(painter: &egui::Painter, chart: &Chart, cell: egui::Rect) {
         }
         for (i, &point) in screen.iter().enumerate() {
             painter.circle_filled(point, 4.5, series.colour);
-            if let Some(label) = series.labels.get(i) {
-                painter.text(
-                    point + egui::vec2(7.0, -7.0),
-                    egui::Align2::LEFT_BOTTOM,
-                    label,
-                    font.clone(),
-                    series.colour,
-                );
+            if let Some(label) = series.labels.get(i).filter(|l| !l.is_empty()) {
+                let galley = painter.layout_no_wrap(label.clone(), font.clone(), series.colour);
+                let rect = egui::Rect::from_min_size(point + egui::vec2(7.0, -7.0 - galley.size().y), galley.size());
+                if !taken.iter().any(|t| t.intersects(rect)) {
+                    taken.push(rect);
+                    painter.galley(rect.min, galley, series.colour);
+                }
             }
         }
         if !series.name.is_empty() {
