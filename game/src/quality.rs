@@ -31,15 +31,16 @@ struct Config {
 }
 
 fn configs() -> Vec<Config> {
+    // Directional storage is named after the rest of the name.
+    let suffix = |quantity: DepositQuantity, separator: &str| {
+        if quantity == DepositQuantity::Directional {
+            format!("{separator}directional")
+        } else {
+            String::new()
+        }
+    };
     let grid = |resolution: u32, quantity: DepositQuantity| Config {
-        name: format!(
-            "grid {resolution}^3{}",
-            if quantity == DepositQuantity::Directional {
-                " directional"
-            } else {
-                ""
-            }
-        ),
+        name: format!("grid {resolution}^3{}", suffix(quantity, " ")),
         layout: LayoutSettings::Grid { resolution },
         quantity,
         multiresolution: None,
@@ -49,11 +50,7 @@ fn configs() -> Vec<Config> {
         name: format!(
             "shells {count} x {}{}",
             10 * 4u32.pow(direction_level) + 2,
-            if quantity == DepositQuantity::Directional {
-                " directional"
-            } else {
-                ""
-            }
+            suffix(quantity, " ")
         ),
         layout: LayoutSettings::Shells {
             count,
@@ -64,41 +61,34 @@ fn configs() -> Vec<Config> {
         multiresolution: None,
         eight_bit: false,
     };
-    let bricks = |resolution: u32, eight_bit: bool, tolerance: f32, quantity: DepositQuantity| Config {
-        name: format!(
-            "bricks {resolution}^3{}, tolerance {tolerance}{}",
-            if eight_bit { " 8-bit" } else { "" },
-            if quantity == DepositQuantity::Directional {
-                ", directional"
-            } else {
-                ""
-            }
-        ),
+    let bricks_of = |resolution: u32, what: String, multiresolution, eight_bit, quantity| Config {
+        name: format!("bricks {resolution}^3{what}{}", suffix(quantity, ", ")),
         layout: LayoutSettings::Grid { resolution },
         quantity,
-        multiresolution: Some(MultiresolutionSettings {
-            tolerance,
-            max_kilobytes_per_sample: None,
-        }),
+        multiresolution: Some(multiresolution),
         eight_bit,
     };
+    let bricks = |resolution: u32, eight_bit: bool, tolerance: f32, quantity: DepositQuantity| {
+        let what = format!("{}, tolerance {tolerance}", if eight_bit { " 8-bit" } else { "" });
+        let multiresolution = MultiresolutionSettings {
+            tolerance,
+            max_kilobytes_per_sample: None,
+        };
+        bricks_of(resolution, what, multiresolution, eight_bit, quantity)
+    };
     // 8-bit bricks as fine as a memory budget allows (tolerance from 0.0001 up).
-    let budgeted = |resolution: u32, kilobytes: f32, quantity: DepositQuantity| Config {
-        name: format!(
-            "bricks {resolution}^3 8-bit, {kilobytes} kB budget{}",
-            if quantity == DepositQuantity::Directional {
-                ", directional"
-            } else {
-                ""
-            }
-        ),
-        layout: LayoutSettings::Grid { resolution },
-        quantity,
-        multiresolution: Some(MultiresolutionSettings {
+    let budgeted = |resolution: u32, kilobytes: f32, quantity: DepositQuantity| {
+        let multiresolution = MultiresolutionSettings {
             tolerance: 0.0001,
             max_kilobytes_per_sample: Some(kilobytes),
-        }),
-        eight_bit: true,
+        };
+        bricks_of(
+            resolution,
+            format!(" 8-bit, {kilobytes} kB budget"),
+            multiresolution,
+            true,
+            quantity,
+        )
     };
     let paper = DepositQuantity::FacingCentre;
     let directional = DepositQuantity::Directional;
