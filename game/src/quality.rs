@@ -108,6 +108,9 @@ fn configs() -> Vec<Config> {
         bricks(256, true, 0.0003, paper),
         bricks(256, true, 0.001, paper),
         budgeted(256, 1500.0, paper),
+        // 512^3 bakes hold about 11 GB (one 3.2 GB table per thread, the dense sample
+        // and its per-cell data); directional storage would need about twice that.
+        budgeted(512, 1500.0, paper),
         shells(16, 2, paper),
         shells(32, 3, paper),
         shells(48, 4, paper),
@@ -121,6 +124,7 @@ fn configs() -> Vec<Config> {
         bricks(256, true, 0.0003, directional),
         bricks(256, true, 0.001, directional),
         budgeted(256, 1500.0, directional),
+        budgeted(512, 1500.0, directional),
     ]
 }
 

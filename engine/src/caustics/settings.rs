@@ -8,6 +8,7 @@ use serde::{Deserialize, Serialize};
 
 use super::geodesic::MAX_GEODESIC_LEVEL;
 use super::light_samples::{LightSampleSet, SamplePlacement};
+use super::sparse_bricks::MAX_BRICK_RESOLUTION;
 
 /// How the volume's cells are laid out.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -217,10 +218,11 @@ impl BakeSettings {
         }
         match &self.layout {
             LayoutSettings::Grid { resolution } => check(
-                (2..=256).contains(resolution),
+                (2..=256).contains(resolution)
+                    || (self.multiresolution.is_some() && (2..=MAX_BRICK_RESOLUTION).contains(resolution)),
                 "layout.resolution",
                 resolution,
-                "2 to 256",
+                "2 to 256 (to 512 with [multiresolution]: the bake still holds one dense sample per thread)",
             )?,
             LayoutSettings::Shells {
                 count,
@@ -372,6 +374,28 @@ mod tests {
         };
         let message = shells.validate().expect_err("bricks need a grid").to_string();
         assert!(message.contains("grid"), "{message}");
+        // Grids finer than 256^3 only as bricks (their full tables would not fit).
+        let fine = BakeSettings {
+            layout: LayoutSettings::Grid { resolution: 512 },
+            ..bricked.clone()
+        };
+        fine.validate().expect("512^3 bricks");
+        let message = BakeSettings {
+            multiresolution: None,
+            ..fine.clone()
+        }
+        .validate()
+        .expect_err("a 512^3 full table")
+        .to_string();
+        assert!(message.contains("2 to 256"), "{message}");
+        assert!(
+            BakeSettings {
+                layout: LayoutSettings::Grid { resolution: 513 },
+                ..fine
+            }
+            .validate()
+            .is_err()
+        );
         let loose = BakeSettings {
             multiresolution: Some(MultiresolutionSettings {
                 tolerance: 0.9,

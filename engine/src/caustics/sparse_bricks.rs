@@ -27,6 +27,8 @@ use glam::Vec3;
 use super::cell_table::CellStorage;
 use super::layout::CellWeights;
 
+/// The finest grid bricks take (cells per axis); full tables stop at 256.
+pub(crate) const MAX_BRICK_RESOLUTION: u32 = 512;
 /// Cells along a brick's edge.
 pub(crate) const BRICK_EDGE: u32 = 4;
 /// Cells in a brick.
@@ -460,7 +462,7 @@ impl SparseBricks {
         peaks: Vec<f32>,
         full: BrickCells,
     ) -> Result<Self, String> {
-        if !(2..=256).contains(&resolution) {
+        if !(2..=MAX_BRICK_RESOLUTION).contains(&resolution) {
             return Err(format!("a sparse grid of {resolution} cells per axis"));
         }
         if !(tolerance.is_finite() && (0.0..=0.5).contains(&tolerance)) {
@@ -592,7 +594,7 @@ impl CellStorage for SparseBricks {
         let (mut brick, mut slot) = (u32::MAX, 0);
         for (cell, w) in weights.iter() {
             let at = self.coordinates(cell);
-            // Bricks per axis are at most 64: 8 bits each make a unique key.
+            // Bricks per axis are at most 128: 8 bits each make a unique key.
             let key = (at[0] >> 2) | ((at[1] >> 2) << 8) | ((at[2] >> 2) << 16);
             if key != brick {
                 (brick, slot) = (key, self.slot(sample, at));
@@ -609,7 +611,7 @@ mod tests {
 
     #[test]
     fn the_divisor_is_exact() {
-        for d in [2u32, 3, 4, 7, 48, 64, 100, 127, 128, 255, 256] {
+        for d in [2u32, 3, 4, 7, 48, 64, 100, 127, 128, 255, 256, 511, 512] {
             let divisor = Divisor::new(d);
             for n in (0..70_000u32).chain([u32::MAX, u32::MAX - 1, 1 << 24, (1 << 24) - 1]) {
                 assert_eq!(divisor.divide(n), (n / d, n % d), "{n} / {d}");

@@ -35,7 +35,7 @@ use super::cell_table::{CellStorage, CellTable};
 use super::layout::{CellWeights, GridLayout, ShellLayout, VolumeLayout};
 use super::light_samples::LightSampleSet;
 use super::settings::{DepositQuantity, ValueEncoding};
-use super::sparse_bricks::{BrickCells, SparseBricks, SparseSample};
+use super::sparse_bricks::{BrickCells, MAX_BRICK_RESOLUTION, SparseBricks, SparseSample};
 
 /// Version of the file format; files of any other version are refused as stale.
 pub const FORMAT_VERSION: u32 = 1;
@@ -73,7 +73,7 @@ impl LayoutDescription {
                 resolution,
                 half_extent,
             } => {
-                if !((2..=256).contains(resolution) && half_extent.is_finite() && *half_extent > 0.0) {
+                if !((2..=MAX_BRICK_RESOLUTION).contains(resolution) && half_extent.is_finite() && *half_extent > 0.0) {
                     return Err(format!("bad grid {resolution} cells, half extent {half_extent}"));
                 }
                 Ok(VolumeLayout::Grid(GridLayout {
@@ -485,7 +485,7 @@ impl CausticVolume {
         let LayoutDescription::Grid { resolution, .. } = header.layout else {
             return Err(VolumeError::Malformed("sparse bricks in a shell volume".into()));
         };
-        if !(2..=256).contains(&resolution) {
+        if !(2..=MAX_BRICK_RESOLUTION).contains(&resolution) {
             return Err(VolumeError::Malformed(format!("bad grid {resolution} cells")));
         }
         let tolerance = f32::from_le_bytes(reader.take(4)?.try_into().unwrap_or_default());
