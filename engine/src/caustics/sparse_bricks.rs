@@ -619,6 +619,20 @@ mod tests {
         }
     }
 
+    /// The table made again from its stored parts.
+    fn rebuilt_from_parts(table: &SparseBricks) -> SparseBricks {
+        let (tolerance, regions, slots, peaks, full) = table.parts();
+        SparseBricks::from_parts(
+            table.resolution(),
+            tolerance,
+            regions.to_vec(),
+            slots.to_vec(),
+            peaks.to_vec(),
+            full.clone(),
+        )
+        .expect("its own parts are valid")
+    }
+
     #[test]
     fn every_cell_reads_back_within_the_tolerance() {
         // A smooth blob plus a sharp spot, on a grid that is not a multiple of 4.
@@ -653,16 +667,7 @@ mod tests {
                 }
                 assert_eq!(table.value(i), [0.0; 3], "the unbaked sample reads zero");
             }
-            let parts = table.parts();
-            let rebuilt = SparseBricks::from_parts(
-                n,
-                parts.0,
-                parts.1.to_vec(),
-                parts.2.to_vec(),
-                parts.3.to_vec(),
-                parts.4.clone(),
-            )
-            .expect("its own parts are valid");
+            let rebuilt = rebuilt_from_parts(&table);
             assert_eq!(rebuilt, table);
             // 8-bit cells: within the tolerance plus the rounding against the brick's peak
             // (at most the sample's), signed codes as close for values of either sign.
@@ -681,16 +686,7 @@ mod tests {
                     }
                 }
                 assert!(coded.memory_bytes() <= table.memory_bytes());
-                let parts = coded.parts();
-                let rebuilt = SparseBricks::from_parts(
-                    n,
-                    parts.0,
-                    parts.1.to_vec(),
-                    parts.2.to_vec(),
-                    parts.3.to_vec(),
-                    parts.4.clone(),
-                )
-                .expect("its own parts are valid");
+                let rebuilt = rebuilt_from_parts(&coded);
                 assert_eq!(rebuilt, coded);
             }
             // The unbaked sample costs its slots only; a coarser tolerance costs less.

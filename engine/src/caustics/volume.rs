@@ -401,16 +401,21 @@ impl CausticVolume {
             ));
         };
         let resolution = grid.resolution;
+        let eight_bit = encoding == ValueEncoding::U8;
         let (values, vectors): (Vec<SparseSample>, Vec<SparseSample>) = (0..self.sample_count())
-            .map(|s| match self.sample_vectors(s) {
-                Some(vectors) => SparseSample::pair_from_dense(resolution, &self.sample_values(s), &vectors, tolerance),
-                None => (
-                    SparseSample::from_dense(resolution, &self.sample_values(s), tolerance),
-                    SparseSample::default(),
-                ),
+            .map(|s| {
+                let vectors = self.sample_vectors(s);
+                let (values, vectors, _) = SparseSample::within_budget(
+                    resolution,
+                    &self.sample_values(s),
+                    vectors.as_deref(),
+                    tolerance,
+                    None,
+                    eight_bit,
+                );
+                (values, vectors.unwrap_or_default())
             })
             .unzip();
-        let eight_bit = encoding == ValueEncoding::U8;
         let compress = |bricks: SparseBricks, signed: bool| if eight_bit { bricks.with_codes(signed) } else { bricks };
         let vectors = self
             .is_directional()
