@@ -387,8 +387,8 @@ fn a_light_with_a_size_blurs_the_caustic_and_keeps_its_power() {
 
 /// Multi-resolution bricks (issue 5) of the baked ball's 48^3 grid: every lookup is
 /// within the stated tolerance of the full table (`tolerance * peak`: trilinear weights
-/// sum to 1), the caustic against the photon map is as good as the full table's, and the
-/// bricks take a fraction of its memory. Baking with the setting gives the same bytes as
+/// sum to 1), the caustic against the photon map is nearly as good as the full table's,
+/// and the bricks take a fraction of its memory. Baking with the setting gives the same bytes as
 /// converting the full table.
 #[test]
 fn multiresolution_bricks_keep_the_caustic_within_their_tolerance() {
@@ -400,9 +400,11 @@ fn multiresolution_bricks_keep_the_caustic_within_their_tolerance() {
     let (rt, _) = scene(full.clone(), LightInterpolation::Blend, to_light);
     let e_ref = reference(&rt, &points);
     let full_error = relative_l1(&baked(&rt, &points, |_| Vec3A::Y), &e_ref);
-    // Measured: 0.0950 for the table; 0.0950 at 0.131 of its memory (tolerance 0.001),
-    // 0.0971 at 0.040 (0.003); a coarse 0.01 (0.012) blurs the floor caustic to 0.177.
-    for (tolerance, most_memory) in [(0.001, 0.2), (0.003, 0.1), (0.01, 0.05)] {
+    // Measured: 0.0950 for the table; 0.0972 at 0.105 of its memory (tolerance 0.001),
+    // 0.1030 at 0.041 (0.003), 0.1139 at 0.013 (0.01). Constant blocks (before the
+    // nodes) measured 0.0950 at 0.131, 0.0971 at 0.040 and 0.177 at 0.012, and showed
+    // steps in the faint light.
+    for (tolerance, most_memory, most_loss) in [(0.001, 0.2, 0.005), (0.003, 0.1, 0.01), (0.01, 0.05, 0.0)] {
         let bricks = Arc::new(
             full.to_multiresolution(tolerance, ValueEncoding::F32)
                 .expect("a grid volume"),
@@ -419,10 +421,8 @@ fn multiresolution_bricks_keep_the_caustic_within_their_tolerance() {
                 );
             let (a, b) = (full.value_at(0, point), bricks.value_at(0, point));
             let (a, b) = (a.expect("inside"), b.expect("inside"));
-            // The tolerance, plus the 10-bit rounding of a constant brick's value.
-            let rounding = peak * ((a.max_element() / peak).sqrt() / 511.0 + 1.0 / (511.0 * 511.0));
             assert!(
-                (a - b).abs().max_element() <= tolerance * peak * 1.001 + rounding,
+                (a - b).abs().max_element() <= tolerance * peak * 1.001,
                 "tolerance {tolerance}: {a} vs {b} at {point}"
             );
         }
@@ -434,11 +434,11 @@ fn multiresolution_bricks_keep_the_caustic_within_their_tolerance() {
         );
         if tolerance < 0.005 {
             assert!(
-                (error - full_error).abs() < 0.005,
+                (error - full_error).abs() < most_loss,
                 "tolerance {tolerance}: {error:.4} vs {full_error:.4}"
             );
         } else {
-            assert!(error > full_error + 0.03, "a coarse tolerance must show: {error:.4}");
+            assert!(error > full_error + 0.01, "a coarse tolerance must show: {error:.4}");
         }
         assert!(
             memory < most_memory,
@@ -450,8 +450,8 @@ fn multiresolution_bricks_keep_the_caustic_within_their_tolerance() {
     }
     // Directional storage in bricks: the vectors are bricked within the same tolerance
     // of their own peak, and the caustic stays that of the full directional table.
-    // Measured: 0.0264 against 0.0263 at 0.124 of the memory (tolerance 0.003: 0.034, as
-    // the fluence's peak in the focus is higher than the centre-facing one's).
+    // Measured: 0.0301 against 0.0263 at 0.100 of the memory (constant blocks: 0.0264
+    // at 0.124).
     let directional = bake_storing(LightSampleSet::Sphere, grid, 600_000, DepositQuantity::Directional);
     let bricked = Arc::new(
         directional
@@ -473,8 +473,8 @@ fn multiresolution_bricks_keep_the_caustic_within_their_tolerance() {
     assert!((errors[1] - errors[0]).abs() < 0.005, "{errors:?}");
     assert!(memory < 0.2, "{memory:.3} of the directional table");
     // 8-bit bricks (codes against each brick's peak, signed for the vectors): a quarter
-    // of the bricks' cell memory, and the same caustic within 0.005. Measured: 0.0950 at
-    // 0.036 of the table, directional 0.0266 at 0.034.
+    // of the bricks' cell memory, and the same caustic within 0.005. Measured: 0.0972 at
+    // 0.035 of the table, directional 0.0303 at 0.034.
     for (volume, full_error) in [(&full, full_error), (&directional, errors[0])] {
         let coded = Arc::new(
             volume

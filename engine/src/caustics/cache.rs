@@ -18,6 +18,10 @@ use crate::scene::Material;
 /// bake changes its results, so old caches are not reused.
 pub const BAKER_VERSION: &str = "caustic-baker 2 (track-length, fixed-point sums, 4-wide BVH triangle tests)";
 
+/// Identifies the multi-resolution layout in the keys of multi-resolution bakes only
+/// (changing it leaves full-table caches valid).
+const BRICK_LAYOUT: &str = "bricks 2 (smooth regions and bricks as trilinear nodes)";
+
 /// Where a volume came from.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub enum CacheOutcome {
@@ -37,6 +41,9 @@ pub fn bake_key(mesh: &Mesh, material: &Material, settings: &BakeSettings) -> St
     let mut hasher = blake3::Hasher::new();
     hasher.update(BAKER_VERSION.as_bytes());
     hasher.update(&settings.canonical_bytes());
+    if settings.multiresolution.is_some() {
+        hasher.update(BRICK_LAYOUT.as_bytes());
+    }
     for p in mesh.positions.iter().chain(&mesh.normals) {
         for c in p.to_array() {
             hasher.update(&c.to_le_bytes());

@@ -1,28 +1,35 @@
 //! Multi-resolution storage of a grid volume (paper sec. 4.3 and fig. 11, its
-//! "multi-resolution" data). The grid's cells are grouped in 4 x 4 x 4 bricks. Per
-//! light sample, a brick whose values vary by more than twice the tolerance keeps its 64
-//! values; every other brick keeps one constant, the middle of its range, written into
-//! its 4-byte slot as three signed 10-bit square-root codes against the sample's peak
-//! (`c |c| peak / 511^2`). Every cell of a constant brick reads back within
-//! `tolerance * peak + peak (sqrt(|v| / peak) / 511 + 1 / (2 * 511^2))` of its dense value
-//! (`peak`: the sample's largest |channel|), a full brick's within its own rounding
-//! below. Most of a caustic volume is dark or smooth (a glass ball's reflections light
-//! it dimly throughout), and such a brick costs its 4-byte slot instead of 768 bytes.
+//! "multi-resolution" data). The grid's cells are grouped in 4 x 4 x 4 bricks and the
+//! bricks in regions of 4 x 4 x 4 bricks (16^3 cells). Per light sample, a region or a
+//! brick where the light is smooth keeps only its eight corner nodes and reads its cells
+//! by trilinear interpolation between them; a node is the mean of the 2 x 2 x 2 cells
+//! around it, so neighbouring blocks share their nodes and the light stays continuous
+//! across them (constant blocks show as steps where a faint caustic fades). A block
+//! whose nodes are all equal keeps the one value in its 4-byte entry. The region nodes
+//! of a sample are one grid, one node per 16 cells along each axis, stored once if any
+//! region is smooth. A region that is not smooth keeps 64 brick slots, and, when any of
+//! its bricks is smooth, the 5^3 nodes of its bricks (shared by them). Only a brick
+//! where neither level fits keeps its 64 cells.
+//!
+//! Nodes are 10-bit square-root codes against the sample's peak, three to a `u32`
+//! (`c |c| peak / 511^2`). A block is kept smooth when every cell of it reads back,
+//! with those codes, within `tolerance * peak` of its dense value (`peak`: the sample's
+//! largest |channel|); that is the representation's guarantee. Most of a caustic volume
+//! is dark or smooth (a glass ball's reflections light it dimly throughout): a smooth
+//! region costs its 4-byte entry and a share of the node grid instead of 48 kB.
 //!
 //! A full brick's cells are 32-bit floats, or (block compression, beyond the paper)
 //! 8-bit square-root codes against the brick's own peak `P`: `code^2 P / 255^2`, or for
 //! the signed vectors of directional storage `c |c| P / 127^2`. A cell then reads back
-//! within `tolerance * peak` plus the rounding, `P (sqrt(|v| / P) / L + 1 / (2 L^2))`
-//! with `L` = 255 (vectors: 127), at a quarter of the memory.
+//! within the tolerance plus the rounding, `P (sqrt(|v| / P) / L + 1 / (2 L^2))` with
+//! `L` = 255 (vectors: 127), at a quarter of the memory.
 //!
-//! Three levels: regions of 4^3 bricks (16^3 cells), bricks, cells. A region none of
-//! whose bricks is full and whose range is within twice the tolerance keeps one constant
-//! in its 4-byte entry; any other region points at a block of 64 brick slots. A lookup
-//! reads at most the region entry, a brick slot and a cell. Refining below the baked
-//! grid's cell size (issue 5's focal-spot refinement) is not done: the finest level is
-//! the bake's grid.
+//! A lookup reads the region entry, at most a brick slot, and a cell or eight nodes.
+//! Refining below the baked grid's cell size (issue 5's focal-spot refinement) is not
+//! done: the finest level is the bake's grid.
 
 use glam::Vec3;
+use rayon::prelude::*;
 
 use super::cell_table::CellStorage;
 use super::layout::CellWeights;
@@ -38,15 +45,24 @@ pub(crate) const MAX_TOLERANCE: f32 = 0.5;
 /// Bricks along a region's edge (a region is 16^3 cells), and bricks in a region.
 const REGION_EDGE: u32 = 4;
 const REGION_BRICKS: usize = 64;
-/// Set in a slot that holds a constant rather than the number of a full brick.
+/// Nodes of the bricks of one region, 5 per axis.
+const BLOCK_NODES: usize = 125;
+/// log2 of the cells along the edge of a brick and of a region.
+const BRICK_SHIFT: u32 = 2;
+const REGION_SHIFT: u32 = 4;
+/// Set in an entry or slot that holds a constant rather than a number.
 const CONSTANT: u32 = 1 << 31;
-/// Largest magnitude of a constant's 10-bit code, and the offset that stores it unsigned.
+/// Set in an entry or slot that names eight corner nodes (a smooth block).
+const LINEAR: u32 = 1 << 30;
+/// The number under the flags: of a block of slots, a full brick or a set of nodes.
+const INDEX: u32 = LINEAR - 1;
+/// Largest magnitude of a node's 10-bit code, and the offset that stores it unsigned.
 const CONSTANT_LEVELS: f32 = 511.0;
 const CONSTANT_OFFSET: u32 = 512;
 /// The slot of a brick that is zero throughout.
 const ZERO_SLOT: u32 = CONSTANT | CONSTANT_OFFSET | (CONSTANT_OFFSET << 10) | (CONSTANT_OFFSET << 20);
 
-/// The slot of constant `value` against the sample's `peak`.
+/// The code of constant `value` against the sample's `peak` (a slot or node).
 fn constant_slot(value: Vec3, peak: f32) -> u32 {
     let code = |x: f32| {
         let magnitude = if peak > 0.0 { (x.abs() / peak).sqrt() } else { 0.0 };
@@ -56,12 +72,37 @@ fn constant_slot(value: Vec3, peak: f32) -> u32 {
     CONSTANT | code(value.x) | (code(value.y) << 10) | (code(value.z) << 20)
 }
 
-/// The value of a constant slot against the sample's `peak`.
+/// The value of a constant code against the sample's `peak`.
 #[inline(always)]
 fn constant_value(slot: u32, peak: f32) -> Vec3 {
     let field = |shift: u32| ((slot >> shift) & 1023) as f32 - CONSTANT_OFFSET as f32;
     let c = Vec3::new(field(0), field(10), field(20));
     c * c.abs() * (peak / (CONSTANT_LEVELS * CONSTANT_LEVELS))
+}
+
+/// Trilinear interpolation between eight corners (corner `dx | dy << 1 | dz << 2`) at
+/// `f` in the unit cube; equal corners give their value exactly.
+#[inline(always)]
+fn trilinear(corners: &[Vec3; 8], f: Vec3) -> Vec3 {
+    let y0 = corners[0]
+        .lerp(corners[1], f.x)
+        .lerp(corners[2].lerp(corners[3], f.x), f.y);
+    let y1 = corners[4]
+        .lerp(corners[5], f.x)
+        .lerp(corners[6].lerp(corners[7], f.x), f.y);
+    y0.lerp(y1, f.z)
+}
+
+/// Where the centre of cell `at` lies in its block of `2^shift` cells, in the unit cube.
+#[inline(always)]
+fn within_block(at: [u32; 3], shift: u32) -> Vec3 {
+    let mask = (1 << shift) - 1;
+    let scale = 1.0 / (1 << shift) as f32;
+    Vec3::new(
+        ((at[0] & mask) as f32 + 0.5) * scale,
+        ((at[1] & mask) as f32 + 0.5) * scale,
+        ((at[2] & mask) as f32 + 0.5) * scale,
+    )
 }
 
 /// Exact division of any `u32` by a fixed divisor with one 64 x 64-bit multiply
@@ -93,22 +134,24 @@ impl Divisor {
 /// One light sample's bricks, before they are put together with the others.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub(crate) struct SparseSample {
-    /// Per region of 4^3 bricks: `CONSTANT |` its constant's codes, or the number of
-    /// its block of 64 brick slots.
+    /// Per region: `CONSTANT |` its constant's codes, `LINEAR |` where the sample's grid
+    /// of region nodes starts in `nodes`, or the number of its block of 64 brick slots.
     regions: Vec<u32>,
-    /// Blocks of 64 brick slots: the number of a full brick, or `CONSTANT |` its
-    /// constant's codes.
+    /// Blocks of 64 brick slots: `CONSTANT |` codes, `LINEAR |` where the 5^3 nodes
+    /// of the region's bricks start in `nodes`, or the number of a full brick.
     slots: Vec<u32>,
-    /// The largest |channel| of the sample, which the constants' codes scale.
+    /// Node codes: the grid of region nodes (`(regions per axis + 1)^3`) if a region is
+    /// smooth, and 125 per block with smooth bricks.
+    nodes: Vec<u32>,
+    /// The largest |channel| of the sample, which the codes scale.
     peak: f32,
     /// Full bricks, 64 values each.
     full: Vec<[f32; 3]>,
 }
 
 /// The cells of brick `(bx, by, bz)` (zero beyond the grid, whose size need not be a
-/// multiple of 4: those cells are never read) and the range of the cells inside it.
-fn gather(values: &[[f32; 3]], n: usize, brick: [usize; 3], cells: &mut [[f32; 3]; BRICK_CELLS]) -> (Vec3, Vec3) {
-    let (mut low, mut high) = (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY));
+/// multiple of 4: those cells are never read).
+fn gather(values: &[[f32; 3]], n: usize, brick: [usize; 3], cells: &mut [[f32; 3]; BRICK_CELLS]) {
     for (within, value) in cells.iter_mut().enumerate() {
         let (x, y, z) = (
             brick[0] * 4 + (within & 3),
@@ -116,21 +159,11 @@ fn gather(values: &[[f32; 3]], n: usize, brick: [usize; 3], cells: &mut [[f32; 3
             brick[2] * 4 + (within >> 4),
         );
         *value = if x < n && y < n && z < n {
-            let v = values[x + n * (y + n * z)];
-            low = low.min(Vec3::from(v));
-            high = high.max(Vec3::from(v));
-            v
+            values[x + n * (y + n * z)]
         } else {
             [0.0; 3]
         };
     }
-    (low, high)
-}
-
-/// Every brick of a `resolution^3` grid, x fastest.
-fn bricks(resolution: u32) -> impl Iterator<Item = [usize; 3]> {
-    let per_axis = resolution.div_ceil(BRICK_EDGE) as usize;
-    (0..per_axis.pow(3)).map(move |b| [b % per_axis, (b / per_axis) % per_axis, b / (per_axis * per_axis)])
 }
 
 /// Regions (of 4^3 bricks) along each axis of a `resolution^3` grid.
@@ -138,78 +171,229 @@ fn regions_per_axis(resolution: u32) -> u32 {
     resolution.div_ceil(BRICK_EDGE * REGION_EDGE)
 }
 
+/// The corner nodes of one level (bricks or regions) of one sample: for blocks of
+/// `2^shift` cells, `(blocks + 1)^3` codes, each the mean of the (up to) 2 x 2 x 2 cells
+/// that touch the corner. A lone bright cell changes no node unless it touches a corner.
+struct Nodes {
+    per_axis: usize,
+    codes: Vec<u32>,
+}
+
+impl Nodes {
+    fn new(values: &[[f32; 3]], n: usize, shift: u32, peak: f32) -> Self {
+        let per_axis = n.div_ceil(1 << shift) + 1;
+        let codes = (0..per_axis.pow(3))
+            .into_par_iter()
+            .map(|node| {
+                let corner = [
+                    node % per_axis,
+                    node / per_axis % per_axis,
+                    node / (per_axis * per_axis),
+                ]
+                .map(|c| c << shift);
+                let (mut sum, mut count) = (Vec3::ZERO, 0.0f32);
+                for d in 0..8 {
+                    let cell = [0, 1, 2].map(|axis| (corner[axis] + ((d >> axis) & 1)).wrapping_sub(1));
+                    if cell.iter().all(|&c| c < n) {
+                        sum += Vec3::from(values[cell[0] + n * (cell[1] + n * cell[2])]);
+                        count += 1.0;
+                    }
+                }
+                constant_slot(if count > 0.0 { sum / count } else { Vec3::ZERO }, peak)
+            })
+            .collect();
+        Self { per_axis, codes }
+    }
+
+    /// The code of node `[x, y, z]` (zero beyond the grid's nodes).
+    fn code(&self, [x, y, z]: [usize; 3]) -> u32 {
+        let n = self.per_axis;
+        if x < n && y < n && z < n {
+            self.codes[x + n * (y + n * z)]
+        } else {
+            ZERO_SLOT
+        }
+    }
+
+    /// The codes of the eight corners of block `block` (corner `dx | dy << 1 | dz << 2`).
+    fn corners(&self, block: [usize; 3]) -> [u32; 8] {
+        std::array::from_fn(|d| self.code([0, 1, 2].map(|axis| block[axis] + ((d >> axis) & 1))))
+    }
+}
+
+/// The eight nodes as values against `peak`.
+fn decoded(codes: &[u32; 8], peak: f32) -> [Vec3; 8] {
+    codes.map(|code| constant_value(code, peak))
+}
+
+/// What smooth storage needs of one light sample's values: the nodes of both levels and,
+/// per region and per brick, the smallest tolerance at which its nodes hold its cells.
+pub(crate) struct SampleFit {
+    peak: f32,
+    resolution: u32,
+    region_nodes: Nodes,
+    brick_nodes: Nodes,
+    region_need: Vec<f32>,
+    brick_need: Vec<f32>,
+}
+
+impl SampleFit {
+    /// The fit of one sample's dense grid values (`resolution^3`, x fastest).
+    pub fn new(resolution: u32, values: &[[f32; 3]]) -> Self {
+        let n = resolution as usize;
+        let peak = values
+            .par_iter()
+            .map(|v| v.iter().fold(0.0f32, |m, c| m.max(c.abs())))
+            .reduce(|| 0.0, f32::max);
+        let region_nodes = Nodes::new(values, n, REGION_SHIFT, peak);
+        let brick_nodes = Nodes::new(values, n, BRICK_SHIFT, peak);
+        let bricks_axis = n.div_ceil(BRICK_EDGE as usize);
+        let regions_axis = regions_per_axis(resolution) as usize;
+        // Per brick: its own need and the need of its cells at the region level.
+        let needs: Vec<(f32, f32)> = (0..bricks_axis.pow(3))
+            .into_par_iter()
+            .map(|b| {
+                if peak <= 0.0 {
+                    return (0.0, 0.0);
+                }
+                let brick = [
+                    b % bricks_axis,
+                    b / bricks_axis % bricks_axis,
+                    b / (bricks_axis * bricks_axis),
+                ];
+                let region = brick.map(|c| c / REGION_EDGE as usize);
+                let brick_corners = decoded(&brick_nodes.corners(brick), peak);
+                let region_corners = decoded(&region_nodes.corners(region), peak);
+                let (mut brick_need, mut region_need) = (f32::NEG_INFINITY, f32::NEG_INFINITY);
+                for within in 0..BRICK_CELLS {
+                    let at = [within & 3, (within >> 2) & 3, within >> 4].map(|c| c as u32);
+                    let cell = [0, 1, 2].map(|axis| brick[axis] as u32 * BRICK_EDGE + at[axis]);
+                    if cell.iter().any(|&c| c as usize >= n) {
+                        continue;
+                    }
+                    let v = Vec3::from(values[cell[0] as usize + n * (cell[1] as usize + n * cell[2] as usize)]);
+                    let need = |corners: &[Vec3; 8], shift: u32| {
+                        (v - trilinear(corners, within_block(cell, shift))).abs().max_element() / peak
+                    };
+                    brick_need = brick_need.max(need(&brick_corners, BRICK_SHIFT));
+                    region_need = region_need.max(need(&region_corners, REGION_SHIFT));
+                }
+                (brick_need, region_need)
+            })
+            .collect();
+        let mut region_need = vec![f32::NEG_INFINITY; regions_axis.pow(3)];
+        for (b, &(_, need)) in needs.iter().enumerate() {
+            let brick = [
+                b % bricks_axis,
+                b / bricks_axis % bricks_axis,
+                b / (bricks_axis * bricks_axis),
+            ];
+            let [x, y, z] = brick.map(|c| c / REGION_EDGE as usize);
+            let r = &mut region_need[x + regions_axis * (y + regions_axis * z)];
+            *r = r.max(need);
+        }
+        Self {
+            peak,
+            resolution,
+            region_nodes,
+            brick_nodes,
+            region_need,
+            brick_need: needs.into_iter().map(|(need, _)| need).collect(),
+        }
+    }
+}
+
+/// Which regions are smooth and which bricks of the other regions are full, at
+/// `tolerance`: shared by the values and vectors of directional storage, so that a
+/// cell's light and direction come from the same level.
+struct Levels {
+    smooth_regions: Vec<bool>,
+    full_bricks: Vec<bool>,
+}
+
+impl Levels {
+    fn new(fits: &[&SampleFit], tolerance: f32) -> Self {
+        let smooth_regions = (0..fits[0].region_need.len())
+            .map(|r| fits.iter().all(|fit| fit.region_need[r] <= tolerance))
+            .collect();
+        let full_bricks = (0..fits[0].brick_need.len())
+            .map(|b| fits.iter().any(|fit| fit.brick_need[b] > tolerance))
+            .collect();
+        Self {
+            smooth_regions,
+            full_bricks,
+        }
+    }
+}
+
 impl SparseSample {
     /// The bricks of one light sample's dense grid values (`resolution^3`, x fastest).
+    #[cfg(test)]
     pub fn from_dense(resolution: u32, values: &[[f32; 3]], tolerance: f32) -> Self {
-        let full = Self::varying_bricks(resolution, values, tolerance);
-        Self::with_full_bricks(resolution, values, &full, tolerance)
+        let fit = SampleFit::new(resolution, values);
+        Self::with_levels(values, &fit, &Levels::new(&[&fit], tolerance))
     }
 
-    /// Which bricks vary by more than twice `tolerance` times the sample's peak.
-    pub fn varying_bricks(resolution: u32, values: &[[f32; 3]], tolerance: f32) -> Vec<bool> {
-        let peak = values.iter().flatten().fold(0.0f32, |m, &v| m.max(v.abs()));
-        let mut cells = [[0.0f32; 3]; BRICK_CELLS];
-        bricks(resolution)
-            .map(|brick| {
-                let (low, high) = gather(values, resolution as usize, brick, &mut cells);
-                (high - low).max_element() > 2.0 * tolerance * peak
-            })
-            .collect()
-    }
-
-    /// The bricks of `values` that keep all their cells where `full` says so, and the
-    /// middle of their range elsewhere; a region of 4^3 bricks none of which is full
-    /// and whose range is within twice `tolerance` times the peak keeps one constant.
-    pub fn with_full_bricks(resolution: u32, values: &[[f32; 3]], full: &[bool], tolerance: f32) -> Self {
-        let peak = values.iter().flatten().fold(0.0f32, |m, &v| m.max(v.abs()));
+    /// The sample's regions and bricks at `levels`.
+    fn with_levels(values: &[[f32; 3]], fit: &SampleFit, levels: &Levels) -> Self {
+        let n = fit.resolution as usize;
         let mut sample = Self {
-            regions: Vec::new(),
-            slots: Vec::new(),
-            peak,
-            full: Vec::new(),
+            peak: fit.peak,
+            ..Self::default()
         };
+
+        let bricks_axis = n.div_ceil(BRICK_EDGE as usize);
+        let regions_axis = regions_per_axis(fit.resolution) as usize;
         let mut cells = [[0.0f32; 3]; BRICK_CELLS];
-        let mut brick_slots = Vec::with_capacity(full.len());
-        let mut ranges = Vec::with_capacity(full.len());
-        for (brick, &keep) in bricks(resolution).zip(full) {
-            let (low, high) = gather(values, resolution as usize, brick, &mut cells);
-            brick_slots.push(if keep {
-                sample.full.extend_from_slice(&cells);
-                (sample.full.len() / BRICK_CELLS - 1) as u32
-            } else {
-                constant_slot((low + high) * 0.5, peak)
-            });
-            ranges.push((low, high));
-        }
-        let bricks_axis = resolution.div_ceil(BRICK_EDGE) as usize;
-        let regions_axis = regions_per_axis(resolution) as usize;
+        // The sample's grid of region nodes, stored once if a region needs it.
+        let mut region_grid = None;
         for region in 0..regions_axis.pow(3) {
-            let origin = [
-                region % regions_axis * 4,
-                region / regions_axis % regions_axis * 4,
-                region / (regions_axis * regions_axis) * 4,
+            let at = [
+                region % regions_axis,
+                region / regions_axis % regions_axis,
+                region / (regions_axis * regions_axis),
             ];
-            // The region's 64 bricks (None beyond the grid), x fastest.
-            let members: Vec<Option<usize>> = (0..REGION_BRICKS)
-                .map(|k| {
-                    let b = [origin[0] + (k & 3), origin[1] + ((k >> 2) & 3), origin[2] + (k >> 4)];
-                    (b.iter().all(|&c| c < bricks_axis)).then(|| b[0] + bricks_axis * (b[1] + bricks_axis * b[2]))
-                })
-                .collect();
-            let (mut low, mut high) = (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY));
-            let mut any_full = false;
-            for &b in members.iter().flatten() {
-                any_full |= full[b];
-                low = low.min(ranges[b].0);
-                high = high.max(ranges[b].1);
+            if levels.smooth_regions[region] {
+                let corners = fit.region_nodes.corners(at);
+                let entry = if corners.iter().all(|&c| c == corners[0]) {
+                    corners[0]
+                } else {
+                    *region_grid.get_or_insert_with(|| {
+                        sample.nodes.extend_from_slice(&fit.region_nodes.codes);
+                        LINEAR | (sample.nodes.len() - fit.region_nodes.codes.len()) as u32
+                    })
+                };
+                sample.regions.push(entry);
+                continue;
             }
-            if !any_full && (high - low).max_element() <= 2.0 * tolerance * peak {
-                sample.regions.push(constant_slot((low + high) * 0.5, peak));
-            } else {
-                sample.regions.push((sample.slots.len() / REGION_BRICKS) as u32);
-                sample
-                    .slots
-                    .extend(members.iter().map(|b| b.map_or(ZERO_SLOT, |b| brick_slots[b])));
+            sample.regions.push((sample.slots.len() / REGION_BRICKS) as u32);
+            // The region's 5^3 brick nodes, stored once if a brick needs them.
+            let mut block_nodes = None;
+            for k in 0..REGION_BRICKS {
+                let within = [k & 3, (k >> 2) & 3, k >> 4];
+                let brick = [0, 1, 2].map(|axis| at[axis] * 4 + within[axis]);
+                let slot = if brick.iter().any(|&c| c >= bricks_axis) {
+                    ZERO_SLOT
+                } else if levels.full_bricks[brick[0] + bricks_axis * (brick[1] + bricks_axis * brick[2])] {
+                    gather(values, n, brick, &mut cells);
+                    sample.full.extend_from_slice(&cells);
+                    (sample.full.len() / BRICK_CELLS - 1) as u32
+                } else {
+                    let corners = fit.brick_nodes.corners(brick);
+                    if corners.iter().all(|&c| c == corners[0]) {
+                        corners[0]
+                    } else {
+                        *block_nodes.get_or_insert_with(|| {
+                            let start = sample.nodes.len();
+                            sample.nodes.extend((0..BLOCK_NODES).map(|i| {
+                                let node = [i % 5, i / 5 % 5, i / 25];
+                                fit.brick_nodes.code([0, 1, 2].map(|axis| at[axis] * 4 + node[axis]))
+                            }));
+                            LINEAR | start as u32
+                        })
+                    }
+                };
+                sample.slots.push(slot);
             }
         }
         sample
@@ -222,7 +406,7 @@ impl SparseSample {
         } else {
             BRICK_CELLS * 12
         };
-        (self.regions.len() + self.slots.len() + 1) * 4 + self.full.len() / BRICK_CELLS * per_brick
+        (self.regions.len() + self.slots.len() + self.nodes.len() + 1) * 4 + self.full.len() / BRICK_CELLS * per_brick
     }
 
     /// Bricks of one sample's values (and, for directional storage, vectors) at
@@ -237,12 +421,17 @@ impl SparseSample {
         budget: Option<usize>,
         eight_bit: bool,
     ) -> (Self, Option<Self>, f32) {
-        let build = |tolerance: f32| match vectors {
-            Some(vectors) => {
-                let (values, vectors) = Self::pair_from_dense(resolution, values, vectors, tolerance);
-                (values, Some(vectors))
-            }
-            None => (Self::from_dense(resolution, values, tolerance), None),
+        // The fits do not depend on the tolerance: each trial only picks levels.
+        let value_fit = SampleFit::new(resolution, values);
+        let vector_fit = vectors.map(|vectors| SampleFit::new(resolution, vectors));
+        let build = |tolerance: f32| {
+            let fits: Vec<&SampleFit> = std::iter::once(&value_fit).chain(&vector_fit).collect();
+            let levels = Levels::new(&fits, tolerance);
+            let built_values = Self::with_levels(values, &value_fit, &levels);
+            let built_vectors = vectors
+                .zip(vector_fit.as_ref())
+                .map(|(v, fit)| Self::with_levels(v, fit, &levels));
+            (built_values, built_vectors)
         };
         let fits = |bricks: &(Self, Option<Self>)| {
             let bytes = bricks.0.memory_bytes(eight_bit) + bricks.1.as_ref().map_or(0, |v| v.memory_bytes(eight_bit));
@@ -273,21 +462,6 @@ impl SparseSample {
             }
         }
         (fitting.0, fitting.1, high)
-    }
-
-    /// Bricks of one sample's values and vectors (directional storage) that keep their
-    /// cells together: a brick is full in both where either varies beyond the tolerance
-    /// of its own peak, so a cell's light and direction come from the same level.
-    pub fn pair_from_dense(resolution: u32, values: &[[f32; 3]], vectors: &[[f32; 3]], tolerance: f32) -> (Self, Self) {
-        let full: Vec<bool> = Self::varying_bricks(resolution, values, tolerance)
-            .into_iter()
-            .zip(Self::varying_bricks(resolution, vectors, tolerance))
-            .map(|(a, b)| a || b)
-            .collect();
-        (
-            Self::with_full_bricks(resolution, values, &full, tolerance),
-            Self::with_full_bricks(resolution, vectors, &full, tolerance),
-        )
     }
 }
 
@@ -380,7 +554,22 @@ impl BrickCells {
     }
 }
 
-/// A grid volume's values for all light samples in constant and full bricks.
+/// The stored form of a [`SparseBricks`] table (see the module docs).
+#[derive(Clone, Debug, PartialEq)]
+pub(crate) struct BrickParts {
+    /// `samples * regions` entries, sample-major.
+    pub regions: Vec<u32>,
+    /// Blocks of 64 brick slots.
+    pub slots: Vec<u32>,
+    /// Node codes of smooth regions and of blocks with smooth bricks.
+    pub nodes: Vec<u32>,
+    /// One peak per sample.
+    pub peaks: Vec<f32>,
+    /// The full bricks' cells.
+    pub full: BrickCells,
+}
+
+/// A grid volume's values for all light samples in smooth and full bricks.
 #[derive(Clone, Debug, PartialEq)]
 pub(crate) struct SparseBricks {
     resolution: u32,
@@ -388,11 +577,15 @@ pub(crate) struct SparseBricks {
     regions_per_axis: u32,
     /// Largest error of a cell, as a fraction of its sample's peak.
     tolerance: f32,
-    /// `samples * regions` entries, sample-major: a constant, or a block of slots.
+    /// `samples * regions` entries, sample-major: a constant, nodes, or a block of
+    /// slots.
     regions: Vec<u32>,
     /// Blocks of 64 brick slots (x fastest within the region).
     slots: Vec<u32>,
-    /// Per sample, the peak its constants' codes scale (finite, >= 0).
+    /// Node codes: per sample with smooth regions, its grid of region nodes; per block
+    /// with smooth bricks, 125.
+    nodes: Vec<u32>,
+    /// Per sample, the peak its constants' and nodes' codes scale (finite, >= 0).
     peaks: Vec<f32>,
     /// Full bricks of all samples.
     full: BrickCells,
@@ -415,14 +608,17 @@ impl SparseBricks {
             tolerance,
             regions: Vec::with_capacity(samples.len() * regions),
             slots: Vec::new(),
+            nodes: Vec::new(),
             peaks: Vec::with_capacity(samples.len()),
             full: BrickCells::F32(Vec::new()),
         };
         let mut full = Vec::new();
-        // Block and brick numbers are per sample: offset them by what came before.
-        let renumber = |entry: u32, base: usize| {
+        // Block, brick and node numbers are per sample: offset them by what came before.
+        let renumber = |entry: u32, base: usize, node_base: usize| {
             if entry & CONSTANT != 0 {
                 entry
+            } else if entry & LINEAR != 0 {
+                entry + node_base as u32
             } else {
                 entry + base as u32
             }
@@ -434,10 +630,14 @@ impl SparseBricks {
                 continue;
             }
             let (block_base, full_base) = (table.slots.len() / REGION_BRICKS, full.len() / BRICK_CELLS);
+            let node_base = table.nodes.len();
             table
                 .regions
-                .extend(sample.regions.iter().map(|&r| renumber(r, block_base)));
-            table.slots.extend(sample.slots.iter().map(|&s| renumber(s, full_base)));
+                .extend(sample.regions.iter().map(|&r| renumber(r, block_base, node_base)));
+            table
+                .slots
+                .extend(sample.slots.iter().map(|&s| renumber(s, full_base, node_base)));
+            table.nodes.extend_from_slice(&sample.nodes);
             table.peaks.push(sample.peak);
             full.extend_from_slice(&sample.full);
         }
@@ -452,16 +652,16 @@ impl SparseBricks {
         self
     }
 
-    /// A table from its stored parts; checks that every entry names a stored block or
-    /// brick.
-    pub fn from_parts(
-        resolution: u32,
-        tolerance: f32,
-        regions: Vec<u32>,
-        slots: Vec<u32>,
-        peaks: Vec<f32>,
-        full: BrickCells,
-    ) -> Result<Self, String> {
+    /// A table from its stored parts; checks that every entry names a stored block,
+    /// brick or nodes.
+    pub fn from_parts(resolution: u32, tolerance: f32, parts: BrickParts) -> Result<Self, String> {
+        let BrickParts {
+            regions,
+            slots,
+            nodes,
+            peaks,
+            full,
+        } = parts;
         if !(2..=MAX_BRICK_RESOLUTION).contains(&resolution) {
             return Err(format!("a sparse grid of {resolution} cells per axis"));
         }
@@ -474,17 +674,23 @@ impl SparseBricks {
         if peaks.len() * Self::regions_per_sample(resolution) != regions.len() {
             return Err(format!("{} sparse peaks for {} regions", peaks.len(), regions.len()));
         }
-        let dangling = |entries: &[u32], stored: usize| {
-            entries
-                .iter()
-                .copied()
-                .find(|&e| e & CONSTANT == 0 && e as usize >= stored)
+        // `node_count`: the nodes a smooth entry reads from its start.
+        let dangling = |entries: &[u32], stored: usize, node_count: usize| {
+            entries.iter().copied().find(|&e| {
+                e & CONSTANT == 0
+                    && if e & LINEAR != 0 {
+                        (e & INDEX) as usize + node_count > nodes.len()
+                    } else {
+                        e as usize >= stored
+                    }
+            })
         };
-        if let Some(bad) = dangling(&regions, slots.len() / REGION_BRICKS) {
-            return Err(format!("sparse region {bad:#x} names no stored block"));
+        let region_grid = (regions_per_axis(resolution) as usize + 1).pow(3);
+        if let Some(bad) = dangling(&regions, slots.len() / REGION_BRICKS, region_grid) {
+            return Err(format!("sparse region {bad:#x} names no stored block or nodes"));
         }
-        if let Some(bad) = dangling(&slots, full.len() / BRICK_CELLS) {
-            return Err(format!("sparse slot {bad:#x} names no stored brick"));
+        if let Some(bad) = dangling(&slots, full.len() / BRICK_CELLS, BLOCK_NODES) {
+            return Err(format!("sparse slot {bad:#x} names no stored brick or nodes"));
         }
         let finite = match &full {
             BrickCells::F32(cells) => cells.iter().flatten().all(|v| v.is_finite()),
@@ -502,14 +708,26 @@ impl SparseBricks {
             tolerance,
             regions,
             slots,
+            nodes,
             peaks,
             full,
         })
     }
 
-    /// The stored parts: tolerance, regions, slots, per-sample peaks, full bricks.
-    pub fn parts(&self) -> (f32, &[u32], &[u32], &[f32], &BrickCells) {
-        (self.tolerance, &self.regions, &self.slots, &self.peaks, &self.full)
+    /// The tolerance (a fraction of each sample's peak) every cell keeps.
+    pub fn tolerance(&self) -> f32 {
+        self.tolerance
+    }
+
+    /// The stored parts.
+    pub fn parts(&self) -> BrickParts {
+        BrickParts {
+            regions: self.regions.clone(),
+            slots: self.slots.clone(),
+            nodes: self.nodes.clone(),
+            peaks: self.peaks.clone(),
+            full: self.full.clone(),
+        }
     }
 
     /// Whether the full bricks hold 8-bit codes.
@@ -535,23 +753,47 @@ impl SparseBricks {
         [x, y, z]
     }
 
-    /// What holds cell `[x, y, z]` of light sample `sample`: a constant (a region's or
-    /// a brick's, both `CONSTANT |` codes) or the number of a full brick.
+    /// What holds cell `[x, y, z]` of light sample `sample`: a constant (`CONSTANT |`
+    /// codes), nodes (`LINEAR |` where they start) or the number of a full brick, and
+    /// the log2 edge of the block that the nodes span (a region's or a brick's).
     #[inline(always)]
-    fn slot(&self, sample: usize, [x, y, z]: [u32; 3]) -> u32 {
+    fn slot(&self, sample: usize, [x, y, z]: [u32; 3]) -> (u32, u32) {
         let r = self.regions_per_axis;
         let region = (x >> 4) + r * ((y >> 4) + r * (z >> 4));
         let entry = self.regions[sample * (r * r * r) as usize + region as usize];
-        if entry & CONSTANT != 0 {
-            return entry;
+        if entry & (CONSTANT | LINEAR) != 0 {
+            return (entry, REGION_SHIFT);
         }
         let brick = ((x >> 2) & 3) | (((y >> 2) & 3) << 2) | (((z >> 2) & 3) << 4);
-        self.slots[entry as usize * REGION_BRICKS + brick as usize]
+        (self.slots[entry as usize * REGION_BRICKS + brick as usize], BRICK_SHIFT)
     }
 
-    /// The value of cell `[x, y, z]`, held by `slot`, of light sample `sample`.
+    /// The eight corner nodes, as values of light sample `sample`, of the smooth block
+    /// `(slot, shift)` that holds cell `at`.
     #[inline(always)]
-    fn value_in(&self, slot: u32, sample: usize, [x, y, z]: [u32; 3]) -> Vec3 {
+    fn corners(&self, (slot, shift): (u32, u32), sample: usize, [x, y, z]: [u32; 3]) -> [Vec3; 8] {
+        let start = (slot & INDEX) as usize;
+        let peak = self.peaks[sample];
+        if shift == REGION_SHIFT {
+            // The region's first corner in the sample's grid of region nodes.
+            let n = self.regions_per_axis as usize + 1;
+            let first = start + (x >> 4) as usize + n * ((y >> 4) as usize + n * (z >> 4) as usize);
+            return std::array::from_fn(|d| {
+                constant_value(
+                    self.nodes[first + (d & 1) + n * ((d >> 1) & 1) + n * n * (d >> 2)],
+                    peak,
+                )
+            });
+        }
+        // The brick's first corner among the region's 5^3 brick nodes.
+        let first = start + ((x >> 2) & 3) as usize + 5 * (((y >> 2) & 3) as usize + 5 * ((z >> 2) & 3) as usize);
+        std::array::from_fn(|d| constant_value(self.nodes[first + (d & 1) + 5 * ((d >> 1) & 1) + 25 * (d >> 2)], peak))
+    }
+
+    /// The value of cell `at` held by `slot` (a constant or a full brick) of light
+    /// sample `sample`.
+    #[inline(always)]
+    fn stored_value(&self, slot: u32, sample: usize, [x, y, z]: [u32; 3]) -> Vec3 {
         if slot & CONSTANT != 0 {
             constant_value(slot, self.peaks[sample])
         } else {
@@ -564,7 +806,12 @@ impl SparseBricks {
     #[inline(always)]
     fn read(&self, sample: usize, cell: u32) -> Vec3 {
         let at = self.coordinates(cell);
-        self.value_in(self.slot(sample, at), sample, at)
+        let held = self.slot(sample, at);
+        if held.0 & (CONSTANT | LINEAR) == LINEAR {
+            trilinear(&self.corners(held, sample, at), within_block(at, held.1))
+        } else {
+            self.stored_value(held.0, sample, at)
+        }
     }
 
     fn cells_per_sample(&self) -> usize {
@@ -578,7 +825,7 @@ impl CellStorage for SparseBricks {
     }
 
     fn memory_bytes(&self) -> usize {
-        (self.regions.len() + self.slots.len() + self.peaks.len()) * 4 + self.full.memory_bytes()
+        (self.regions.len() + self.slots.len() + self.nodes.len() + self.peaks.len()) * 4 + self.full.memory_bytes()
     }
 
     fn value(&self, index: usize) -> [f32; 3] {
@@ -587,19 +834,29 @@ impl CellStorage for SparseBricks {
     }
 
     /// The eight cells of a trilinear read mostly share one or two bricks: each brick's
-    /// slot is looked up once.
+    /// slot is looked up, and its corner nodes decoded, once.
     #[inline]
     fn weighted_sum(&self, sample: usize, _first: usize, weights: &CellWeights) -> Vec3 {
         let mut sum = Vec3::ZERO;
-        let (mut brick, mut slot) = (u32::MAX, 0);
+        let (mut brick, mut held) = (u32::MAX, (0, 0));
+        let mut corners = [Vec3::ZERO; 8];
         for (cell, w) in weights.iter() {
             let at = self.coordinates(cell);
             // Bricks per axis are at most 128: 8 bits each make a unique key.
             let key = (at[0] >> 2) | ((at[1] >> 2) << 8) | ((at[2] >> 2) << 16);
+            let smooth = |held: (u32, u32)| held.0 & (CONSTANT | LINEAR) == LINEAR;
             if key != brick {
-                (brick, slot) = (key, self.slot(sample, at));
+                (brick, held) = (key, self.slot(sample, at));
+                if smooth(held) {
+                    corners = self.corners(held, sample, at);
+                }
             }
-            sum += self.value_in(slot, sample, at) * w;
+            let value = if smooth(held) {
+                trilinear(&corners, within_block(at, held.1))
+            } else {
+                self.stored_value(held.0, sample, at)
+            };
+            sum += value * w;
         }
         sum
     }
@@ -621,16 +878,7 @@ mod tests {
 
     /// The table made again from its stored parts.
     fn rebuilt_from_parts(table: &SparseBricks) -> SparseBricks {
-        let (tolerance, regions, slots, peaks, full) = table.parts();
-        SparseBricks::from_parts(
-            table.resolution(),
-            tolerance,
-            regions.to_vec(),
-            slots.to_vec(),
-            peaks.to_vec(),
-            full.clone(),
-        )
-        .expect("its own parts are valid")
+        SparseBricks::from_parts(table.resolution(), table.tolerance(), table.parts()).expect("its own parts are valid")
     }
 
     #[test]
@@ -703,6 +951,28 @@ mod tests {
     }
 
     #[test]
+    fn smooth_light_reads_back_without_steps() {
+        // A faint ramp (1e-4 of the peak per cell) and one bright cell that sets the
+        // peak. Constant blocks would step by 4e-4 at brick borders and 16e-4 at region
+        // borders; the nodes keep the ramp continuous in a few bytes per region.
+        let n = 64u32;
+        let ramp = |x: u32| 0.002 + 1e-4 * x as f32;
+        let mut values: Vec<[f32; 3]> = (0..n.pow(3)).map(|i| [ramp(i % n); 3]).collect();
+        values[(n * n * n - 1) as usize] = [1.0; 3];
+        let table = SparseBricks::from_samples(n, 0.001, vec![SparseSample::from_dense(n, &values, 0.001)]);
+        let mut largest_step = 0.0f32;
+        for y in 0..48 {
+            for x in 0..n - 1 {
+                let at = |x: u32| table.value((x + n * (y + n * 20)) as usize)[0];
+                largest_step = largest_step.max((at(x + 1) - at(x)).abs());
+            }
+        }
+        // Measured: 1.1e-4, the ramp's own step plus the nodes' rounding.
+        assert!(largest_step < 2e-4, "the ramp steps by {largest_step}");
+        assert!(table.memory_bytes() < 8 * 1024, "{} bytes", table.memory_bytes());
+    }
+
+    #[test]
     fn signed_codes_keep_the_sign() {
         let cells: Vec<[f32; 3]> = (0..BRICK_CELLS).map(|i| [i as f32 - 32.0, -0.5, 0.0]).collect();
         let coded = BrickCells::F32(cells.clone()).to_codes(true);
@@ -724,8 +994,17 @@ mod tests {
         let mut values = vec![[1e-4f32; 3]; (n as usize).pow(3)];
         values[5 + 64 * (40 + 64 * 20)] = [1.0, 2.0, 3.0];
         let table = SparseBricks::from_samples(n, 0.001, vec![SparseSample::from_dense(n, &values, 0.001)]);
-        let (_, regions, slots, peaks, full) = table.parts();
-        assert_eq!((regions.len(), slots.len(), peaks.len(), full.len()), (64, 64, 1, 64));
+        let parts = table.parts();
+        assert_eq!(
+            (
+                parts.regions.len(),
+                parts.slots.len(),
+                parts.nodes.len(),
+                parts.peaks.len(),
+                parts.full.len()
+            ),
+            (64, 64, 0, 1, 64)
+        );
         assert_eq!(table.memory_bytes(), (64 + 64 + 1) * 4 + 64 * 12);
         assert_eq!(table.value(5 + 64 * (40 + 64 * 20)), [1.0, 2.0, 3.0]);
         let dark = Vec3::from(table.value(0));
@@ -750,7 +1029,14 @@ mod tests {
     fn parts_that_name_missing_blocks_or_bricks_are_refused() {
         let regions = SparseBricks::regions_per_sample(40);
         let parts = |regions: Vec<u32>, slots: Vec<u32>, peaks: Vec<f32>, tolerance: f32| {
-            SparseBricks::from_parts(40, tolerance, regions, slots, peaks, BrickCells::F32(Vec::new()))
+            let parts = BrickParts {
+                regions,
+                slots,
+                nodes: vec![ZERO_SLOT; 100],
+                peaks,
+                full: BrickCells::F32(Vec::new()),
+            };
+            SparseBricks::from_parts(40, tolerance, parts)
         };
         let block = vec![ZERO_SLOT; REGION_BRICKS];
         assert!(parts(vec![ZERO_SLOT; regions], Vec::new(), vec![1.0], 0.01).is_ok());
@@ -762,6 +1048,16 @@ mod tests {
         assert!(
             parts(vec![0; regions], vec![0; REGION_BRICKS], vec![1.0], 0.01).is_err(),
             "no full brick 0"
+        );
+        // 40 cells per axis: 3 regions, a grid of 4^3 region nodes.
+        assert!(parts(vec![LINEAR | 36; regions], Vec::new(), vec![1.0], 0.01).is_ok());
+        assert!(
+            parts(vec![LINEAR | 37; regions], Vec::new(), vec![1.0], 0.01).is_err(),
+            "the grid of region nodes ends past the stored 100"
+        );
+        assert!(
+            parts(vec![0; regions], vec![LINEAR; REGION_BRICKS], vec![1.0], 0.01).is_err(),
+            "a block's 125 nodes past the stored 100"
         );
         assert!(
             parts(vec![0; regions], vec![ZERO_SLOT; 10], vec![1.0], 0.01).is_err(),
@@ -788,6 +1084,13 @@ mod tests {
             codes: vec![[0; 3]; 10],
             signed: false,
         };
-        assert!(SparseBricks::from_parts(40, 0.01, vec![ZERO_SLOT; regions], Vec::new(), vec![1.0], coded).is_err());
+        let parts = BrickParts {
+            regions: vec![ZERO_SLOT; regions],
+            slots: Vec::new(),
+            nodes: Vec::new(),
+            peaks: vec![1.0],
+            full: coded,
+        };
+        assert!(SparseBricks::from_parts(40, 0.01, parts).is_err());
     }
 }

@@ -9,7 +9,7 @@
 //! header length         u32, then the header as JSON (VolumeHeader: centre and
 //!                       bounding radius in the object frame, layout, light samples and
 //!                       symmetry, deposited quantity, photons, bounces)
-//! encoding              u8 (0 = f32, 1 = f16, 2 = 8-bit, 3 and 4 = sparse bricks), 3 bytes zero
+//! encoding              u8 (0 = f32, 1 = f16, 2 = 8-bit, 5 and 6 = sparse bricks), 3 bytes zero
 //! scale                 f32: stored value = value / scale
 //! samples, cells        u32, u32
 //! data                  samples * cells * 3 values, sample-major (8-bit: after one
@@ -17,12 +17,13 @@
 //! checksum              32 bytes: BLAKE3 of everything before it
 //! ```
 //!
-//! Sparse bricks (multi-resolution, grid only; encoding 3, or 4 with 8-bit cells)
-//! replace the data with: tolerance f32, block count u32, full brick count u32,
-//! `samples * regions` u32 region entries, `blocks * 64` u32 brick slots, one f32 peak
-//! per sample (which the constants in the entries scale), then the full bricks: 64 * 3
-//! f32 each, or (encoding 4) one f32 peak per brick followed by 64 * 3 codes per brick;
-//! see `sparse_bricks.rs`.
+//! Sparse bricks (multi-resolution, grid only; encoding 5, or 6 with 8-bit cells)
+//! replace the data with: tolerance f32, block count u32, full brick count u32, node
+//! code count u32, `samples * regions` u32 region entries, `blocks * 64` u32 brick
+//! slots, the u32 node codes, one f32 peak per sample (which the constants and
+//! nodes scale), then the full bricks: 64 * 3 f32 each, or (encoding 6) one f32 peak per
+//! brick followed by 64 * 3 codes per brick; see `sparse_bricks.rs`. Encodings 3 and 4
+//! were bricks with constant blocks (before the nodes) and are refused as stale.
 //! Directional volumes follow it with a second such section for the vectors.
 
 use std::borrow::Cow;
@@ -35,7 +36,7 @@ use super::cell_table::{CellStorage, CellTable};
 use super::layout::{CellWeights, GridLayout, ShellLayout, VolumeLayout};
 use super::light_samples::LightSampleSet;
 use super::settings::{DepositQuantity, ValueEncoding};
-use super::sparse_bricks::{BrickCells, MAX_BRICK_RESOLUTION, SparseBricks, SparseSample};
+use super::sparse_bricks::{BrickCells, BrickParts, MAX_BRICK_RESOLUTION, SparseBricks, SparseSample};
 
 /// Version of the file format; files of any other version are refused as stale.
 pub const FORMAT_VERSION: u32 = 1;
@@ -451,24 +452,31 @@ impl CausticVolume {
     /// peak; a budgeted bake's largest), or `None` for a full table.
     pub fn multiresolution_tolerance(&self) -> Option<f32> {
         match &self.values {
-            CellTable::Bricks(bricks) => Some(bricks.parts().0),
+            CellTable::Bricks(bricks) => Some(bricks.tolerance()),
             _ => None,
         }
     }
 
     /// Appends the sparse-brick data section.
     fn push_bricks(out: &mut Vec<u8>, bricks: &SparseBricks) {
-        let (tolerance, regions, slots, peaks, full) = bricks.parts();
-        out.extend_from_slice(&tolerance.to_le_bytes());
+        let BrickParts {
+            regions,
+            slots,
+            nodes,
+            peaks,
+            full,
+        } = bricks.parts();
+        out.extend_from_slice(&bricks.tolerance().to_le_bytes());
         out.extend_from_slice(&((slots.len() / 64) as u32).to_le_bytes());
         out.extend_from_slice(&(bricks.full_brick_count() as u32).to_le_bytes());
-        for entry in regions.iter().chain(slots) {
+        out.extend_from_slice(&(nodes.len() as u32).to_le_bytes());
+        for entry in regions.iter().chain(&slots).chain(&nodes) {
             out.extend_from_slice(&entry.to_le_bytes());
         }
-        for peak in peaks {
+        for peak in &peaks {
             out.extend_from_slice(&peak.to_le_bytes());
         }
-        match full {
+        match &full {
             BrickCells::F32(cells) => push_values(out, cells, None),
             BrickCells::Codes { peaks, codes, .. } => {
                 for peak in peaks {
@@ -496,10 +504,12 @@ impl CausticVolume {
         let tolerance = f32::from_le_bytes(reader.take(4)?.try_into().unwrap_or_default());
         let blocks = u64::from(reader.u32()?);
         let full = u64::from(reader.u32()?);
+        let node_codes = u64::from(reader.u32()?);
         let regions = samples.saturating_mul(SparseBricks::regions_per_sample(resolution) as u64);
         let slots = blocks.saturating_mul(64);
         let expected = regions
             .saturating_add(slots)
+            .saturating_add(node_codes)
             .saturating_mul(4)
             .saturating_add(samples.saturating_mul(4))
             .saturating_add(full.saturating_mul(if codes.is_some() { 4 + 64 * 3 } else { 64 * 12 }));
@@ -517,6 +527,7 @@ impl CausticVolume {
                 .collect())
         };
         let (regions, slots) = (words(regions)?, words(slots)?);
+        let nodes = words(node_codes)?;
         let peaks = reader
             .take(samples as usize * 4)?
             .chunks_exact(4)
@@ -538,7 +549,14 @@ impl CausticVolume {
                 signed,
             },
         };
-        SparseBricks::from_parts(resolution, tolerance, regions, slots, peaks, full).map_err(VolumeError::Malformed)
+        let parts = BrickParts {
+            regions,
+            slots,
+            nodes,
+            peaks,
+            full,
+        };
+        SparseBricks::from_parts(resolution, tolerance, parts).map_err(VolumeError::Malformed)
     }
 
     /// Encodes the volume in the file format (multi-resolution volumes keep their
@@ -556,7 +574,7 @@ impl CausticVolume {
             out.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
             out.extend_from_slice(&(header.len() as u32).to_le_bytes());
             out.extend_from_slice(&header);
-            let code = if bricks.has_codes() { 4 } else { 3 };
+            let code = if bricks.has_codes() { 6 } else { 5 };
             out.extend_from_slice(&[code, 0, 0, 0]);
             out.extend_from_slice(&1.0f32.to_le_bytes());
             out.extend_from_slice(&(self.sample_count() as u32).to_le_bytes());
@@ -636,7 +654,12 @@ impl CausticVolume {
         let samples = reader.u32()? as u64;
         let cells = reader.u32()? as u64;
         if encoding == 3 || encoding == 4 {
-            let codes = encoding == 4;
+            return Err(VolumeError::Malformed(
+                "multi-resolution bricks of an earlier layout (constant blocks, before nodes): re-bake".into(),
+            ));
+        }
+        if encoding == 5 || encoding == 6 {
+            let codes = encoding == 6;
             let bricks = Self::read_bricks(&mut reader, &header, samples, codes.then_some(false))?;
             let vectors = if header.quantity == DepositQuantity::Directional {
                 Some(Self::read_bricks(&mut reader, &header, samples, codes.then_some(true))?)
@@ -802,10 +825,12 @@ mod tests {
         let CellTable::Bricks(table) = &bricks.values else {
             unreachable!("converted to bricks")
         };
-        let (_, regions, slots, peaks, full) = table.parts();
-        let data = 12 + (regions.len() + slots.len() + peaks.len()) * 4 + full.len() * 12;
+        let parts = table.parts();
+        let data = 16
+            + (parts.regions.len() + parts.slots.len() + parts.nodes.len() + parts.peaks.len()) * 4
+            + parts.full.len() * 12;
         let mut forged = bytes[..bytes.len() - 32].to_vec();
-        let first_region = forged.len() - data + 12;
+        let first_region = forged.len() - data + 16;
         forged[first_region..first_region + 4].copy_from_slice(&7u32.to_le_bytes());
         let checksum = blake3::hash(&forged);
         forged.extend_from_slice(checksum.as_bytes());
