@@ -1,15 +1,16 @@
 //! `game quality`: the paper's figure 11 made quantitative. For one scene and view, each
 //! caustic representation at several sizes (grids of 32^3 to 128^3 cells, shells of
-//! 162 to 2562 directions, multi-resolution bricks of the 64^3 and 128^3 grids at three
-//! tolerances, and the directional storage of issue 5) is baked, rendered
+//! 162 to 2562 directions, multi-resolution bricks of 64^3 to 512^3 grids at several
+//! tolerances or budgets, spherical harmonics of orders 5 to 11 over the light samples,
+//! and the directional storage of issue 5) is baked, rendered
 //! and compared with the photon map: bytes per light sample, bake seconds, lookup
 //! nanoseconds per hit, frame time, and the relative L1 error of the caustic. Writes
 //! `quality.md` and a memory-against-error plot `quality.png` (see `chart.rs`).
 
 use anyhow::{Context, Result};
 use engine::caustics::{
-    BakeSettings, CacheOutcome, DepositQuantity, LayoutSettings, LightInterpolation, MultiresolutionSettings,
-    OutsidePolicy, ValueEncoding, attach_emitters,
+    BakeSettings, CacheOutcome, DepositQuantity, HarmonicsSettings, LayoutSettings, LightInterpolation, LightSampleSet,
+    MultiresolutionSettings, OutsidePolicy, ValueEncoding, attach_emitters, harmonics,
 };
 use engine::prelude::*;
 use glam::Vec3A;
@@ -26,6 +27,8 @@ struct Config {
     layout: LayoutSettings,
     quantity: DepositQuantity,
     multiresolution: Option<MultiresolutionSettings>,
+    /// Spherical harmonics of this order over the light samples (grids only).
+    harmonics: Option<u32>,
     /// 8-bit cells (bricks only; the full tables are timed and measured in f32).
     eight_bit: bool,
 }
@@ -44,7 +47,13 @@ fn configs() -> Vec<Config> {
         layout: LayoutSettings::Grid { resolution },
         quantity,
         multiresolution: None,
+        harmonics: None,
         eight_bit: false,
+    };
+    let harmonics = |order: u32, resolution: u32, quantity: DepositQuantity| Config {
+        name: format!("harmonics {order} grid {resolution}^3{}", suffix(quantity, " ")),
+        harmonics: Some(order),
+        ..grid(resolution, quantity)
     };
     let shells = |count: u32, direction_level: u32, quantity: DepositQuantity| Config {
         name: format!(
@@ -59,6 +68,7 @@ fn configs() -> Vec<Config> {
         },
         quantity,
         multiresolution: None,
+        harmonics: None,
         eight_bit: false,
     };
     let bricks_of = |resolution: u32, what: String, multiresolution, eight_bit, quantity| Config {
@@ -66,6 +76,7 @@ fn configs() -> Vec<Config> {
         layout: LayoutSettings::Grid { resolution },
         quantity,
         multiresolution: Some(multiresolution),
+        harmonics: None,
         eight_bit,
     };
     let bricks = |resolution: u32, eight_bit: bool, tolerance: f32, quantity: DepositQuantity| {
@@ -114,6 +125,11 @@ fn configs() -> Vec<Config> {
         shells(16, 2, paper),
         shells(32, 3, paper),
         shells(48, 4, paper),
+        // Harmonics need geodesic light samples, at least (order + 1)^2 of them.
+        harmonics(5, 32, paper),
+        harmonics(8, 32, paper),
+        harmonics(11, 32, paper),
+        harmonics(5, 64, paper),
         grid(64, directional),
         shells(32, 3, directional),
         shells(48, 4, directional),
@@ -207,11 +223,22 @@ pub fn quality(args: &QualityArgs) -> Result<()> {
             eprintln!("{}: skipped, {megabytes:.0} MB is above --max-megabytes", config.name);
             continue;
         }
+        if let Some(order) = config.harmonics
+            && !(matches!(sidecar.light_samples, LightSampleSet::Geodesic { .. })
+                && sidecar.light_samples.len() >= harmonics::coefficient_count(order))
+        {
+            eprintln!(
+                "{}: skipped, harmonics need geodesic light samples, (order + 1)^2 or more",
+                config.name
+            );
+            continue;
+        }
         eprintln!("{}", config.name);
         let settings = BakeSettings {
             layout: config.layout,
             quantity: config.quantity,
             multiresolution: config.multiresolution,
+            harmonics: config.harmonics.map(|order| HarmonicsSettings { order }),
             encoding: if config.eight_bit {
                 ValueEncoding::U8
             } else {
@@ -314,7 +341,12 @@ fn short_name(row: &Row) -> String {
 /// centre-facing quantity and the directional storage side by side, one colour per
 /// layout; only the points no other of their layout beats on both axes are labelled.
 fn plot(rows: &[Row], path: &std::path::Path) -> Result<()> {
-    let families = [("grid", PALETTE[0]), ("shells", PALETTE[2]), ("bricks", PALETTE[3])];
+    let families = [
+        ("grid", PALETTE[0]),
+        ("shells", PALETTE[2]),
+        ("bricks", PALETTE[3]),
+        ("harmonics", PALETTE[1]),
+    ];
     let chart = |directional: bool| {
         let series = families
             .iter()

@@ -11,9 +11,11 @@
 use std::sync::Arc;
 
 use bevy_ecs::prelude::Entity;
+use engine::caustics::harmonics;
 use engine::caustics::{
-    BakeSettings, CausticEmitter, CausticVolume, DepositQuantity, LayoutSettings, LightInterpolation, LightSampleSet,
-    MultiresolutionSettings, SamplePlacement, ValueEncoding, bake_caustic_volume,
+    BakeSettings, CausticEmitter, CausticVolume, DepositQuantity, LayoutDescription, LayoutSettings,
+    LightInterpolation, LightSampleSet, MultiresolutionSettings, SamplePlacement, ValueEncoding, VolumeHeader,
+    bake_caustic_volume,
 };
 use engine::geometry::shapes;
 use engine::prelude::*;
@@ -339,14 +341,7 @@ fn directional_storage_matches_the_photon_map_better() {
 /// matches the photon map lit by the same cone.
 #[test]
 fn a_light_with_a_size_blurs_the_caustic_and_keeps_its_power() {
-    let volume = bake(
-        LightSampleSet::Geodesic {
-            level: 2,
-            placement: SamplePlacement::Vertices,
-        },
-        LayoutSettings::Grid { resolution: 40 },
-        60_000,
-    );
+    let volume = geodesic_ball();
     let to_light = Vec3::new(0.3, 1.0, 0.2).normalize();
     let points = floor_points(caustic_centre(to_light), 2.5, 90);
     let with_radius = |radius: Option<f32>| {
@@ -558,4 +553,160 @@ fn multiresolution_bricks_keep_the_caustic_within_their_tolerance() {
     assert!(budgeted.memory_bytes() as f32 <= budget * 1e3, "over the budget");
     assert!(kept > 0.0001 && kept < 0.5, "tolerance {kept}");
     assert_eq!(unbudgeted.multiresolution_tolerance(), Some(0.0001));
+}
+
+/// The ball baked for 162 light directions (geodesic level 2, 40^3 grid), shared by the
+/// tests that fit harmonics or light with a size to it.
+fn geodesic_ball() -> Arc<CausticVolume> {
+    static VOLUME: std::sync::OnceLock<Arc<CausticVolume>> = std::sync::OnceLock::new();
+    VOLUME
+        .get_or_init(|| {
+            bake(
+                LightSampleSet::Geodesic {
+                    level: 2,
+                    placement: SamplePlacement::Vertices,
+                },
+                LayoutSettings::Grid { resolution: 40 },
+                60_000,
+            )
+        })
+        .clone()
+}
+
+/// Spherical harmonics over light directions (issue 5): a synthetic field that turns
+/// with the light is fitted within its stated residual at the light samples, and the
+/// fit turns with it exactly under a symmetry of the sample set; on the baked ball the
+/// fits' floor caustic approaches the sample blend's as the order grows, in a fraction
+/// of its tables, and a light with a size keeps its power within 2%.
+#[test]
+fn harmonics_fit_the_light_samples_turn_with_the_light_and_keep_a_lights_power() {
+    // A smooth synthetic field: a blob on the far side from the light, as a lens makes.
+    let header = VolumeHeader {
+        centre: [0.0, 0.0, 0.0],
+        bounding_radius: 1.0,
+        layout: LayoutDescription::Grid {
+            resolution: 12,
+            half_extent: 4.0,
+        },
+        light_samples: LightSampleSet::Geodesic {
+            level: 2,
+            placement: SamplePlacement::Vertices,
+        },
+        quantity: DepositQuantity::FacingCentre,
+        photons_per_sample: 1000,
+        max_bounces: 4,
+        harmonics: None,
+    };
+    let blank = CausticVolume::new(header.clone(), vec![[0.0; 3]; 162 * 12usize.pow(3)]).expect("consistent");
+    let field = |to_light: Vec3A, p: Vec3A| (-(p + 2.0 * to_light).length_squared() / 4.0).exp();
+    let cells: Vec<Vec3A> = (0..12usize.pow(3)).map(|c| blank.layout().sample_position(c)).collect();
+    let values: Vec<[f32; 3]> = header
+        .light_samples
+        .directions()
+        .iter()
+        .flat_map(|&d| cells.iter().map(move |&p| [field(d, p); 3]))
+        .collect();
+    let samples = CausticVolume::new(header, values).expect("consistent");
+    let fitted = Arc::new(samples.to_harmonics(5).expect("162 samples determine order 5"));
+    assert_eq!(fitted.table_count(), 36);
+    assert!(fitted.to_harmonics(5).is_err(), "harmonics of harmonics");
+    let roundtrip = CausticVolume::decode(&fitted.encode(ValueEncoding::F16)).expect("decodes");
+    assert_eq!(roundtrip.harmonics_order(), Some(5));
+    // Residual at the samples, through the scene's lookup (the emitter at the origin
+    // frame of a ball two metres up: points relative to its centre).
+    let to_light = Vec3::new(0.3, 1.0, 0.2).normalize();
+    let turned = Vec3::new(-to_light.x, to_light.y, -to_light.z);
+    let points = floor_points(caustic_centre(to_light), 2.5, 40);
+    let (rt, _) = scene(fitted.clone(), LightInterpolation::Blend, to_light);
+    let fit_at = baked(&rt, &points, |_| Vec3A::Y);
+    let truth: Vec<f32> = points
+        .iter()
+        .map(|&p| {
+            let d = p - Vec3A::Y * CENTRE_HEIGHT;
+            field(Vec3A::from(to_light), d) * Vec3A::Y.dot(-d.normalize()).max(0.0)
+        })
+        .collect();
+    let residual = relative_l1(&fit_at, &truth);
+    // The 180-degree turn about the vertical axis maps the geodesic samples and the grid
+    // onto themselves: the fit at the turned light, read at the turned points, is the same.
+    let (rt_turned, _) = scene(fitted, LightInterpolation::Blend, turned);
+    let turned_points: Vec<Vec3A> = points.iter().map(|p| Vec3A::new(-p.x, p.y, -p.z)).collect();
+    let fit_turned = baked(&rt_turned, &turned_points, |_| Vec3A::Y);
+    let asymmetry = fit_at
+        .iter()
+        .zip(&fit_turned)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f32::max)
+        / fit_at.iter().copied().fold(0.0, f32::max);
+    println!("synthetic field, order 5: relative L1 {residual:.4} against the field, asymmetry {asymmetry:.2e}");
+    assert!(residual < 0.05, "residual {residual}");
+    assert!(asymmetry < 1e-4, "asymmetry {asymmetry}");
+
+    // The baked ball: fits of orders 5, 8 and 11 against the blend of the samples, all
+    // against the photon map. The caustic of a lens is sharp over light directions too:
+    // low orders blur it. Measured: blend 0.370; orders 5, 8, 11: 0.473, 0.448, 0.410.
+    let volume = geodesic_ball();
+    let points = floor_points(caustic_centre(to_light), 2.5, 90);
+    let (rt, _) = scene(volume.clone(), LightInterpolation::Blend, to_light);
+    let e_ref = reference(&rt, &points);
+    let blend_error = relative_l1(&baked(&rt, &points, |_| Vec3A::Y), &e_ref);
+    let mut errors = Vec::new();
+    for order in [5, 8, 11] {
+        let fit = Arc::new(
+            volume
+                .to_harmonics(order)
+                .expect("162 samples determine up to 144 coefficients"),
+        );
+        let memory = fit.memory_bytes() as f64 / volume.memory_bytes() as f64;
+        let expected = harmonics::coefficient_count(order) as f64 / 162.0;
+        assert!(
+            (memory - expected).abs() < 1e-3,
+            "order {order}: {memory:.3} of the memory"
+        );
+        let (rt, _) = scene(fit, LightInterpolation::Blend, to_light);
+        let error = relative_l1(&baked(&rt, &points, |_| Vec3A::Y), &e_ref);
+        println!(
+            "ball, order {order} ({} tables, {memory:.3} of the 162 samples' memory): relative L1 {error:.3} \
+             (sample blend {blend_error:.3})",
+            harmonics::coefficient_count(order)
+        );
+        errors.push(error);
+    }
+    assert!(errors[0] < 0.55 && errors[2] < errors[0] - 0.03, "{errors:?}");
+    assert!(
+        errors[2] < blend_error + 0.08,
+        "order 11: {errors:?} vs {blend_error:.3}"
+    );
+    // A light with a size: the zonal convolution. Radius 0 is the directional light; 8
+    // degrees blurs the caustic and keeps its power within 2% (measured 0.987; the
+    // samples' 19-direction cone keeps 0.995).
+    let (mut rt, light) = scene(
+        Arc::new(volume.to_harmonics(5).expect("order 5")),
+        LightInterpolation::Blend,
+        to_light,
+    );
+    let point = baked(&rt, &points, |_| Vec3A::Y);
+    rt.world
+        .entity_mut(light)
+        .insert(engine::scene::SunDisk { angular_radius: 0.0 });
+    rt.run_frame();
+    assert_eq!(
+        baked(&rt, &points, |_| Vec3A::Y),
+        point,
+        "radius 0 is the directional light"
+    );
+    rt.world.entity_mut(light).insert(engine::scene::SunDisk {
+        angular_radius: 8f32.to_radians(),
+    });
+    rt.run_frame();
+    let blurred = baked(&rt, &points, |_| Vec3A::Y);
+    let peak = |e: &[f32]| e.iter().copied().fold(0.0, f32::max);
+    let power = blurred.iter().sum::<f32>() / point.iter().sum::<f32>();
+    println!(
+        "order 5, 8-degree light: peak {:.3} -> {:.3}, power ratio {power:.4}",
+        peak(&point),
+        peak(&blurred)
+    );
+    assert!(peak(&blurred) < 0.97 * peak(&point), "the cone blurs the caustic");
+    assert!((power - 1.0).abs() < 0.02, "power ratio {power}");
 }

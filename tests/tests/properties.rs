@@ -73,6 +73,7 @@ proptest! {
             quantity: DepositQuantity::FacingCentre,
             photons_per_sample: 1000,
             max_bounces: 8,
+            harmonics: None,
         };
         let sample_count = header.light_samples.len();
         let cells = (resolution * resolution * resolution) as usize * sample_count;

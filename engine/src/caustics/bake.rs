@@ -474,6 +474,7 @@ pub fn bake_caustic_volume_watched(
         quantity: settings.quantity,
         photons_per_sample: photons,
         max_bounces: settings.max_bounces,
+        harmonics: None,
     };
     let mut order: Vec<usize> = (0..lights.len()).collect();
     if let Some(toward) = watch.first_toward.map(|d| d.normalize_or(Vec3A::Y)) {
@@ -561,6 +562,12 @@ pub fn bake_caustic_volume_watched(
             assemble(sparse, false, kept_tolerance),
             directional.then(|| assemble(sparse_vectors, true, kept_tolerance)),
         )?,
-        None => CausticVolume::with_vectors(header, values, vectors)?,
+        None => {
+            let samples = CausticVolume::with_vectors(header, values, vectors)?;
+            match settings.harmonics {
+                Some(harmonics) => samples.to_harmonics(harmonics.order)?,
+                None => samples,
+            }
+        }
     })
 }

@@ -8,6 +8,7 @@ use bevy_ecs::prelude::*;
 use glam::{Quat, Vec3A};
 
 use super::geodesic::GeodesicSphere;
+use super::harmonics;
 use super::light_samples::{LightSampleSet, SamplePlacement};
 use super::lookup::PreparedEmitter;
 use super::volume::CausticVolume;
@@ -65,6 +66,8 @@ struct SampleIndex {
 
 #[derive(Debug)]
 enum SampleKind {
+    /// The tables are spherical harmonic coefficients of this order.
+    Harmonics(u32),
     Geodesic(GeodesicSphere, SamplePlacement),
     Sphere,
     Axial(u32),
@@ -74,12 +77,13 @@ impl CausticEmitter {
     /// An emitter reading `volume` with the default blend and a fade of 10% of R.
     pub fn new(volume: Arc<CausticVolume>) -> Self {
         let set = volume.header().light_samples;
-        let kind = match set {
-            LightSampleSet::Geodesic { level, placement } => {
+        let kind = match (volume.harmonics_order(), set) {
+            (Some(order), _) => SampleKind::Harmonics(order),
+            (None, LightSampleSet::Geodesic { level, placement }) => {
                 SampleKind::Geodesic(GeodesicSphere::new(level), placement)
             }
-            LightSampleSet::Sphere => SampleKind::Sphere,
-            LightSampleSet::Axial { count } => SampleKind::Axial(count.max(2)),
+            (None, LightSampleSet::Sphere) => SampleKind::Sphere,
+            (None, LightSampleSet::Axial { count }) => SampleKind::Axial(count.max(2)),
         };
         let index = Arc::new(SampleIndex {
             kind,
@@ -110,7 +114,8 @@ pub struct WeightedSample {
 /// The samples chosen for one light this frame (up to three).
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct SelectedSamples {
-    /// The samples, weights summing to 1.
+    /// The samples, weights summing to 1 (for harmonics: the coefficient tables,
+    /// weighted by the basis at the light direction).
     pub samples: Vec<WeightedSample>,
 }
 
@@ -145,6 +150,22 @@ fn cone_pattern() -> impl Iterator<Item = (f32, f32)> {
 }
 
 impl SampleIndex {
+    /// Every coefficient table of harmonics of `order`, weighted by its basis function
+    /// at `to_light` times `factor(coefficient)` (whatever the interpolation mode: the
+    /// fit is smooth over light directions).
+    fn harmonics(order: u32, to_light: Vec3A, factor: impl Fn(usize) -> f32) -> SelectedSamples {
+        let samples = harmonics::basis(order, to_light)
+            .into_iter()
+            .enumerate()
+            .map(|(k, y)| WeightedSample {
+                sample: k as u32,
+                weight: y * factor(k),
+                rotation: Quat::IDENTITY,
+            })
+            .collect();
+        SelectedSamples { samples }
+    }
+
     /// The samples for a light arriving from a cone of half-angle `angular_radius`
     /// about `to_light`: the caustic of a light with a size is the mean of its
     /// directions' caustics, and each direction's is taken as the axis's turned with
@@ -158,6 +179,11 @@ impl SampleIndex {
         mode: LightInterpolation,
         volume: &CausticVolume,
     ) -> SelectedSamples {
+        if let SampleKind::Harmonics(order) = self.kind {
+            // The mean over a uniform cap, exactly: each band scaled (Funk-Hecke).
+            let factors = harmonics::cap_factors(order, angular_radius);
+            return Self::harmonics(order, to_light, |k| factors[harmonics::band(k) as usize]);
+        }
         let axis = self.select(to_light, mode, volume);
         let (tangent, bitangent) = to_light.any_orthonormal_pair();
         let directions: Vec<Vec3A> = cone_pattern()
@@ -188,6 +214,9 @@ impl SampleIndex {
     /// the blend, and when none of the chosen ones is baked the nearest baked sample
     /// stands in, rotated onto the light so its caustic points the right way.
     fn select(&self, to_light: Vec3A, mode: LightInterpolation, volume: &CausticVolume) -> SelectedSamples {
+        if let SampleKind::Harmonics(order) = self.kind {
+            return Self::harmonics(order, to_light, |_| 1.0);
+        }
         let directions = &self.directions;
         let aligned = |sample: u32, weight: f32, pre: Quat| {
             let rotated = pre * to_light;
@@ -223,6 +252,7 @@ impl SampleIndex {
                         .collect()
                 }
             },
+            SampleKind::Harmonics(_) => Vec::new(),
             SampleKind::Axial(count) => {
                 let pre = azimuth_rotation(to_light);
                 let step = std::f32::consts::PI / (*count - 1) as f32;

@@ -141,6 +141,8 @@ impl PreparedEmitter {
                 towards_light += (s.rotation.inverse() * vector) * s.weight;
             }
         }
+        // A harmonic fit can ring below zero where the light is dark.
+        let value = value.max(Vec3::ZERO);
         if directional {
             let luminance = value.element_sum() / 3.0;
             if luminance <= 0.0 {

@@ -9,6 +9,7 @@ mod cache;
 mod cell_table;
 mod emitter;
 pub mod geodesic;
+pub mod harmonics;
 pub mod layout;
 mod light_samples;
 mod lookup;
@@ -29,6 +30,7 @@ pub use lookup::PreparedEmitter;
 pub use region_index::EmitterRegions;
 pub use scene_bake::{BakedEmitter, PartialVolume, attach_emitters, bake_scene, bake_scene_watched};
 pub use settings::{
-    BakeSettings, DepositQuantity, LayoutSettings, MultiresolutionSettings, SettingsError, ValueEncoding,
+    BakeSettings, DepositQuantity, HarmonicsSettings, LayoutSettings, MultiresolutionSettings, SettingsError,
+    ValueEncoding,
 };
 pub use volume::{CausticVolume, FORMAT_VERSION, LayoutDescription, VolumeError, VolumeHeader};

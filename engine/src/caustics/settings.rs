@@ -65,8 +65,9 @@ pub enum ValueEncoding {
     U8,
 }
 
-/// Multi-resolution storage of a grid volume (`sparse_bricks.rs`): 4^3 bricks that
-/// vary by more than twice the tolerance keep their cells, the others one constant.
+/// Multi-resolution storage of a grid volume (`sparse_bricks.rs`): regions of 16^3
+/// cells and bricks of 4^3 where the light is smooth keep only their corner nodes, the
+/// other bricks their cells.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct MultiresolutionSettings {
@@ -105,6 +106,19 @@ pub struct BakeSettings {
     /// Keep a grid volume as multi-resolution bricks (absent: the full table).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub multiresolution: Option<MultiresolutionSettings>,
+    /// Keep the spherical harmonics fitted to the light samples instead of the samples
+    /// (absent: the samples).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub harmonics: Option<HarmonicsSettings>,
+}
+
+/// Spherical harmonics over light directions (`harmonics.rs`): each cell keeps the
+/// `(order + 1)^2` coefficients of the least-squares fit to its light samples.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct HarmonicsSettings {
+    /// Highest band, 1 to 15 (5: 36 coefficients; 15: 256).
+    pub order: u32,
 }
 
 impl Default for BakeSettings {
@@ -126,6 +140,7 @@ impl Default for BakeSettings {
             encoding: ValueEncoding::F16,
             aperture: 1.0,
             multiresolution: None,
+            harmonics: None,
         }
     }
 }
@@ -202,6 +217,28 @@ impl BakeSettings {
                 "multiresolution",
                 "with shells",
                 "only with layout kind = \"grid\" (bricks are blocks of grid cells)",
+            )?;
+        }
+        if let Some(harmonics) = self.harmonics {
+            let order = harmonics.order;
+            check(
+                (1..=super::harmonics::MAX_ORDER).contains(&order),
+                "harmonics.order",
+                order,
+                "1 to 15",
+            )?;
+            let needed = super::harmonics::coefficient_count(order);
+            check(
+                matches!(self.light_samples, LightSampleSet::Geodesic { .. }) && self.light_samples.len() >= needed,
+                "light_samples",
+                format!("{:?}", self.light_samples),
+                "geodesic, with at least (order + 1)^2 samples (level 2 has 162, level 3 has 642)",
+            )?;
+            check(
+                self.multiresolution.is_none() && self.encoding != ValueEncoding::U8,
+                "harmonics",
+                "with [multiresolution] or encoding = \"u8\"",
+                "a full f32 or f16 table (the coefficients are signed)",
             )?;
         }
         match self.light_samples {
@@ -354,6 +391,44 @@ mod tests {
             toml::from_str::<BakeSettings>("photon_count = 3\n").is_err(),
             "unknown fields are refused"
         );
+        // Harmonics: from the sidecar, and refused without enough geodesic samples, with
+        // bricks or in 8 bits.
+        let fitted: BakeSettings = toml::from_str("[harmonics]\norder = 5\n").expect("valid toml");
+        assert_eq!(fitted.harmonics, Some(HarmonicsSettings { order: 5 }));
+        fitted.validate().expect("162 samples determine order 5");
+        for (bad, needle) in [
+            (
+                BakeSettings {
+                    harmonics: Some(HarmonicsSettings { order: 15 }),
+                    ..fitted.clone()
+                },
+                "at least",
+            ),
+            (
+                BakeSettings {
+                    harmonics: Some(HarmonicsSettings { order: 0 }),
+                    ..fitted.clone()
+                },
+                "1 to 15",
+            ),
+            (
+                BakeSettings {
+                    light_samples: LightSampleSet::Sphere,
+                    ..fitted.clone()
+                },
+                "geodesic",
+            ),
+            (
+                BakeSettings {
+                    encoding: ValueEncoding::U8,
+                    ..fitted.clone()
+                },
+                "signed",
+            ),
+        ] {
+            let message = bad.validate().expect_err("refused").to_string();
+            assert!(message.contains(needle), "{message}");
+        }
         let bricked: BakeSettings =
             toml::from_str("[layout]\nkind = \"grid\"\nresolution = 64\n[multiresolution]\ntolerance = 0.002\n")
                 .expect("valid toml");

@@ -28,11 +28,14 @@
 
 use std::borrow::Cow;
 
+use rayon::prelude::*;
+
 use glam::{Vec3, Vec3A};
 use half::f16;
 use serde::{Deserialize, Serialize};
 
 use super::cell_table::{CellStorage, CellTable};
+use super::harmonics;
 use super::layout::{CellWeights, GridLayout, ShellLayout, VolumeLayout};
 use super::light_samples::LightSampleSet;
 use super::settings::{DepositQuantity, ValueEncoding};
@@ -109,6 +112,21 @@ pub struct VolumeHeader {
     pub photons_per_sample: u64,
     /// Longest specular chain followed.
     pub max_bounces: u32,
+    /// When set, the tables are not light samples but the `(order + 1)^2` spherical
+    /// harmonic coefficients (over light directions) fitted to them; see
+    /// `harmonics.rs`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub harmonics: Option<u32>,
+}
+
+impl VolumeHeader {
+    /// Number of tables stored: light samples, or harmonic coefficients.
+    pub fn table_count(&self) -> usize {
+        match self.harmonics {
+            Some(order) => harmonics::coefficient_count(order),
+            None => self.light_samples.len(),
+        }
+    }
 }
 
 /// Why bytes are not a usable volume.
@@ -261,7 +279,15 @@ impl CausticVolume {
             }
             _ => {}
         }
-        let expected = header.light_samples.len().saturating_mul(layout.cell_count());
+        if let Some(order) = header.harmonics {
+            let light_samples = header.light_samples.len();
+            if !(1..=harmonics::MAX_ORDER).contains(&order) || light_samples < harmonics::coefficient_count(order) {
+                return Err(VolumeError::Malformed(format!(
+                    "harmonics of order {order} from {light_samples} light samples"
+                )));
+            }
+        }
+        let expected = header.table_count().saturating_mul(layout.cell_count());
         if values.cell_count() != expected {
             return Err(VolumeError::Malformed(format!(
                 "{} values, expected {expected}",
@@ -345,9 +371,19 @@ impl CausticVolume {
         Vec3A::from(self.header.centre)
     }
 
-    /// Number of light samples.
+    /// Number of light samples baked.
     pub fn sample_count(&self) -> usize {
         self.header.light_samples.len()
+    }
+
+    /// Number of tables stored: the light samples, or the harmonic coefficients.
+    pub fn table_count(&self) -> usize {
+        self.header.table_count()
+    }
+
+    /// The order of the spherical harmonics the tables hold, if they do.
+    pub fn harmonics_order(&self) -> Option<u32> {
+        self.header.harmonics
     }
 
     /// The RGB values of light sample `sample`, one per cell (decoded for an 8-bit
@@ -378,10 +414,16 @@ impl CausticVolume {
     }
 
     /// Bytes one light sample takes in `encoding` (multi-resolution volumes: the
-    /// average of their bricks in memory, whatever the encoding).
+    /// average of their bricks in memory, whatever the encoding; harmonics: all their
+    /// tables shared among the light samples they were fitted to).
     pub fn bytes_per_sample(&self, encoding: ValueEncoding) -> usize {
         if self.is_multiresolution() {
             return self.memory_bytes() / self.sample_count().max(1);
+        }
+        if self.header.harmonics.is_some() {
+            let width = if encoding == ValueEncoding::F32 { 4 } else { 2 };
+            let copies = if self.is_directional() { 2 } else { 1 };
+            return self.table_count() * self.layout.cell_count() * 3 * width * copies / self.sample_count().max(1);
         }
         let width = match encoding {
             ValueEncoding::F32 => 4,
@@ -390,6 +432,72 @@ impl CausticVolume {
         };
         let copies = if self.is_directional() { 2 } else { 1 };
         self.layout.cell_count() * 3 * width * copies
+    }
+
+    /// The same volume as the spherical harmonics of `order` over light directions
+    /// (least-squares fit to the light samples, per cell and channel; vectors too).
+    /// Needs geodesic light samples, at least `(order + 1)^2` of them, and a full table.
+    pub fn to_harmonics(&self, order: u32) -> Result<Self, VolumeError> {
+        if !matches!(self.header.light_samples, LightSampleSet::Geodesic { .. }) || self.header.harmonics.is_some() {
+            return Err(VolumeError::Malformed(
+                "harmonics are fitted to geodesic light samples (not to a symmetric set or to harmonics)".into(),
+            ));
+        }
+        if self.is_multiresolution() {
+            return Err(VolumeError::Malformed("harmonics of multi-resolution bricks".into()));
+        }
+        if !(1..=harmonics::MAX_ORDER).contains(&order) {
+            return Err(VolumeError::Malformed(format!("harmonics of order {order} (1 to 15)")));
+        }
+        let directions = self.header.light_samples.directions();
+        let projection = harmonics::projection(order, &directions).map_err(VolumeError::Malformed)?;
+        let fit = |tables: Vec<Cow<'_, [[f32; 3]]>>| -> Vec<[f32; 3]> {
+            let cells = self.layout.cell_count();
+            let (count, samples) = (harmonics::coefficient_count(order), tables.len());
+            // Coefficient-major output, computed a block of cells at a time.
+            let blocks: Vec<Vec<[f32; 3]>> = (0..cells.div_ceil(256))
+                .into_par_iter()
+                .map(|block| {
+                    let range = block * 256..((block + 1) * 256).min(cells);
+                    let mut out = vec![[0.0f32; 3]; count * range.len()];
+                    for (s, table) in tables.iter().enumerate() {
+                        let cells = &table[range.clone()];
+                        for k in 0..count {
+                            let p = projection[k * samples + s];
+                            let row = &mut out[k * range.len()..(k + 1) * range.len()];
+                            for (o, v) in row.iter_mut().zip(cells) {
+                                o[0] += p * v[0];
+                                o[1] += p * v[1];
+                                o[2] += p * v[2];
+                            }
+                        }
+                    }
+                    out
+                })
+                .collect();
+            let mut values = vec![[0.0f32; 3]; count * cells];
+            for (block, out) in blocks.iter().enumerate() {
+                let width = out.len() / count;
+                for k in 0..count {
+                    let start = k * cells + block * 256;
+                    values[start..start + width].copy_from_slice(&out[k * width..(k + 1) * width]);
+                }
+            }
+            values
+        };
+        let values = fit((0..self.sample_count()).map(|s| self.sample_values(s)).collect());
+        let vectors = if self.is_directional() {
+            fit((0..self.sample_count())
+                .filter_map(|s| self.sample_vectors(s))
+                .collect())
+        } else {
+            Vec::new()
+        };
+        let header = VolumeHeader {
+            harmonics: Some(order),
+            ..self.header.clone()
+        };
+        Self::with_vectors(header, values, vectors)
     }
 
     /// The same volume in multi-resolution bricks that keep every cell within
@@ -401,6 +509,9 @@ impl CausticVolume {
                 "multi-resolution bricks need a grid layout".into(),
             ));
         };
+        if self.header.harmonics.is_some() {
+            return Err(VolumeError::Malformed("multi-resolution bricks of harmonics".into()));
+        }
         let resolution = grid.resolution;
         let eight_bit = encoding == ValueEncoding::U8;
         let (values, vectors): (Vec<SparseSample>, Vec<SparseSample>) = (0..self.sample_count())
@@ -564,7 +675,7 @@ impl CausticVolume {
     pub fn encode(&self, encoding: ValueEncoding) -> Vec<u8> {
         // Signed vectors have no 8-bit form (the settings refuse it): keep them in f16.
         let encoding = match encoding {
-            ValueEncoding::U8 if self.is_directional() => ValueEncoding::F16,
+            ValueEncoding::U8 if self.is_directional() || self.header.harmonics.is_some() => ValueEncoding::F16,
             other => other,
         };
         let header = serde_json::to_vec(&self.header).unwrap_or_default();
@@ -577,7 +688,7 @@ impl CausticVolume {
             let code = if bricks.has_codes() { 6 } else { 5 };
             out.extend_from_slice(&[code, 0, 0, 0]);
             out.extend_from_slice(&1.0f32.to_le_bytes());
-            out.extend_from_slice(&(self.sample_count() as u32).to_le_bytes());
+            out.extend_from_slice(&(self.table_count() as u32).to_le_bytes());
             out.extend_from_slice(&(self.layout.cell_count() as u32).to_le_bytes());
             Self::push_bricks(&mut out, bricks);
             if let CellTable::Bricks(vectors) = &self.vectors {
@@ -606,7 +717,7 @@ impl CausticVolume {
         };
         out.extend_from_slice(&[code, 0, 0, 0]);
         out.extend_from_slice(&scale.to_le_bytes());
-        out.extend_from_slice(&(self.sample_count() as u32).to_le_bytes());
+        out.extend_from_slice(&(self.table_count() as u32).to_le_bytes());
         out.extend_from_slice(&(self.layout.cell_count() as u32).to_le_bytes());
         if encoding == ValueEncoding::U8 {
             push_companded(&mut out, &values, self.layout.cell_count());
@@ -680,6 +791,11 @@ impl CausticVolume {
             other => return Err(VolumeError::Malformed(format!("unknown encoding {other}"))),
         };
         let directional = header.quantity == DepositQuantity::Directional;
+        if header.harmonics.is_some() && width == 1 {
+            return Err(VolumeError::Malformed(
+                "8-bit codes cannot hold signed harmonics".into(),
+            ));
+        }
         if directional && width == 1 {
             return Err(VolumeError::Malformed(
                 "8-bit codes cannot hold directional vectors".into(),
@@ -735,6 +851,7 @@ mod tests {
             quantity: DepositQuantity::FacingCentre,
             photons_per_sample: 1000,
             max_bounces: 4,
+            harmonics: None,
         };
         let values = (0..2 * 64).map(|i| [i as f32 * 0.5, 1e-3 * i as f32, 7.0]).collect();
         CausticVolume::new(header, values).expect("consistent")

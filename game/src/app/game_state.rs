@@ -11,6 +11,7 @@ use std::sync::mpsc::{Receiver, TryRecvError};
 use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
+use super::representation::Representation;
 use anyhow::Result;
 use bevy_ecs::prelude::{ChildOf, Entity, Name, With, World};
 use engine::caustics::{BakedEmitter, CausticEmitter, CausticVolume, LightInterpolation, OutsidePolicy, PartialVolume};
@@ -83,6 +84,8 @@ pub enum GameInput {
     SetCaustics(bool),
     /// How light samples are combined.
     SetInterpolation(LightInterpolation),
+    /// What the emitters read: the baked volumes or one made from them in memory.
+    SetRepresentation(Representation),
     /// Points outside a volume's region.
     SetOutside(OutsidePolicy),
     /// Traced image size as a fraction of the window (0.1 to 1).
@@ -137,6 +140,8 @@ pub struct EmitterInfo {
     pub layout: String,
     /// Bytes in memory.
     pub bytes: usize,
+    /// The representation read, or why the chosen one does not apply.
+    pub representation: String,
 }
 
 /// Where the scene's caustics stand.
@@ -203,6 +208,9 @@ pub struct GameState {
     bake: BakeState,
     pending: Option<PendingBake>,
     emitters: Vec<EmitterInfo>,
+    representation: Representation,
+    /// The entities of each baked volume, and the volume as baked.
+    baked: Vec<(Vec<Entity>, Arc<CausticVolume>)>,
     reference_job: Option<Receiver<Framebuffer>>,
     reference: Option<Framebuffer>,
     view: View,
@@ -259,6 +267,8 @@ impl GameState {
             bake: BakeState::Ready,
             pending: None,
             emitters: Vec::new(),
+            representation: Representation::AsBaked,
+            baked: Vec::new(),
             reference_job: None,
             reference: None,
             view: View::Live,
@@ -452,6 +462,19 @@ impl GameState {
                 for emitter in &emitters {
                     self.attach(&emitter.objects, &emitter.volume);
                 }
+                self.baked = match &self.pending {
+                    Some(pending) => emitters
+                        .iter()
+                        .map(|e| {
+                            let entities = e
+                                .objects
+                                .iter()
+                                .filter_map(|&o| pending.spawned.entities.get(o).copied());
+                            (entities.collect(), e.volume.clone())
+                        })
+                        .collect(),
+                    None => Vec::new(),
+                };
                 self.emitters = emitters
                     .iter()
                     .map(|e| EmitterInfo {
@@ -471,9 +494,11 @@ impl GameState {
                             }
                         },
                         bytes: e.volume.memory_bytes(),
+                        representation: Representation::AsBaked.name(),
                     })
                     .collect();
                 self.bake = BakeState::Ready;
+                self.read_representation(self.representation);
             }
             Err(error) => {
                 tracing::error!("caustics unavailable: {error}");
@@ -506,6 +531,44 @@ impl GameState {
                 ""
             }
         );
+    }
+
+    /// Makes every baked volume's emitters read it in `representation` (those that
+    /// cannot take it keep the baked volume, and the panel says why).
+    fn read_representation(&mut self, representation: Representation) {
+        self.representation = representation;
+        for (index, (entities, baked)) in self.baked.iter().enumerate() {
+            let started = Instant::now();
+            let (volume, label) = match representation.apply(baked) {
+                Ok(volume) => {
+                    let label = match representation {
+                        Representation::AsBaked => representation.name(),
+                        _ => format!(
+                            "{}, made in {:.2} s",
+                            representation.name(),
+                            started.elapsed().as_secs_f64()
+                        ),
+                    };
+                    (volume, label)
+                }
+                Err(why) => (
+                    baked.clone(),
+                    format!("as baked ({} n/a: {why})", representation.name()),
+                ),
+            };
+            for &entity in entities {
+                let mut emitter = CausticEmitter::new(volume.clone());
+                emitter.interpolation = self.interpolation;
+                emitter.outside = self.outside;
+                if let Ok(mut placed) = self.runtime.world.get_entity_mut(entity) {
+                    placed.insert(emitter);
+                }
+            }
+            if let Some(info) = self.emitters.get_mut(index) {
+                info.bytes = volume.memory_bytes();
+                info.representation = label;
+            }
+        }
     }
 
     fn for_each_emitter(&mut self, mut change: impl FnMut(&mut CausticEmitter)) {
@@ -556,6 +619,7 @@ impl GameState {
                 self.interpolation = mode;
                 self.for_each_emitter(|e| e.interpolation = mode);
             }
+            GameInput::SetRepresentation(representation) => self.read_representation(representation),
             GameInput::SetOutside(policy) => {
                 self.outside = policy;
                 self.for_each_emitter(|e| e.outside = policy);
@@ -765,6 +829,7 @@ impl GameState {
                 .map_or_else(String::new, |s| s.to_string_lossy().into_owned()),
             caustics: settings.caustics,
             interpolation: self.interpolation,
+            representation: self.representation,
             outside: self.outside,
             resolution_scale: self.resolution_scale,
             trace_size: (settings.width, settings.height),
@@ -794,6 +859,8 @@ pub struct PanelView<'a> {
     pub caustics: bool,
     /// Light-sample interpolation.
     pub interpolation: LightInterpolation,
+    /// What the emitters read.
+    pub representation: Representation,
     /// Outside-region policy.
     pub outside: OutsidePolicy,
     /// Traced size as a fraction of the window.
@@ -962,6 +1029,37 @@ mod tests {
             .map(|e| e.interpolation)
             .collect();
         assert_eq!(modes, vec![LightInterpolation::Nearest]);
+
+        // The representation switch: 8-bit in memory, then SH (not for the sphere's one
+        // symmetric sample: it keeps the baked volume and says why), then as baked.
+        let baked_bytes = state.emitters[0].bytes;
+        state.handle(GameInput::SetRepresentation(Representation::EightBit));
+        state.tick();
+        assert!(
+            state.emitters[0].bytes * 3 < baked_bytes,
+            "{} of {baked_bytes} bytes",
+            state.emitters[0].bytes
+        );
+        assert!(
+            state.emitters[0].representation.starts_with("8-bit"),
+            "{}",
+            state.emitters[0].representation
+        );
+        state.handle(GameInput::SetRepresentation(Representation::Harmonics(5)));
+        assert!(
+            state.emitters[0].representation.contains("n/a"),
+            "{}",
+            state.emitters[0].representation
+        );
+        assert_eq!(state.emitters[0].bytes, baked_bytes);
+        state.handle(GameInput::SetRepresentation(Representation::AsBaked));
+        let world = &mut state.runtime.world;
+        assert!(
+            world
+                .query::<&CausticEmitter>()
+                .iter(world)
+                .all(|e| e.interpolation == LightInterpolation::Nearest)
+        );
 
         state.handle(GameInput::SetCaustics(false));
         state.tick();

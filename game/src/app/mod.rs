@@ -8,6 +8,7 @@ mod camera_rig;
 mod game_state;
 mod panel;
 mod present;
+mod representation;
 
 use std::collections::HashSet;
 use std::num::NonZeroU32;

@@ -7,6 +7,7 @@ use egui::{Color32, Ui};
 use engine::caustics::{LightInterpolation, OutsidePolicy};
 
 use super::game_state::{BakeState, GameInput, PanelView, SCENES, View};
+use super::representation::Representation;
 
 /// Draws the panel; returns what the player changed.
 pub fn panel(ui: &mut Ui, view: &PanelView) -> Vec<GameInput> {
@@ -77,6 +78,17 @@ fn caustics_section(ui: &mut Ui, view: &PanelView, inputs: &mut Vec<GameInput>) 
         }
     });
     ui.horizontal(|ui| {
+        ui.label("read");
+        for representation in Representation::CHOICES {
+            if ui
+                .radio(view.representation == representation, representation.name())
+                .clicked()
+            {
+                inputs.push(GameInput::SetRepresentation(representation));
+            }
+        }
+    });
+    ui.horizontal(|ui| {
         ui.label("outside");
         let fade = OutsidePolicy::Fade { margin: 0.1 };
         if ui.radio(view.outside == OutsidePolicy::Clamp, "clamp").clicked() {
@@ -103,10 +115,11 @@ fn caustics_section(ui: &mut Ui, view: &PanelView, inputs: &mut Vec<GameInput>) 
         BakeState::Ready => {
             for emitter in view.emitters {
                 ui.small(format!(
-                    "{}: {} light samples, {}, {:.1} MB",
+                    "{}: {} light samples, {}, {}, {:.1} MB",
                     emitter.objects,
                     emitter.light_samples,
                     emitter.layout,
+                    emitter.representation,
                     emitter.bytes as f64 / 1e6
                 ));
             }
