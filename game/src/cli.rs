@@ -223,6 +223,24 @@ pub struct PlayArgs {
     /// Start with caustics on or off (the panel switches them).
     #[arg(long, value_enum, default_value_t = Switch::On)]
     pub caustics: Switch,
+    /// What the emitters read, made in memory from the baked volumes (the panel
+    /// switches it).
+    #[arg(long, value_enum, default_value_t = ReadArg::AsBaked)]
+    pub read: ReadArg,
+}
+
+/// The caustic representation the demo starts with.
+#[derive(ValueEnum, Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum ReadArg {
+    /// The volumes as baked.
+    #[default]
+    AsBaked,
+    /// 8-bit tables.
+    EightBit,
+    /// 8-bit multi-resolution bricks at tolerance 0.001 (grid volumes).
+    Bricks,
+    /// Spherical harmonics of order 5 (volumes of 36 or more geodesic light samples).
+    Sh5,
 }
 
 /// Symmetry the light samples exploit.

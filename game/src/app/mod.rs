@@ -25,8 +25,9 @@ use winit::event_loop::{ActiveEventLoop, EventLoop};
 use winit::keyboard::{Key, KeyCode, NamedKey, PhysicalKey};
 use winit::window::{CursorGrabMode, Window, WindowId};
 
-use crate::cli::PlayArgs;
+use crate::cli::{PlayArgs, ReadArg};
 pub use game_state::{GameInput, GameState};
+use representation::Representation;
 
 /// Initial window size (logical pixels).
 const WINDOW_SIZE: (u32, u32) = (960, 720);
@@ -43,6 +44,13 @@ pub fn run(args: &PlayArgs) -> Result<()> {
         state.handle(GameInput::TogglePause);
     }
     state.handle(GameInput::SetCaustics(args.caustics == crate::cli::Switch::On));
+    let [as_baked, eight_bit, bricks, harmonics] = Representation::CHOICES;
+    state.handle(GameInput::SetRepresentation(match args.read {
+        ReadArg::AsBaked => as_baked,
+        ReadArg::EightBit => eight_bit,
+        ReadArg::Bricks => bricks,
+        ReadArg::Sh5 => harmonics,
+    }));
     let event_loop = EventLoop::new().map_err(|e| {
         anyhow!(
             "cannot open a window: {e}.\nThe demo needs a display (X11 or Wayland). Without one, use the headless CLI, \
