@@ -834,27 +834,51 @@ impl CellStorage for SparseBricks {
     }
 
     /// The eight cells of a trilinear read mostly share one or two bricks: each brick's
-    /// slot is looked up, and its corner nodes decoded, once.
+    /// slot is looked up, and its corner nodes decoded, once. When all of them lie in
+    /// one smooth block the read is that block's trilinear function at the weighted
+    /// mean of their positions (exact: the weights are a tensor product and the
+    /// function multilinear), one evaluation instead of eight.
     #[inline]
     fn weighted_sum(&self, sample: usize, _first: usize, weights: &CellWeights) -> Vec3 {
+        let len = weights.len.min(8);
+        if len == 0 {
+            return Vec3::ZERO;
+        }
+        let mut at = [[0u32; 3]; 8];
+        for (slot, &cell) in at.iter_mut().zip(&weights.cells[..len]) {
+            *slot = self.coordinates(cell);
+        }
+        let smooth = |held: (u32, u32)| held.0 & (CONSTANT | LINEAR) == LINEAR;
+        let first = self.slot(sample, at[0]);
+        if smooth(first) {
+            let block = at[0].map(|c| c >> first.1);
+            if at[1..len].iter().all(|a| a.map(|c| c >> first.1) == block) {
+                let position = at[..len]
+                    .iter()
+                    .zip(&weights.weights[..len])
+                    .fold(Vec3::ZERO, |p, (a, &w)| p + within_block(*a, first.1) * w);
+                return trilinear(&self.corners(first, sample, at[0]), position);
+            }
+        }
+        // Bricks per axis are at most 128: 8 bits each make a unique key.
+        let key_of = |a: [u32; 3]| (a[0] >> 2) | ((a[1] >> 2) << 8) | ((a[2] >> 2) << 16);
+        let first_key = key_of(at[0]);
         let mut sum = Vec3::ZERO;
-        let (mut brick, mut held) = (u32::MAX, (0, 0));
+        let (mut brick, mut held) = (u32::MAX, first);
         let mut corners = [Vec3::ZERO; 8];
-        for (cell, w) in weights.iter() {
-            let at = self.coordinates(cell);
-            // Bricks per axis are at most 128: 8 bits each make a unique key.
-            let key = (at[0] >> 2) | ((at[1] >> 2) << 8) | ((at[2] >> 2) << 16);
-            let smooth = |held: (u32, u32)| held.0 & (CONSTANT | LINEAR) == LINEAR;
+        for (&a, &w) in at[..len].iter().zip(&weights.weights[..len]) {
+            let key = key_of(a);
             if key != brick {
-                (brick, held) = (key, self.slot(sample, at));
+                brick = key;
+                held = if key == first_key { first } else { self.slot(sample, a) };
                 if smooth(held) {
-                    corners = self.corners(held, sample, at);
+                    corners = self.corners(held, sample, a);
                 }
             }
             let value = if smooth(held) {
-                trilinear(&corners, within_block(at, held.1))
+                trilinear(&corners, within_block(a, held.1))
             } else {
-                self.stored_value(held.0, sample, at)
+                self.stored_value(held.0, sample, a)
             };
             sum += value * w;
         }
@@ -969,6 +993,34 @@ mod tests {
         }
         // Measured: 1.1e-4, the ramp's own step plus the nodes' rounding.
         assert!(largest_step < 2e-4, "the ramp steps by {largest_step}");
+        // A trilinear read inside one smooth block (one evaluation) and across blocks
+        // (per cell) both equal the weighted sum of the cells.
+        for origin in [[5u32, 6, 7], [15, 3, 3]] {
+            let (wx, wy, wz) = (0.3f32, 0.8f32, 0.55f32);
+            let mut weights = CellWeights {
+                cells: [0; 8],
+                weights: [0.0; 8],
+                len: 8,
+            };
+            let mut expected = Vec3::ZERO;
+            for d in 0..8 {
+                let at = [0, 1, 2].map(|axis| origin[axis] + ((d >> axis) & 1) as u32);
+                let cell = at[0] + n * (at[1] + n * at[2]);
+                let w = [wx, wy, wz]
+                    .iter()
+                    .enumerate()
+                    .map(|(axis, &t)| if (d >> axis) & 1 == 1 { t } else { 1.0 - t })
+                    .product::<f32>();
+                weights.cells[d] = cell;
+                weights.weights[d] = w;
+                expected += Vec3::from(table.value(cell as usize)) * w;
+            }
+            let read = table.weighted_sum(0, 0, &weights);
+            assert!(
+                (read - expected).abs().max_element() < 1e-7,
+                "{read} vs {expected} at {origin:?}"
+            );
+        }
         assert!(table.memory_bytes() < 8 * 1024, "{} bytes", table.memory_bytes());
     }
 
