@@ -32,11 +32,12 @@ pub struct Chart {
 }
 
 /// Series colours, in order.
-pub const PALETTE: [egui::Color32; 4] = [
+pub const PALETTE: [egui::Color32; 5] = [
     egui::Color32::from_rgb(40, 90, 200),
     egui::Color32::from_rgb(200, 60, 40),
     egui::Color32::from_rgb(30, 150, 70),
     egui::Color32::from_rgb(150, 80, 170),
+    egui::Color32::from_rgb(220, 150, 20),
 ];
 
 /// Draws `charts` in a grid of `columns` and writes the image as PNG.

@@ -241,6 +241,9 @@ pub enum ReadArg {
     Bricks,
     /// Spherical harmonics of order 5 (volumes of 36 or more geodesic light samples).
     Sh5,
+    /// The mean and 16 principal components of the light samples (volumes of 17 or
+    /// more).
+    Pca16,
 }
 
 /// Symmetry the light samples exploit.

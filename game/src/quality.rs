@@ -9,8 +9,9 @@
 
 use anyhow::{Context, Result};
 use engine::caustics::{
-    BakeSettings, CacheOutcome, DepositQuantity, HarmonicsSettings, LayoutSettings, LightInterpolation, LightSampleSet,
-    MultiresolutionSettings, OutsidePolicy, ValueEncoding, attach_emitters, harmonics,
+    BakeSettings, CacheOutcome, ComponentSettings, DepositQuantity, HarmonicsSettings, LayoutSettings,
+    LightInterpolation, LightSampleSet, MultiresolutionSettings, OutsidePolicy, ValueEncoding, attach_emitters,
+    harmonics,
 };
 use engine::prelude::*;
 use glam::Vec3A;
@@ -29,6 +30,8 @@ struct Config {
     multiresolution: Option<MultiresolutionSettings>,
     /// Spherical harmonics of this order over the light samples (grids only).
     harmonics: Option<u32>,
+    /// This many principal components across the light samples (grids only).
+    components: Option<u32>,
     /// 8-bit cells (bricks only; the full tables are timed and measured in f32).
     eight_bit: bool,
 }
@@ -48,11 +51,17 @@ fn configs() -> Vec<Config> {
         quantity,
         multiresolution: None,
         harmonics: None,
+        components: None,
         eight_bit: false,
     };
     let harmonics = |order: u32, resolution: u32, quantity: DepositQuantity| Config {
         name: format!("harmonics {order} grid {resolution}^3{}", suffix(quantity, " ")),
         harmonics: Some(order),
+        ..grid(resolution, quantity)
+    };
+    let components = |count: u32, resolution: u32, quantity: DepositQuantity| Config {
+        name: format!("components {count} grid {resolution}^3{}", suffix(quantity, " ")),
+        components: Some(count),
         ..grid(resolution, quantity)
     };
     let shells = |count: u32, direction_level: u32, quantity: DepositQuantity| Config {
@@ -69,6 +78,7 @@ fn configs() -> Vec<Config> {
         quantity,
         multiresolution: None,
         harmonics: None,
+        components: None,
         eight_bit: false,
     };
     let bricks_of = |resolution: u32, what: String, multiresolution, eight_bit, quantity| Config {
@@ -77,6 +87,7 @@ fn configs() -> Vec<Config> {
         quantity,
         multiresolution: Some(multiresolution),
         harmonics: None,
+        components: None,
         eight_bit,
     };
     let bricks = |resolution: u32, eight_bit: bool, tolerance: f32, quantity: DepositQuantity| {
@@ -125,11 +136,20 @@ fn configs() -> Vec<Config> {
         shells(16, 2, paper),
         shells(32, 3, paper),
         shells(48, 4, paper),
+        // The paper's five shell steps (see `PAPER_STEPS`).
+        shells(12, 2, paper),
+        shells(48, 2, paper),
+        shells(48, 3, paper),
+        shells(192, 4, paper),
         // Harmonics need geodesic light samples, at least (order + 1)^2 of them.
         harmonics(5, 32, paper),
         harmonics(8, 32, paper),
         harmonics(11, 32, paper),
         harmonics(5, 64, paper),
+        // Components need more light samples than their count.
+        components(8, 64, paper),
+        components(16, 64, paper),
+        components(32, 64, paper),
         grid(64, directional),
         shells(32, 3, directional),
         shells(48, 4, directional),
@@ -223,6 +243,13 @@ pub fn quality(args: &QualityArgs) -> Result<()> {
             eprintln!("{}: skipped, {megabytes:.0} MB is above --max-megabytes", config.name);
             continue;
         }
+        if config
+            .components
+            .is_some_and(|count| count as usize >= sidecar.light_samples.len())
+        {
+            eprintln!("{}: skipped, more components than light samples", config.name);
+            continue;
+        }
         if let Some(order) = config.harmonics
             && !(matches!(sidecar.light_samples, LightSampleSet::Geodesic { .. })
                 && sidecar.light_samples.len() >= harmonics::coefficient_count(order))
@@ -239,6 +266,7 @@ pub fn quality(args: &QualityArgs) -> Result<()> {
             quantity: config.quantity,
             multiresolution: config.multiresolution,
             harmonics: config.harmonics.map(|order| HarmonicsSettings { order }),
+            components: config.components.map(|count| ComponentSettings { count }),
             encoding: if config.eight_bit {
                 ValueEncoding::U8
             } else {
@@ -310,12 +338,66 @@ pub fn quality(args: &QualityArgs) -> Result<()> {
             row.energy
         )?;
     }
+    paper_steps(&mut table, &rows)?;
     print!("{table}");
     let table_path = args.out_dir.join("quality.md");
     std::fs::write(&table_path, &table).with_context(|| format!("writing {}", table_path.display()))?;
     let plot_path = args.out_dir.join("quality.png");
     plot(&rows, &plot_path)?;
     println!("wrote {} and {}", table_path.display(), plot_path.display());
+    Ok(())
+}
+
+/// The paper's shell data (sec. 6): 5.7, 22.5, 90.1, 360 and 1440 kB per light sample
+/// at 3 bytes per cell, which is (about) these shell counts and directions.
+const PAPER_STEPS: [(f64, &str); 5] = [
+    (5.7, "shells 12 x 162"),
+    (22.5, "shells 48 x 162"),
+    (90.1, "shells 48 x 642"),
+    (360.0, "shells 48 x 2562"),
+    (1440.0, "shells 192 x 2562"),
+];
+
+/// Appends, for each of the paper's shell steps, the error of the same shells here and
+/// the smallest representation (of the paper's quantity) that is at least as good.
+fn paper_steps(table: &mut String, rows: &[Row]) -> Result<()> {
+    let measured: Vec<_> = PAPER_STEPS
+        .iter()
+        .filter_map(|&(kb, name)| rows.iter().find(|r| r.name == name && !r.directional).map(|r| (kb, r)))
+        .collect();
+    if measured.is_empty() {
+        return Ok(());
+    }
+    writeln!(table)?;
+    writeln!(
+        table,
+        "At the quality of the paper's shell steps (its kB are 3 bytes per cell, as our 8-bit tables; the same \
+         shells here, and the smallest row of the paper's quantity with an error at most theirs, its kB as kept in \
+         memory: f32 for full tables and f32 bricks, 8 bits for 8-bit bricks):"
+    )?;
+    writeln!(table)?;
+    writeln!(
+        table,
+        "| paper kB per light sample | shells | relative L1 | smallest as good here | its kB per light sample | its \
+         relative L1 |"
+    )?;
+    writeln!(table, "|---|---|---|---|---|---|")?;
+    for (kb, step) in measured {
+        let best = rows
+            .iter()
+            .filter(|r| !r.directional && r.error <= step.error)
+            .min_by_key(|r| r.bytes_per_sample)
+            .unwrap_or(step);
+        writeln!(
+            table,
+            "| {kb} | {} | {:.3} | {} | {:.1} | {:.3} |",
+            step.name,
+            step.error,
+            best.name,
+            best.bytes_per_sample as f64 / 1e3,
+            best.error
+        )?;
+    }
     Ok(())
 }
 
@@ -346,6 +428,7 @@ fn plot(rows: &[Row], path: &std::path::Path) -> Result<()> {
         ("shells", PALETTE[2]),
         ("bricks", PALETTE[3]),
         ("harmonics", PALETTE[1]),
+        ("components", PALETTE[4]),
     ];
     let chart = |directional: bool| {
         let series = families

@@ -596,6 +596,7 @@ fn harmonics_fit_the_light_samples_turn_with_the_light_and_keep_a_lights_power()
         photons_per_sample: 1000,
         max_bounces: 4,
         harmonics: None,
+        components: None,
     };
     let blank = CausticVolume::new(header.clone(), vec![[0.0; 3]; 162 * 12usize.pow(3)]).expect("consistent");
     let field = |to_light: Vec3A, p: Vec3A| (-(p + 2.0 * to_light).length_squared() / 4.0).exp();
@@ -708,5 +709,58 @@ fn harmonics_fit_the_light_samples_turn_with_the_light_and_keep_a_lights_power()
         peak(&blurred)
     );
     assert!(peak(&blurred) < 0.97 * peak(&point), "the cone blurs the caustic");
+    assert!((power - 1.0).abs() < 0.02, "power ratio {power}");
+}
+
+/// Principal components across the light samples (issue 5, beyond the paper): with
+/// every component kept the selection onto the basis reproduces the sample blend, and
+/// fewer components trade the floor caustic's error for memory; a light with a size
+/// keeps its power.
+#[test]
+fn principal_components_reproduce_the_samples_and_trade_error_for_memory() {
+    let volume = geodesic_ball();
+    let to_light = Vec3::new(0.3, 1.0, 0.2).normalize();
+    let points = floor_points(caustic_centre(to_light), 2.5, 90);
+    let (rt, _) = scene(volume.clone(), LightInterpolation::Blend, to_light);
+    let blend = baked(&rt, &points, |_| Vec3A::Y);
+    let e_ref = reference(&rt, &points);
+    let blend_error = relative_l1(&blend, &e_ref);
+    // All 161 components: the same caustic as the samples, to float error.
+    let all = Arc::new(volume.to_components(161).expect("161 of 162"));
+    let (rt_all, _) = scene(all, LightInterpolation::Blend, to_light);
+    let same = relative_l1(&baked(&rt_all, &points, |_| Vec3A::Y), &blend);
+    assert!(same < 1e-3, "all components against the blend: {same}");
+    // Measured: 8, 16, 32 components score 0.662, 0.542, 0.462 (blend 0.370; harmonics
+    // of order 5, 36 tables, 0.473).
+    let mut errors = Vec::new();
+    for count in [8, 16, 32] {
+        let fit = Arc::new(volume.to_components(count).expect("components"));
+        let memory = fit.memory_bytes() as f64 / volume.memory_bytes() as f64;
+        assert!((memory - f64::from(count + 1) / 162.0).abs() < 1e-3, "{memory}");
+        let roundtrip = CausticVolume::decode(&fit.encode(ValueEncoding::F16)).expect("decodes");
+        assert_eq!(roundtrip.components(), fit.components());
+        let (rt, _) = scene(fit, LightInterpolation::Blend, to_light);
+        let error = relative_l1(&baked(&rt, &points, |_| Vec3A::Y), &e_ref);
+        println!(
+            "{count} components ({} tables, {memory:.3} of the samples' memory): relative L1 {error:.3} (sample blend \
+             {blend_error:.3})",
+            count + 1
+        );
+        errors.push(error);
+    }
+    assert!(errors[2] < errors[0], "{errors:?}");
+    // A light with a size reads the same basis.
+    let (mut rt, light) = scene(
+        Arc::new(volume.to_components(32).expect("32")),
+        LightInterpolation::Blend,
+        to_light,
+    );
+    let point = baked(&rt, &points, |_| Vec3A::Y);
+    rt.world.entity_mut(light).insert(engine::scene::SunDisk {
+        angular_radius: 4f32.to_radians(),
+    });
+    rt.run_frame();
+    let power = baked(&rt, &points, |_| Vec3A::Y).iter().sum::<f32>() / point.iter().sum::<f32>();
+    println!("32 components, 4-degree light: power ratio {power:.4}");
     assert!((power - 1.0).abs() < 0.02, "power ratio {power}");
 }

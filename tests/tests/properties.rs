@@ -74,6 +74,7 @@ proptest! {
             photons_per_sample: 1000,
             max_bounces: 8,
             harmonics: None,
+            components: None,
         };
         let sample_count = header.light_samples.len();
         let cells = (resolution * resolution * resolution) as usize * sample_count;

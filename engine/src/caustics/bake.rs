@@ -475,6 +475,7 @@ pub fn bake_caustic_volume_watched(
         photons_per_sample: photons,
         max_bounces: settings.max_bounces,
         harmonics: None,
+        components: None,
     };
     let mut order: Vec<usize> = (0..lights.len()).collect();
     if let Some(toward) = watch.first_toward.map(|d| d.normalize_or(Vec3A::Y)) {
@@ -564,9 +565,10 @@ pub fn bake_caustic_volume_watched(
         )?,
         None => {
             let samples = CausticVolume::with_vectors(header, values, vectors)?;
-            match settings.harmonics {
-                Some(harmonics) => samples.to_harmonics(harmonics.order)?,
-                None => samples,
+            match (settings.harmonics, settings.components) {
+                (Some(harmonics), _) => samples.to_harmonics(harmonics.order)?,
+                (None, Some(components)) => samples.to_components(components.count)?,
+                (None, None) => samples,
             }
         }
     })

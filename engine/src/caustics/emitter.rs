@@ -11,7 +11,7 @@ use super::geodesic::GeodesicSphere;
 use super::harmonics;
 use super::light_samples::{LightSampleSet, SamplePlacement};
 use super::lookup::PreparedEmitter;
-use super::volume::CausticVolume;
+use super::volume::{CausticVolume, ComponentCoordinates};
 use crate::render::RenderScene;
 use crate::scene::{FrameClock, GlobalTransform};
 
@@ -298,6 +298,44 @@ impl SampleIndex {
     }
 }
 
+/// A selection of light samples as weights on the tables of a component basis: each
+/// sample's weight spread over the basis by its coordinates, summed per table among
+/// the samples that share a rotation (all of them, for geodesic samples).
+fn onto_components(selection: &SelectedSamples, components: &ComponentCoordinates) -> SelectedSamples {
+    let tables = components.count as usize + 1;
+    let mut per_rotation: Vec<(Quat, Vec<f32>)> = Vec::new();
+    for s in &selection.samples {
+        let start = s.sample as usize * tables;
+        let Some(coordinates) = components.coordinates.get(start..start + tables) else {
+            continue;
+        };
+        let index = match per_rotation.iter().position(|(rotation, _)| *rotation == s.rotation) {
+            Some(index) => index,
+            None => {
+                per_rotation.push((s.rotation, vec![0.0; tables]));
+                per_rotation.len() - 1
+            }
+        };
+        for (sum, c) in per_rotation[index].1.iter_mut().zip(coordinates) {
+            *sum += s.weight * c;
+        }
+    }
+    let samples = per_rotation
+        .into_iter()
+        .flat_map(|(rotation, weights)| {
+            weights
+                .into_iter()
+                .enumerate()
+                .map(move |(table, weight)| WeightedSample {
+                    sample: table as u32,
+                    weight,
+                    rotation,
+                })
+        })
+        .collect();
+    SelectedSamples { samples }
+}
+
 /// Chooses, once per frame, each emitter's light samples for every light: the light's
 /// direction goes into the emitter's frame (objects turn, so the light direction is
 /// relative to them), then to the nearest sample, the surrounding triangle, or the
@@ -323,12 +361,16 @@ pub fn select_light_samples(
             .iter()
             .map(|light| {
                 let to_light = (local_from_world.matrix3 * light.direction_to_light).normalize_or(Vec3A::Y);
-                if light.angular_radius > 0.0 {
+                let selection = if light.angular_radius > 0.0 {
                     emitter
                         .index
                         .select_cone(to_light, light.angular_radius, emitter.interpolation, &emitter.volume)
                 } else {
                     emitter.index.select(to_light, emitter.interpolation, &emitter.volume)
+                };
+                match emitter.volume.components() {
+                    Some(components) => onto_components(&selection, components),
+                    None => selection,
                 }
             })
             .collect();

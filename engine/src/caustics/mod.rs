@@ -7,6 +7,7 @@ mod bake;
 pub(crate) use bake::{concentric_disk, hash, unit_float};
 mod cache;
 mod cell_table;
+pub mod components;
 mod emitter;
 pub mod geodesic;
 pub mod harmonics;
@@ -30,7 +31,7 @@ pub use lookup::PreparedEmitter;
 pub use region_index::EmitterRegions;
 pub use scene_bake::{BakedEmitter, PartialVolume, attach_emitters, bake_scene, bake_scene_watched};
 pub use settings::{
-    BakeSettings, DepositQuantity, HarmonicsSettings, LayoutSettings, MultiresolutionSettings, SettingsError,
-    ValueEncoding,
+    BakeSettings, ComponentSettings, DepositQuantity, HarmonicsSettings, LayoutSettings, MultiresolutionSettings,
+    SettingsError, ValueEncoding,
 };
-pub use volume::{CausticVolume, FORMAT_VERSION, LayoutDescription, VolumeError, VolumeHeader};
+pub use volume::{CausticVolume, ComponentCoordinates, FORMAT_VERSION, LayoutDescription, VolumeError, VolumeHeader};

@@ -110,6 +110,18 @@ pub struct BakeSettings {
     /// (absent: the samples).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub harmonics: Option<HarmonicsSettings>,
+    /// Keep the mean and principal components of the light samples instead of the
+    /// samples (absent: the samples).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub components: Option<ComponentSettings>,
+}
+
+/// Principal components across light samples (`components.rs`).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ComponentSettings {
+    /// Components kept besides the mean, 1 to one less than the light samples.
+    pub count: u32,
 }
 
 /// Spherical harmonics over light directions (`harmonics.rs`): each cell keeps the
@@ -141,6 +153,7 @@ impl Default for BakeSettings {
             aperture: 1.0,
             multiresolution: None,
             harmonics: None,
+            components: None,
         }
     }
 }
@@ -239,6 +252,26 @@ impl BakeSettings {
                 "harmonics",
                 "with [multiresolution] or encoding = \"u8\"",
                 "a full f32 or f16 table (the coefficients are signed)",
+            )?;
+        }
+        if let Some(components) = self.components {
+            check(
+                components.count >= 1 && (components.count as usize) < self.light_samples.len(),
+                "components.count",
+                components.count,
+                "1 to one less than the number of light samples",
+            )?;
+            check(
+                self.light_samples.len() <= super::components::MAX_SAMPLES,
+                "components",
+                self.light_samples.len(),
+                "at most 2562 light samples",
+            )?;
+            check(
+                self.multiresolution.is_none() && self.harmonics.is_none() && self.encoding != ValueEncoding::U8,
+                "components",
+                "with [multiresolution], [harmonics] or encoding = \"u8\"",
+                "a full f32 or f16 table of light samples (the components are signed)",
             )?;
         }
         match self.light_samples {
@@ -393,6 +426,20 @@ mod tests {
         );
         // Harmonics: from the sidecar, and refused without enough geodesic samples, with
         // bricks or in 8 bits.
+        let components: BakeSettings = toml::from_str("[components]\ncount = 16\n").expect("valid toml");
+        assert_eq!(components.components, Some(ComponentSettings { count: 16 }));
+        components.validate().expect("16 of 162");
+        let too_many = BakeSettings {
+            components: Some(ComponentSettings { count: 162 }),
+            ..components.clone()
+        };
+        assert!(
+            too_many
+                .validate()
+                .expect_err("162 of 162")
+                .to_string()
+                .contains("one less")
+        );
         let fitted: BakeSettings = toml::from_str("[harmonics]\norder = 5\n").expect("valid toml");
         assert_eq!(fitted.harmonics, Some(HarmonicsSettings { order: 5 }));
         fitted.validate().expect("162 samples determine order 5");

@@ -35,11 +35,11 @@ use half::f16;
 use serde::{Deserialize, Serialize};
 
 use super::cell_table::{CellStorage, CellTable};
-use super::harmonics;
 use super::layout::{CellWeights, GridLayout, ShellLayout, VolumeLayout};
 use super::light_samples::LightSampleSet;
 use super::settings::{DepositQuantity, ValueEncoding};
 use super::sparse_bricks::{BrickCells, BrickParts, MAX_BRICK_RESOLUTION, SparseBricks, SparseSample};
+use super::{components, harmonics};
 
 /// Version of the file format; files of any other version are refused as stale.
 pub const FORMAT_VERSION: u32 = 1;
@@ -117,15 +117,35 @@ pub struct VolumeHeader {
     /// `harmonics.rs`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub harmonics: Option<u32>,
+    /// When set, the tables are the mean and principal components of the light samples
+    /// and this holds each sample's coordinates; see `components.rs`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub components: Option<ComponentCoordinates>,
+}
+
+/// Each light sample's coordinates in a component basis.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ComponentCoordinates {
+    /// Components besides the mean.
+    pub count: u32,
+    /// Per light sample, `count + 1` coordinates (the mean's first).
+    pub coordinates: Vec<f32>,
 }
 
 impl VolumeHeader {
-    /// Number of tables stored: light samples, or harmonic coefficients.
+    /// Number of tables stored: light samples, harmonic coefficients, or the mean and
+    /// principal components.
     pub fn table_count(&self) -> usize {
-        match self.harmonics {
-            Some(order) => harmonics::coefficient_count(order),
-            None => self.light_samples.len(),
+        match (&self.harmonics, &self.components) {
+            (Some(order), _) => harmonics::coefficient_count(*order),
+            (None, Some(components)) => components.count as usize + 1,
+            (None, None) => self.light_samples.len(),
         }
+    }
+
+    /// Whether the tables hold signed values (harmonics or components).
+    fn has_signed_tables(&self) -> bool {
+        self.harmonics.is_some() || self.components.is_some()
     }
 }
 
@@ -287,6 +307,21 @@ impl CausticVolume {
                 )));
             }
         }
+        if let Some(components) = &header.components {
+            let light_samples = header.light_samples.len();
+            let count = components.count as usize;
+            if header.harmonics.is_some()
+                || count == 0
+                || count >= light_samples
+                || components.coordinates.len() != light_samples * (count + 1)
+                || !components.coordinates.iter().all(|c| c.is_finite())
+            {
+                return Err(VolumeError::Malformed(format!(
+                    "{count} components with {} coordinates for {light_samples} light samples",
+                    components.coordinates.len()
+                )));
+            }
+        }
         let expected = header.table_count().saturating_mul(layout.cell_count());
         if values.cell_count() != expected {
             return Err(VolumeError::Malformed(format!(
@@ -420,7 +455,7 @@ impl CausticVolume {
         if self.is_multiresolution() {
             return self.memory_bytes() / self.sample_count().max(1);
         }
-        if self.header.harmonics.is_some() {
+        if self.header.has_signed_tables() {
             let width = if encoding == ValueEncoding::F32 { 4 } else { 2 };
             let copies = if self.is_directional() { 2 } else { 1 };
             return self.table_count() * self.layout.cell_count() * 3 * width * copies / self.sample_count().max(1);
@@ -434,11 +469,47 @@ impl CausticVolume {
         self.layout.cell_count() * 3 * width * copies
     }
 
+    /// The same volume as the mean and the `count` principal components of its light
+    /// samples (values and vectors fitted together), each sample kept as its
+    /// coordinates. Needs more than `count` samples and a full table.
+    pub fn to_components(&self, count: u32) -> Result<Self, VolumeError> {
+        if self.header.has_signed_tables() || self.is_multiresolution() {
+            return Err(VolumeError::Malformed(
+                "components are fitted to the light samples of a full table".into(),
+            ));
+        }
+        let samples: Vec<Cow<'_, [[f32; 3]]>> = (0..self.sample_count()).map(|s| self.sample_values(s)).collect();
+        let vectors: Vec<Cow<'_, [[f32; 3]]>> = (0..self.sample_count())
+            .filter_map(|s| self.sample_vectors(s))
+            .collect();
+        let sample_refs: Vec<&[[f32; 3]]> = samples.iter().map(|t| t.as_ref()).collect();
+        let vector_refs: Vec<&[[f32; 3]]> = vectors.iter().map(|t| t.as_ref()).collect();
+        let basis = components::principal_components(
+            &sample_refs,
+            self.is_directional().then_some(&vector_refs[..]),
+            count as usize,
+        )
+        .map_err(VolumeError::Malformed)?;
+        let header = VolumeHeader {
+            components: Some(ComponentCoordinates {
+                count,
+                coordinates: basis.coordinates,
+            }),
+            ..self.header.clone()
+        };
+        Self::with_vectors(header, basis.values, basis.vectors)
+    }
+
+    /// The components' coordinates, if the tables are a component basis.
+    pub fn components(&self) -> Option<&ComponentCoordinates> {
+        self.header.components.as_ref()
+    }
+
     /// The same volume as the spherical harmonics of `order` over light directions
     /// (least-squares fit to the light samples, per cell and channel; vectors too).
     /// Needs geodesic light samples, at least `(order + 1)^2` of them, and a full table.
     pub fn to_harmonics(&self, order: u32) -> Result<Self, VolumeError> {
-        if !matches!(self.header.light_samples, LightSampleSet::Geodesic { .. }) || self.header.harmonics.is_some() {
+        if !matches!(self.header.light_samples, LightSampleSet::Geodesic { .. }) || self.header.has_signed_tables() {
             return Err(VolumeError::Malformed(
                 "harmonics are fitted to geodesic light samples (not to a symmetric set or to harmonics)".into(),
             ));
@@ -509,8 +580,10 @@ impl CausticVolume {
                 "multi-resolution bricks need a grid layout".into(),
             ));
         };
-        if self.header.harmonics.is_some() {
-            return Err(VolumeError::Malformed("multi-resolution bricks of harmonics".into()));
+        if self.header.has_signed_tables() {
+            return Err(VolumeError::Malformed(
+                "multi-resolution bricks of harmonics or components".into(),
+            ));
         }
         let resolution = grid.resolution;
         let eight_bit = encoding == ValueEncoding::U8;
@@ -675,7 +748,7 @@ impl CausticVolume {
     pub fn encode(&self, encoding: ValueEncoding) -> Vec<u8> {
         // Signed vectors have no 8-bit form (the settings refuse it): keep them in f16.
         let encoding = match encoding {
-            ValueEncoding::U8 if self.is_directional() || self.header.harmonics.is_some() => ValueEncoding::F16,
+            ValueEncoding::U8 if self.is_directional() || self.header.has_signed_tables() => ValueEncoding::F16,
             other => other,
         };
         let header = serde_json::to_vec(&self.header).unwrap_or_default();
@@ -791,9 +864,9 @@ impl CausticVolume {
             other => return Err(VolumeError::Malformed(format!("unknown encoding {other}"))),
         };
         let directional = header.quantity == DepositQuantity::Directional;
-        if header.harmonics.is_some() && width == 1 {
+        if header.has_signed_tables() && width == 1 {
             return Err(VolumeError::Malformed(
-                "8-bit codes cannot hold signed harmonics".into(),
+                "8-bit codes cannot hold signed harmonics or components".into(),
             ));
         }
         if directional && width == 1 {
@@ -852,6 +925,7 @@ mod tests {
             photons_per_sample: 1000,
             max_bounces: 4,
             harmonics: None,
+            components: None,
         };
         let values = (0..2 * 64).map(|i| [i as f32 * 0.5, 1e-3 * i as f32, 7.0]).collect();
         CausticVolume::new(header, values).expect("consistent")

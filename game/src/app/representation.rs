@@ -1,6 +1,7 @@
 //! The caustic representation the demo reads, switchable at run time (issue 5): the
 //! volume as baked, or one made from it in memory: the 8-bit table, multi-resolution
-//! bricks (grid volumes) or spherical harmonics (volumes of geodesic light samples).
+//! bricks (grid volumes), spherical harmonics (volumes of geodesic light samples) or
+//! principal components (volumes of more light samples than components).
 //! A representation a volume cannot take leaves it as baked, and says why.
 
 use std::sync::Arc;
@@ -19,15 +20,18 @@ pub enum Representation {
     Bricks(f32),
     /// Spherical harmonics of this order over the light samples (geodesic sets only).
     Harmonics(u32),
+    /// The mean and this many principal components of the light samples.
+    Components(u32),
 }
 
 impl Representation {
     /// Every choice the panel offers.
-    pub const CHOICES: [Representation; 4] = [
+    pub const CHOICES: [Representation; 5] = [
         Representation::AsBaked,
         Representation::EightBit,
         Representation::Bricks(0.001),
         Representation::Harmonics(5),
+        Representation::Components(16),
     ];
 
     /// A short name.
@@ -37,6 +41,7 @@ impl Representation {
             Representation::EightBit => "8-bit".into(),
             Representation::Bricks(tolerance) => format!("bricks {tolerance}"),
             Representation::Harmonics(order) => format!("SH {order}"),
+            Representation::Components(count) => format!("PCA {count}"),
         }
     }
 
@@ -44,7 +49,9 @@ impl Representation {
     pub fn apply(self, baked: &Arc<CausticVolume>) -> Result<Arc<CausticVolume>, String> {
         let converted = match self {
             Representation::AsBaked => return Ok(baked.clone()),
-            Representation::EightBit if baked.is_directional() || baked.harmonics_order().is_some() => {
+            Representation::EightBit
+                if baked.is_directional() || baked.harmonics_order().is_some() || baked.components().is_some() =>
+            {
                 return Err("8-bit tables hold no signed values".into());
             }
             Representation::EightBit if baked.is_multiresolution() => {
@@ -53,6 +60,7 @@ impl Representation {
             Representation::EightBit => CausticVolume::decode(&baked.encode(ValueEncoding::U8)),
             Representation::Bricks(tolerance) => baked.to_multiresolution(tolerance, ValueEncoding::U8),
             Representation::Harmonics(order) => baked.to_harmonics(order),
+            Representation::Components(count) => baked.to_components(count),
         };
         converted.map(Arc::new).map_err(|e| e.to_string())
     }
@@ -80,6 +88,7 @@ mod tests {
             photons_per_sample: 1000,
             max_bounces: 4,
             harmonics: None,
+            components: None,
         };
         let values = (0..162 * 512).map(|i| [(i % 97) as f32 * 0.01; 3]).collect();
         let baked = Arc::new(CausticVolume::new(header, values).expect("consistent"));
@@ -91,6 +100,8 @@ mod tests {
             .apply(&baked)
             .expect("162 geodesic samples");
         assert_eq!(harmonics.table_count(), 36);
+        let components = Representation::Components(16).apply(&baked).expect("162 samples");
+        assert_eq!(components.table_count(), 17);
         assert!(Arc::ptr_eq(
             &Representation::AsBaked.apply(&baked).expect("itself"),
             &baked
