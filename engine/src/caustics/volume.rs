@@ -932,6 +932,34 @@ mod tests {
     }
 
     #[test]
+    fn bases_round_trip_and_bad_coordinates_are_refused() {
+        // Two axial samples: one component besides the mean.
+        let volume = small_volume();
+        let basis = volume.to_components(1).expect("1 of 2 samples");
+        assert_eq!(basis.table_count(), 2);
+        for encoding in [ValueEncoding::F32, ValueEncoding::F16, ValueEncoding::U8] {
+            let back = CausticVolume::decode(&basis.encode(encoding)).expect("decodes");
+            assert_eq!(
+                back.components(),
+                basis.components(),
+                "{encoding:?} (8-bit is kept in f16)"
+            );
+        }
+        assert!(volume.to_components(2).is_err(), "2 components of 2 samples");
+        assert!(basis.to_components(1).is_err(), "components of components");
+        assert!(volume.to_harmonics(1).is_err(), "harmonics need geodesic samples");
+        let mut header = basis.header().clone();
+        if let Some(components) = &mut header.components {
+            components.coordinates.pop();
+        }
+        let error = CausticVolume::new(header, basis.sample_values(0).repeat(2)).expect_err("a coordinate short");
+        assert!(error.to_string().contains("coordinates"), "{error}");
+        let mut bytes = basis.encode(ValueEncoding::F32);
+        bytes.truncate(bytes.len() - 40);
+        assert!(CausticVolume::decode(&bytes).is_err(), "truncated");
+    }
+
+    #[test]
     fn round_trips_in_both_encodings() {
         let volume = small_volume();
         let exact = CausticVolume::decode(&volume.encode(ValueEncoding::F32)).expect("f32 decodes");

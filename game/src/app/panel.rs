@@ -77,17 +77,19 @@ fn caustics_section(ui: &mut Ui, view: &PanelView, inputs: &mut Vec<GameInput>) 
             }
         }
     });
-    ui.horizontal(|ui| {
-        ui.label("read");
-        for representation in Representation::CHOICES {
-            if ui
-                .radio(view.representation == representation, representation.name())
-                .clicked()
-            {
-                inputs.push(GameInput::SetRepresentation(representation));
+    // A drop-down, so that the panel stays narrow and leaves the image visible.
+    egui::ComboBox::from_label("representation read")
+        .selected_text(view.representation.name())
+        .show_ui(ui, |ui| {
+            for representation in Representation::CHOICES {
+                if ui
+                    .selectable_label(view.representation == representation, representation.name())
+                    .clicked()
+                {
+                    inputs.push(GameInput::SetRepresentation(representation));
+                }
             }
-        }
-    });
+        });
     ui.horizontal(|ui| {
         ui.label("outside");
         let fade = OutsidePolicy::Fade { margin: 0.1 };
