@@ -1,7 +1,9 @@
 //! `game bench table1`: the paper's Table 1 on this machine. Each paper scene renders
 //! at 360x360 (by default) without caustics, with a 64^3 grid, with that grid as 8-bit
-//! multi-resolution bricks (tolerance [`BRICK_TOLERANCE`] of each sample's peak) and with
-//! the shells of its sidecar, through the real schedule; frames per second are medians, and the
+//! multi-resolution bricks (tolerance [`BRICK_TOLERANCE`] of each sample's peak), with
+//! the shells of its sidecar, and with those shells as spherical harmonics of order
+//! [`HARMONICS_ORDER`] (scenes with enough geodesic light samples), through the real
+//! schedule; frames per second are medians, and the
 //! bake's seconds per light sample are given when the volumes baked in this run.
 //! Prints Markdown, and writes it to `--markdown` when given.
 
@@ -31,6 +33,23 @@ const PAPER: [(&str, f32, f32, f32, f32); 6] = [
 
 /// The multi-resolution column's tolerance, a fraction of each light sample's peak.
 const BRICK_TOLERANCE: f32 = 0.001;
+/// The harmonics column's order (36 coefficient tables).
+const HARMONICS_ORDER: u32 = 5;
+
+/// `emitters` with their volumes as harmonics, or `None` when a volume cannot take them
+/// (symmetric or too few light samples).
+fn as_harmonics(emitters: &[BakedEmitter]) -> Option<Vec<BakedEmitter>> {
+    emitters
+        .iter()
+        .map(|e| {
+            let volume = e.volume.to_harmonics(HARMONICS_ORDER).ok()?;
+            Some(BakedEmitter {
+                volume: std::sync::Arc::new(volume),
+                ..e.clone()
+            })
+        })
+        .collect()
+}
 
 /// Median frames per second of the scene with `emitters` attached (none: no caustics).
 fn frames_per_second(description: &SceneDescription, emitters: Option<&[BakedEmitter]>, args: &Table1Args) -> f64 {
@@ -74,11 +93,11 @@ pub fn table1(args: &Table1Args) -> Result<()> {
     writeln!(out)?;
     writeln!(
         out,
-        "| scene | triangles | light samples | no caustics fps | grid 64^3 fps | bricks fps | shells fps | \
-         grid overhead | bricks overhead | shells overhead | bricks kB per sample (grid: 3146) | \
+        "| scene | triangles | light samples | no caustics fps | grid 64^3 fps | bricks fps | shells fps | SH 5 fps | \
+         grid overhead | bricks overhead | shells overhead | SH 5 overhead | bricks kB per sample (grid: 3146) | \
          paper grid / shells / none fps | bake s per sample: grid, shells (paper, 1 CPU) |"
     )?;
-    writeln!(out, "|---|---|---|---|---|---|---|---|---|---|---|---|---|")?;
+    writeln!(out, "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")?;
     for (stem, paper_grid, paper_shells, paper_none, paper_bake) in PAPER {
         let path = args.assets.join(format!("{stem}.glb"));
         let description =
@@ -104,12 +123,18 @@ pub fn table1(args: &Table1Args) -> Result<()> {
             .map(|e| e.volume.memory_bytes() as f64 / e.volume.sample_count().max(1) as f64 / 1e3)
             .fold(0.0, f64::max);
         let with_shells = frames_per_second(&description, Some(&shell_volumes), args);
+        let with_harmonics = as_harmonics(&shell_volumes).map(|e| frames_per_second(&description, Some(&e), args));
+        let (harmonics_fps, harmonics_overhead) = match with_harmonics {
+            Some(fps) => (format!("{fps:.1}"), format!("{:+.0}%", 100.0 * (none / fps - 1.0))),
+            None => ("n/a".to_owned(), "n/a".to_owned()),
+        };
         let samples: usize = shell_volumes.iter().map(|e| e.volume.sample_count()).max().unwrap_or(0);
         let bake_time = |e: &[BakedEmitter]| seconds_per_sample(e).map_or("cached".to_owned(), |s| format!("{s:.2}"));
         writeln!(
             out,
             "| {stem} | {} | {samples} | {none:.1} | {with_grid:.1} | {with_bricks:.1} | {with_shells:.1} | \
-             {:+.0}% | {:+.0}% | {:+.0}% | {brick_kb:.0} | {paper_grid} / {paper_shells} / {paper_none} | {}, {} ({paper_bake}) |",
+             {harmonics_fps} | {:+.0}% | {:+.0}% | {:+.0}% | {harmonics_overhead} | {brick_kb:.0} | \
+             {paper_grid} / {paper_shells} / {paper_none} | {}, {} ({paper_bake}) |",
             description.instanced_triangle_count(),
             100.0 * (none / with_grid - 1.0),
             100.0 * (none / with_bricks - 1.0),
