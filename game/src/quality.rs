@@ -10,8 +10,7 @@
 use anyhow::{Context, Result};
 use engine::caustics::{
     BakeSettings, CacheOutcome, ComponentSettings, DepositQuantity, HarmonicsSettings, LayoutSettings,
-    LightInterpolation, LightSampleSet, MultiresolutionSettings, OutsidePolicy, ValueEncoding, attach_emitters,
-    harmonics,
+    LightInterpolation, MultiresolutionSettings, OutsidePolicy, ValueEncoding, attach_emitters,
 };
 use engine::prelude::*;
 use glam::Vec3A;
@@ -243,23 +242,6 @@ pub fn quality(args: &QualityArgs) -> Result<()> {
             eprintln!("{}: skipped, {megabytes:.0} MB is above --max-megabytes", config.name);
             continue;
         }
-        if config
-            .components
-            .is_some_and(|count| count as usize >= sidecar.light_samples.len())
-        {
-            eprintln!("{}: skipped, more components than light samples", config.name);
-            continue;
-        }
-        if let Some(order) = config.harmonics
-            && !(matches!(sidecar.light_samples, LightSampleSet::Geodesic { .. })
-                && sidecar.light_samples.len() >= harmonics::coefficient_count(order))
-        {
-            eprintln!(
-                "{}: skipped, harmonics need geodesic light samples, (order + 1)^2 or more",
-                config.name
-            );
-            continue;
-        }
         eprintln!("{}", config.name);
         let settings = BakeSettings {
             layout: config.layout,
@@ -274,6 +256,12 @@ pub fn quality(args: &QualityArgs) -> Result<()> {
             },
             ..sidecar.clone()
         };
+        // Harmonics and components need enough (geodesic) light samples: the settings'
+        // own checks say when the scene's sidecar has too few.
+        if let Err(why) = settings.validate() {
+            eprintln!("{}: skipped, {why}", config.name);
+            continue;
+        }
         let emitters = crate::bake::bake_with_progress(&description, &args.scene, &settings, false)?;
         let first = emitters.first().context("the scene has no glass or metal object")?;
         let directional = config.quantity == DepositQuantity::Directional;

@@ -455,18 +455,15 @@ impl CausticVolume {
         if self.is_multiresolution() {
             return self.memory_bytes() / self.sample_count().max(1);
         }
-        if self.header.has_signed_tables() {
-            let width = if encoding == ValueEncoding::F32 { 4 } else { 2 };
-            let copies = if self.is_directional() { 2 } else { 1 };
-            return self.table_count() * self.layout.cell_count() * 3 * width * copies / self.sample_count().max(1);
-        }
+        // Signed tables (harmonics, components) are written in f16 for "u8".
         let width = match encoding {
             ValueEncoding::F32 => 4,
             ValueEncoding::F16 => 2,
+            ValueEncoding::U8 if self.header.has_signed_tables() => 2,
             ValueEncoding::U8 => 1,
         };
         let copies = if self.is_directional() { 2 } else { 1 };
-        self.layout.cell_count() * 3 * width * copies
+        self.table_count() * self.layout.cell_count() * 3 * width * copies / self.sample_count().max(1)
     }
 
     /// The same volume as the mean and the `count` principal components of its light
