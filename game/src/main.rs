@@ -7,6 +7,7 @@ mod bake;
 mod chart;
 mod cli;
 mod commands;
+mod floor_map;
 mod lookup_bench;
 mod metrics;
 mod overrides;

@@ -4,7 +4,8 @@
 //! tolerances or budgets, spherical harmonics of orders 5 to 11 over the light samples,
 //! and the directional storage of issue 5) is baked, rendered
 //! and compared with the photon map: bytes per light sample, bake seconds, lookup
-//! nanoseconds per hit, frame time, and the relative L1 error of the caustic. Writes
+//! nanoseconds per hit, frame time, and the relative L1 error of the caustic, in the
+//! view and on the receiver under the object (`floor_map.rs`). Writes
 //! `quality.md` and a memory-against-error plot `quality.png` (see `chart.rs`).
 
 use anyhow::{Context, Result};
@@ -18,6 +19,7 @@ use std::fmt::Write as _;
 
 use crate::chart::{Chart, PALETTE, Series, write_charts};
 use crate::cli::QualityArgs;
+use crate::floor_map::{FloorMap, FloorScore};
 use crate::strip::{Source, render};
 use crate::timing::median_frame_seconds;
 
@@ -174,17 +176,23 @@ struct Row {
     frame_ms: f64,
     error: f64,
     energy: f64,
+    /// The same on the receiver under the object (see [`FloorMap`]).
+    floor: FloorScore,
+    /// Its irradiance at the floor map's points.
+    floor_values: Vec<f32>,
 }
 
-/// Median frame time (ms) and scanline lookup time (ns per hit) with `emitters`.
-fn timings(
+/// The scene tracing `size x size` pixels with the view's lights and `emitters`
+/// attached (blend interpolation, fading outside their region), after one frame.
+pub fn measured_scene(
+    args: &QualityArgs,
     description: &SceneDescription,
     emitters: &[engine::caustics::BakedEmitter],
-    args: &QualityArgs,
-) -> Result<(f64, f64)> {
+    size: u32,
+) -> Result<Runtime> {
     let mut runtime = Runtime::new(RenderSettings {
-        width: args.view.size,
-        height: args.view.size,
+        width: size,
+        height: size,
         ..RenderSettings::default()
     });
     let spawned = runtime.spawn(description);
@@ -196,7 +204,18 @@ fn timings(
         OutsidePolicy::Fade { margin: 0.1 },
     );
     crate::overrides::set_light(&mut runtime.world, args.view.light_dir, None)?;
+    crate::overrides::set_light_size(&mut runtime.world, args.view.light_angle)?;
     runtime.run_frame();
+    Ok(runtime)
+}
+
+/// Median frame time (ms) and scanline lookup time (ns per hit) with `emitters`.
+fn timings(
+    description: &SceneDescription,
+    emitters: &[engine::caustics::BakedEmitter],
+    args: &QualityArgs,
+) -> Result<(f64, f64)> {
+    let mut runtime = measured_scene(args, description, emitters, args.view.size)?;
     let frame_ms = median_frame_seconds(&mut runtime, args.runs) * 1e3;
     let scene = runtime.world.resource::<RenderScene>();
     let emitter = scene.caustics.first().context("the emitter was not prepared")?;
@@ -221,6 +240,8 @@ pub fn quality(args: &QualityArgs) -> Result<()> {
     anyhow::ensure!(!region.is_empty(), "no caustic above --threshold in this view");
     let caustic_sum: f64 = region.iter().map(|&i| f64::from(caustic(i))).sum();
     let mut rows = Vec::new();
+    // Placed under the first baked object, so made with the first row.
+    let mut floor_map: Option<FloorMap> = None;
     for config in configs() {
         if !args.only.is_empty() && !args.only.iter().any(|part| config.name.contains(part.as_str())) {
             continue;
@@ -281,6 +302,11 @@ pub fn quality(args: &QualityArgs) -> Result<()> {
             .map(|&i| f64::from((image[i] - off[i]).element_sum() / 3.0))
             .sum::<f64>()
             / caustic_sum;
+        let floor_map = match floor_map.take() {
+            Some(map) => floor_map.insert(map),
+            None => floor_map.insert(FloorMap::reference(args, &description, &emitters)?),
+        };
+        let (floor, floor_values) = floor_map.score(args, &description, &emitters)?;
         let (frame_ms, lookup_ns) = timings(&description, &emitters, args)?;
         rows.push(Row {
             name: config.name,
@@ -292,6 +318,8 @@ pub fn quality(args: &QualityArgs) -> Result<()> {
             frame_ms,
             error,
             energy,
+            floor,
+            floor_values,
         });
     }
     let mut table = String::new();
@@ -305,17 +333,30 @@ pub fn quality(args: &QualityArgs) -> Result<()> {
         region.len(),
         size = args.view.size
     )?;
+    if let Some(map) = &floor_map {
+        writeln!(
+            table,
+            "\nThe floor columns compare the caustic irradiance on the receiver under the object ({STEPS}^2 points \
+             over a {side:.2} m square, straight down through glass and metal) with the same photon map: the error \
+             over the {} points where it exceeds 5% of the sunlight's irradiance, the energy over the whole \
+             square.",
+            map.region_len(),
+            side = map.side(),
+            STEPS = crate::floor_map::STEPS,
+        )?;
+    }
     writeln!(table)?;
     writeln!(
         table,
         "| representation | kB per light sample in memory (f32; f16 files are half the full tables) | light samples | bake s | \
-         lookup ns per hit | frame ms | relative L1 of the caustic | caustic energy / reference |"
+         lookup ns per hit | frame ms | relative L1 of the caustic | caustic energy / reference | floor: relative L1 | \
+         floor: energy / reference |"
     )?;
-    writeln!(table, "|---|---|---|---|---|---|---|---|")?;
+    writeln!(table, "|---|---|---|---|---|---|---|---|---|---|")?;
     for row in &rows {
         writeln!(
             table,
-            "| {} | {:.0} | {} | {} | {:.0} | {:.1} | {:.3} | {:.3} |",
+            "| {} | {:.0} | {} | {} | {:.0} | {:.1} | {:.3} | {:.3} | {:.3} | {:.3} |",
             row.name,
             row.bytes_per_sample as f64 / 1e3,
             row.samples,
@@ -323,16 +364,31 @@ pub fn quality(args: &QualityArgs) -> Result<()> {
             row.lookup_ns,
             row.frame_ms,
             row.error,
-            row.energy
+            row.energy,
+            row.floor.error,
+            row.floor.energy
         )?;
     }
     paper_steps(&mut table, &rows)?;
+    let best_on_floor = rows.iter().min_by(|a, b| a.floor.error.total_cmp(&b.floor.error));
+    if let Some(best) = best_on_floor {
+        writeln!(
+            table,
+            "\n`floor.png`: the floor under the object, photon map, {} (the lowest floor error) and their difference.",
+            best.name
+        )?;
+    }
     print!("{table}");
     let table_path = args.out_dir.join("quality.md");
     std::fs::write(&table_path, &table).with_context(|| format!("writing {}", table_path.display()))?;
     let plot_path = args.out_dir.join("quality.png");
     plot(&rows, &plot_path)?;
     println!("wrote {} and {}", table_path.display(), plot_path.display());
+    if let (Some(map), Some(best)) = (&floor_map, best_on_floor) {
+        let floor_path = args.out_dir.join("floor.png");
+        map.write_image(&floor_path, &best.floor_values)?;
+        println!("wrote {} (photon map, {}, difference)", floor_path.display(), best.name);
+    }
     Ok(())
 }
 
