@@ -108,23 +108,27 @@ impl GridLayout {
             return None;
         }
         let n = self.resolution as i32;
-        let h = self.cell_size();
-        let continuous = (point + self.half_extent) / h - 0.5;
+        let continuous = (point + self.half_extent) * (self.resolution as f32 / (2.0 * self.half_extent)) - 0.5;
         let base = continuous.floor();
         let fraction = continuous - base;
         let base = base.as_ivec3();
+        // Per axis: the two cell coordinates (clamped at the faces) as index offsets,
+        // and their weights.
+        let last = glam::IVec3::splat(n - 1);
+        let low = base.clamp(glam::IVec3::ZERO, last);
+        let high = (base + 1).clamp(glam::IVec3::ZERO, last);
+        let stride = [1, n, n * n];
+        let axis = |a: usize| {
+            (
+                [low[a] * stride[a], high[a] * stride[a]],
+                [1.0 - fraction[a], fraction[a]],
+            )
+        };
+        let ((xs, wx), (ys, wy), (zs, wz)) = (axis(0), axis(1), axis(2));
         let mut weights = CellWeights::default();
-        for corner in 0..8u32 {
-            let offset = glam::IVec3::new(
-                (corner & 1) as i32,
-                ((corner >> 1) & 1) as i32,
-                ((corner >> 2) & 1) as i32,
-            );
-            let c = (base + offset).clamp(glam::IVec3::ZERO, glam::IVec3::splat(n - 1));
-            let w = (0..3)
-                .map(|a| if offset[a] == 1 { fraction[a] } else { 1.0 - fraction[a] })
-                .product::<f32>();
-            weights.push(self.index(c.as_uvec3()) as u32, w);
+        for corner in 0..8 {
+            let (i, j, k) = (corner & 1, (corner >> 1) & 1, corner >> 2);
+            weights.push((xs[i] + ys[j] + zs[k]) as u32, wx[i] * wy[j] * wz[k]);
         }
         Some(weights)
     }
