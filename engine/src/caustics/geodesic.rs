@@ -3,9 +3,13 @@
 //!
 //! Vertex sets are nested: the vertices of level `n` are the first `10 * 4^n + 2`
 //! vertices of every finer level, so a denser bake keeps every sample already baked.
-//! Queries never scan the samples: a latitude-longitude table gives a start face near
-//! the query direction, a walk across edges reaches the face that contains it, and a
-//! greedy climb over neighbours finds the nearest sample from there.
+//! Queries never scan the samples. Each face of level `n` is split into the four faces
+//! `4f .. 4f + 3` of level `n + 1` (three corners, then the middle), and the children
+//! tile their parent exactly (midpoints lie on the parent's great-circle edges), so
+//! the face containing a direction is found by descent: the nearest of the 20
+//! icosahedron faces, then per level the side of the middle child's three edges. A
+//! walk across edges from a nearby face (the previous answer along a path) is cheaper
+//! when it is short; a greedy climb over neighbours finds the nearest sample.
 
 use glam::Vec3A;
 
@@ -27,12 +31,29 @@ pub struct SphericalTriangle {
     pub weights: [f32; 3],
 }
 
+/// A face's three edge planes through the centre, `v_i x v_(i+1)` for edge i (vertex i
+/// to i + 1): a direction is on the face's side of edge i when its dot product with
+/// plane i is not negative, and its barycentric weights are its dot products with the
+/// planes opposite each vertex over the face's volume. One cache line per face, so a
+/// walk step reads one line instead of a face and three vertices.
+#[derive(Clone, Copy, Debug)]
+#[repr(align(64))]
+struct EdgePlanes {
+    planes: [Vec3A; 3],
+    /// `1 / (a . (b x c))`.
+    inverse_volume: f32,
+}
+
 /// A geodesic sphere at one subdivision level.
 #[derive(Clone, Debug)]
 pub struct GeodesicSphere {
     level: u32,
     vertices: Vec<Vec3A>,
     faces: Vec<[u32; 3]>,
+    /// Edge planes of every level's faces, coarsest first (the last is this level's).
+    level_planes: Vec<Vec<EdgePlanes>>,
+    /// Unit centres of the 20 icosahedron faces.
+    top_centres: Vec<Vec3A>,
     /// For each face, the face across each edge (edge i runs from vertex i to i+1).
     face_neighbours: Vec<[u32; 3]>,
     /// For each vertex, its neighbouring vertices.
@@ -41,9 +62,6 @@ pub struct GeodesicSphere {
     vertex_faces: Vec<Vec<u32>>,
     /// Unit face centres.
     face_centres: Vec<Vec3A>,
-    /// Lat-long table of start faces: `table_rows x 2 table_rows` cells.
-    table_rows: usize,
-    start_faces: Vec<u32>,
 }
 
 impl GeodesicSphere {
@@ -52,6 +70,26 @@ impl GeodesicSphere {
         let level = level.min(MAX_GEODESIC_LEVEL);
         let (positions, mut faces) = icosahedron();
         let mut vertices: Vec<Vec3A> = positions.into_iter().map(Vec3A::from).collect();
+        let top_centres = faces
+            .iter()
+            .map(|face| {
+                let [a, b, c] = face.map(|v| vertices[v as usize]);
+                (a + b + c).normalize()
+            })
+            .collect();
+        let planes_of = |faces: &[[u32; 3]], vertices: &[Vec3A]| -> Vec<EdgePlanes> {
+            faces
+                .iter()
+                .map(|face| {
+                    let [a, b, c] = face.map(|v| vertices[v as usize]);
+                    EdgePlanes {
+                        planes: [a.cross(b), b.cross(c), c.cross(a)],
+                        inverse_volume: 1.0 / a.dot(b.cross(c)),
+                    }
+                })
+                .collect()
+        };
+        let mut level_planes = vec![planes_of(&faces, &vertices)];
         for _ in 0..level {
             let mut midpoints = std::collections::HashMap::new();
             let mut next = Vec::with_capacity(faces.len() * 4);
@@ -66,6 +104,7 @@ impl GeodesicSphere {
                 next.extend([[a, ab, ca], [ab, b, bc], [ca, bc, c], [ab, bc, ca]]);
             }
             faces = next;
+            level_planes.push(planes_of(&faces, &vertices));
         }
         let mut edge_faces = std::collections::HashMap::new();
         for (f, face) in faces.iter().enumerate() {
@@ -99,35 +138,22 @@ impl GeodesicSphere {
             .iter()
             .map(|f| (vertices[f[0] as usize] + vertices[f[1] as usize] + vertices[f[2] as usize]).normalize())
             .collect();
-        let mut sphere = Self {
+        Self {
             level,
             vertices,
             faces,
+            level_planes,
+            top_centres,
             face_neighbours,
             vertex_neighbours,
             vertex_faces,
             face_centres,
-            table_rows: 0,
-            start_faces: Vec::new(),
-        };
-        sphere.build_start_table();
-        sphere
+        }
     }
 
-    fn build_start_table(&mut self) {
-        // About two table cells per face keeps the walks to a step or two.
-        let rows = ((self.faces.len() as f32).sqrt().ceil() as usize).max(4);
-        let mut start_faces = Vec::with_capacity(rows * rows * 2);
-        let mut face = 0;
-        for row in 0..rows {
-            for column in 0..2 * rows {
-                face = self.walk(face, lat_long_direction(row, column, rows));
-                start_faces.push(face);
-            }
-            face = start_faces[row * 2 * rows];
-        }
-        self.table_rows = rows;
-        self.start_faces = start_faces;
+    /// The edge planes of this level's faces.
+    fn edge_planes(&self) -> &[EdgePlanes] {
+        &self.level_planes[self.level_planes.len() - 1]
     }
 
     /// The subdivision level.
@@ -178,53 +204,78 @@ impl GeodesicSphere {
         20 * 4usize.pow(level)
     }
 
-    fn inside_edge(&self, face: u32, edge: usize, direction: Vec3A) -> bool {
-        let f = self.faces[face as usize];
-        let (a, b) = (
-            self.vertices[f[edge] as usize],
-            self.vertices[f[(edge + 1) % 3] as usize],
-        );
-        a.cross(b).dot(direction) >= 0.0
-    }
-
-    /// Walks from `face` across edges toward `direction` until the face contains it.
-    fn walk(&self, mut face: u32, direction: Vec3A) -> u32 {
-        // A walk on a sphere triangulation is short; the cap only guards against
-        // rounding making it oscillate on an edge, where either face is correct.
-        for step in 0..4 * self.faces.len() {
+    /// Walks from `face` across edges toward `direction`, at most `steps` steps: the
+    /// face that contains it, or `None` when it is farther.
+    fn walk(&self, mut face: u32, direction: Vec3A, steps: usize) -> Option<u32> {
+        let edge_planes = self.edge_planes();
+        for step in 0..steps {
             let rotate = step % 3; // Vary the first edge tried so ties cannot cycle.
+            let planes = &edge_planes[face as usize].planes;
             let Some(edge) = (0..3)
                 .map(|i| (i + rotate) % 3)
-                .find(|&e| !self.inside_edge(face, e, direction))
+                .find(|&e| planes[e].dot(direction) < 0.0)
             else {
-                return face;
+                return Some(face);
             };
             face = self.face_neighbours[face as usize][edge];
+        }
+        None
+    }
+
+    /// The face containing `direction` by descent from the icosahedron: the same answer
+    /// for the same direction whatever came before, in `3 * level` plane tests.
+    fn descend(&self, direction: Vec3A) -> u32 {
+        let mut face = (0..self.top_centres.len())
+            .max_by(|&a, &b| {
+                self.top_centres[a]
+                    .dot(direction)
+                    .total_cmp(&self.top_centres[b].dot(direction))
+            })
+            .unwrap_or(0) as u32;
+        for planes in &self.level_planes[1..] {
+            // The middle child [ab, bc, ca]: beyond its edge ab-bc lies corner b's
+            // child, beyond bc-ca corner c's, beyond ca-ab corner a's.
+            let middle = &planes[4 * face as usize + 3].planes;
+            let child = if middle[2].dot(direction) < 0.0 {
+                0
+            } else if middle[0].dot(direction) < 0.0 {
+                1
+            } else if middle[1].dot(direction) < 0.0 {
+                2
+            } else {
+                3
+            };
+            face = 4 * face + child;
         }
         face
     }
 
     /// The face containing `direction` (unit), with the blend weights of its vertices.
     pub fn containing_triangle(&self, direction: Vec3A) -> SphericalTriangle {
-        let (row, column) = lat_long_cell(direction, self.table_rows);
-        self.containing_triangle_from(self.start_faces[row * 2 * self.table_rows + column], direction)
+        self.triangle(self.descend(direction), direction)
     }
 
     /// Same as [`Self::containing_triangle`], walking from `start`, a face near the
-    /// direction (such as the previous answer along a path); any face index works.
+    /// direction (such as the previous answer along a path), when the walk is short;
+    /// any face index works.
     pub fn containing_triangle_from(&self, start: u32, direction: Vec3A) -> SphericalTriangle {
-        let start = if (start as usize) < self.faces.len() { start } else { 0 };
-        let face = self.walk(start, direction);
+        // Beyond a few steps the descent is cheaper.
+        const WALK_STEPS: usize = 2;
+        let face = (start as usize)
+            .lt(&self.faces.len())
+            .then(|| self.walk(start, direction, WALK_STEPS))
+            .flatten()
+            .unwrap_or_else(|| self.descend(direction));
+        self.triangle(face, direction)
+    }
+
+    /// `face` with the blend weights of `direction` in it.
+    fn triangle(&self, face: u32, direction: Vec3A) -> SphericalTriangle {
         let vertices = self.faces[face as usize];
-        let [a, b, c] = vertices.map(|v| self.vertices[v as usize]);
-        // Solve direction = wa a + wb b + wc c, then normalise (Cramer's rule).
-        let volume = a.dot(b.cross(c));
-        let raw = [
-            direction.dot(b.cross(c)) / volume,
-            a.dot(direction.cross(c)) / volume,
-            a.dot(b.cross(direction)) / volume,
-        ]
-        .map(|w| w.max(0.0));
+        // Solve direction = wa a + wb b + wc c, then normalise (Cramer's rule: the
+        // weight of each vertex is the direction's side of the opposite edge's plane).
+        let EdgePlanes { planes, inverse_volume } = &self.edge_planes()[face as usize];
+        let raw = [planes[1], planes[2], planes[0]].map(|plane| (direction.dot(plane) * inverse_volume).max(0.0));
         let sum = raw[0] + raw[1] + raw[2];
         let weights = if sum > 0.0 {
             raw.map(|w| w / sum)
@@ -298,20 +349,6 @@ pub fn spherical_triangle_area(a: Vec3A, b: Vec3A, c: Vec3A) -> f32 {
     let numerator = a.dot(b.cross(c)).abs();
     let denominator = 1.0 + a.dot(b) + b.dot(c) + c.dot(a);
     2.0 * numerator.atan2(denominator)
-}
-
-fn lat_long_direction(row: usize, column: usize, rows: usize) -> Vec3A {
-    let theta = (row as f32 + 0.5) / rows as f32 * std::f32::consts::PI;
-    let phi = (column as f32 + 0.5) / (2 * rows) as f32 * std::f32::consts::TAU;
-    Vec3A::new(theta.sin() * phi.cos(), theta.cos(), theta.sin() * phi.sin())
-}
-
-fn lat_long_cell(direction: Vec3A, rows: usize) -> (usize, usize) {
-    let theta = direction.y.clamp(-1.0, 1.0).acos();
-    let phi = direction.z.atan2(direction.x).rem_euclid(std::f32::consts::TAU);
-    let row = ((theta / std::f32::consts::PI * rows as f32) as usize).min(rows - 1);
-    let column = ((phi / std::f32::consts::TAU * (2 * rows) as f32) as usize).min(2 * rows - 1);
-    (row, column)
 }
 
 #[cfg(test)]
