@@ -114,19 +114,11 @@ impl FloorMap {
                 sum.element_sum() / 3.0
             })
             .collect();
-        let total = |values: &[f32], indices: &mut dyn Iterator<Item = usize>| -> f64 {
-            indices.map(|i| f64::from(values[i])).sum()
-        };
-        let difference: f64 = self
-            .region
-            .iter()
-            .map(|&i| f64::from((baked[i] - self.reference[i]).abs()))
-            .sum();
-        let region_reference = total(&self.reference, &mut self.region.iter().copied());
+        let sum = |values: &mut dyn Iterator<Item = f32>| values.map(f64::from).sum::<f64>().max(f64::MIN_POSITIVE);
         let score = FloorScore {
-            error: difference / region_reference.max(f64::MIN_POSITIVE),
-            energy: total(&baked, &mut (0..baked.len()))
-                / total(&self.reference, &mut (0..baked.len())).max(f64::MIN_POSITIVE),
+            error: sum(&mut self.region.iter().map(|&i| (baked[i] - self.reference[i]).abs()))
+                / sum(&mut self.region.iter().map(|&i| self.reference[i])),
+            energy: sum(&mut baked.iter().copied()) / sum(&mut self.reference.iter().copied()),
         };
         Ok((score, baked))
     }
