@@ -244,6 +244,9 @@ pub enum ReadArg {
     /// The mean and 16 principal components of the light samples (volumes of 17 or
     /// more).
     Pca16,
+    /// Spherical harmonics of order 11 per shell per light sample (shell volumes of 144
+    /// or more directions per shell).
+    ShellSh11,
 }
 
 /// Symmetry the light samples exploit.

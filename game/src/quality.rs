@@ -1,8 +1,9 @@
 //! `game quality`: the paper's figure 11 made quantitative. For one scene and view, each
 //! caustic representation at several sizes (grids of 32^3 to 128^3 cells, shells of
 //! 162 to 2562 directions, multi-resolution bricks of 64^3 to 512^3 grids at several
-//! tolerances or budgets, spherical harmonics of orders 5 to 11 over the light samples,
-//! and the directional storage of issue 5) is baked, rendered
+//! tolerances or budgets, spherical harmonics of orders 5 to 11 over the light samples
+//! and of orders 5 to 15 per shell per light sample, and the directional storage of
+//! issue 5) is baked, rendered
 //! and compared with the photon map: bytes per light sample, bake seconds, lookup
 //! nanoseconds per hit, frame time, and the relative L1 error of the caustic, in the
 //! view and on the receiver under the object (`floor_map.rs`). Writes
@@ -33,6 +34,8 @@ struct Config {
     harmonics: Option<u32>,
     /// This many principal components across the light samples (grids only).
     components: Option<u32>,
+    /// Spherical harmonics of this order per shell per light sample (shells only).
+    shell_harmonics: Option<u32>,
     /// 8-bit cells (bricks only; the full tables are timed and measured in f32).
     eight_bit: bool,
 }
@@ -53,6 +56,7 @@ fn configs() -> Vec<Config> {
         multiresolution: None,
         harmonics: None,
         components: None,
+        shell_harmonics: None,
         eight_bit: false,
     };
     let harmonics = |order: u32, resolution: u32, quantity: DepositQuantity| Config {
@@ -80,7 +84,17 @@ fn configs() -> Vec<Config> {
         multiresolution: None,
         harmonics: None,
         components: None,
+        shell_harmonics: None,
         eight_bit: false,
+    };
+    let shell_harmonics = |order: u32, count: u32, direction_level: u32, quantity: DepositQuantity| Config {
+        name: format!(
+            "shell SH {order} of {count} x {}{}",
+            10 * 4u32.pow(direction_level) + 2,
+            suffix(quantity, " ")
+        ),
+        shell_harmonics: Some(order),
+        ..shells(count, direction_level, quantity)
     };
     let bricks_of = |resolution: u32, what: String, multiresolution, eight_bit, quantity| Config {
         name: format!("bricks {resolution}^3{what}{}", suffix(quantity, ", ")),
@@ -89,6 +103,7 @@ fn configs() -> Vec<Config> {
         multiresolution: Some(multiresolution),
         harmonics: None,
         components: None,
+        shell_harmonics: None,
         eight_bit,
     };
     let bricks = |resolution: u32, eight_bit: bool, tolerance: f32, quantity: DepositQuantity| {
@@ -151,9 +166,15 @@ fn configs() -> Vec<Config> {
         components(8, 64, paper),
         components(16, 64, paper),
         components(32, 64, paper),
+        // The paper's SH per shell per light sample (orders up to sqrt(directions) - 1).
+        shell_harmonics(5, 48, 3, paper),
+        shell_harmonics(11, 48, 3, paper),
+        shell_harmonics(15, 48, 4, paper),
         grid(64, directional),
         shells(32, 3, directional),
         shells(48, 4, directional),
+        shell_harmonics(11, 48, 3, directional),
+        shell_harmonics(15, 48, 4, directional),
         bricks(128, false, 0.0003, directional),
         bricks(128, true, 0.0003, directional),
         bricks(256, false, 0.0003, directional),
@@ -270,6 +291,7 @@ pub fn quality(args: &QualityArgs) -> Result<()> {
             multiresolution: config.multiresolution,
             harmonics: config.harmonics.map(|order| HarmonicsSettings { order }),
             components: config.components.map(|count| ComponentSettings { count }),
+            shell_harmonics: config.shell_harmonics.map(|order| HarmonicsSettings { order }),
             encoding: if config.eight_bit {
                 ValueEncoding::U8
             } else {
@@ -473,6 +495,7 @@ fn plot(rows: &[Row], path: &std::path::Path) -> Result<()> {
         ("bricks", PALETTE[3]),
         ("harmonics", PALETTE[1]),
         ("components", PALETTE[4]),
+        ("shell SH", PALETTE[5]),
     ];
     let chart = |directional: bool| {
         let series = families

@@ -1,6 +1,7 @@
 //! The baked caustics against the photon-map reference through the real schedule: each
 //! layout with the light from above and at 45 degrees, and the interpolation modes
-//! between light samples (ghosting) and across a sample boundary (popping).
+//! between light samples (ghosting) and across a sample boundary (popping), and the
+//! compact representations of issue 5 against the full tables they are made from.
 //!
 //! Every error is the relative L1 of the caustic irradiance on the floor,
 //! `sum |E_baked - E_ref| / sum E_ref` over the floor points where the reference exceeds
@@ -597,6 +598,7 @@ fn harmonics_fit_the_light_samples_turn_with_the_light_and_keep_a_lights_power()
         max_bounces: 4,
         harmonics: None,
         components: None,
+        shell_harmonics: None,
     };
     let blank = CausticVolume::new(header.clone(), vec![[0.0; 3]; 162 * 12usize.pow(3)]).expect("consistent");
     let field = |to_light: Vec3A, p: Vec3A| (-(p + 2.0 * to_light).length_squared() / 4.0).exp();
@@ -763,4 +765,55 @@ fn principal_components_reproduce_the_samples_and_trade_error_for_memory() {
     let power = baked(&rt, &points, |_| Vec3A::Y).iter().sum::<f32>() / point.iter().sum::<f32>();
     println!("32 components, 4-degree light: power ratio {power:.4}");
     assert!((power - 1.0).abs() < 0.02, "power ratio {power}");
+}
+
+/// Spherical harmonics per shell per light sample (the paper's second SH variant,
+/// issue 5): the fits keep `(order + 1)^2` of each shell's 642 values, come closer to
+/// the full shells as the order grows (order 15 within 8% of them), and stay further
+/// from the photon map than the full shells (the fit rings and blurs over the shell's
+/// directions, as the paper found).
+#[test]
+fn shell_harmonics_keep_a_fraction_of_the_shells_and_blur_the_caustic() {
+    let layout = LayoutSettings::Shells {
+        count: 32,
+        direction_level: 3,
+        radii: None,
+    };
+    let volume = bake(LightSampleSet::Sphere, layout, 300_000);
+    let to_light = Vec3::new(1.0, 1.0, 0.0);
+    let points = floor_points(caustic_centre(to_light), 2.5, 80);
+    let (rt, _) = scene(volume.clone(), LightInterpolation::Blend, to_light);
+    let e_ref = reference(&rt, &points);
+    let full = baked(&rt, &points, |_| Vec3A::Y);
+    let full_error = relative_l1(&full, &e_ref);
+    let mut errors = Vec::new();
+    for order in [5, 11, 15] {
+        let fit = Arc::new(
+            volume
+                .to_shell_harmonics(order)
+                .expect("642 directions determine order 15"),
+        );
+        let stored =
+            fit.bytes_per_sample(ValueEncoding::F32) as f64 / volume.bytes_per_sample(ValueEncoding::F32) as f64;
+        assert!(
+            (stored - harmonics::coefficient_count(order) as f64 / 642.0).abs() < 1e-9,
+            "order {order}: {stored}"
+        );
+        let (rt, _) = scene(fit, LightInterpolation::Blend, to_light);
+        let read = baked(&rt, &points, |_| Vec3A::Y);
+        let (error, from_full) = (relative_l1(&read, &e_ref), relative_l1(&read, &full));
+        println!(
+            "shell SH {order} ({stored:.3} of the shells' values): relative L1 {error:.3} against the photon map \
+             (full shells {full_error:.3}), {from_full:.3} against the full shells"
+        );
+        errors.push((error, from_full));
+    }
+    // Measured: 0.397, 0.169 and 0.130 against the photon map (full shells 0.114);
+    // 0.339, 0.102 and 0.040 against the full shells.
+    assert!(
+        errors.iter().all(|&(error, _)| error > full_error),
+        "{errors:?} vs {full_error}"
+    );
+    assert!(errors.windows(2).all(|w| w[1].1 < w[0].1), "{errors:?}");
+    assert!(errors[2].0 < 0.18 && errors[2].1 < 0.08, "{errors:?}");
 }

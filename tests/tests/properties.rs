@@ -75,6 +75,7 @@ proptest! {
             max_bounces: 8,
             harmonics: None,
             components: None,
+            shell_harmonics: None,
         };
         let sample_count = header.light_samples.len();
         let cells = (resolution * resolution * resolution) as usize * sample_count;

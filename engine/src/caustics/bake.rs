@@ -476,6 +476,7 @@ pub fn bake_caustic_volume_watched(
         max_bounces: settings.max_bounces,
         harmonics: None,
         components: None,
+        shell_harmonics: None,
     };
     let mut order: Vec<usize> = (0..lights.len()).collect();
     if let Some(toward) = watch.first_toward.map(|d| d.normalize_or(Vec3A::Y)) {
@@ -565,10 +566,11 @@ pub fn bake_caustic_volume_watched(
         )?,
         None => {
             let samples = CausticVolume::with_vectors(header, values, vectors)?;
-            match (settings.harmonics, settings.components) {
-                (Some(harmonics), _) => samples.to_harmonics(harmonics.order)?,
-                (None, Some(components)) => samples.to_components(components.count)?,
-                (None, None) => samples,
+            match (settings.harmonics, settings.components, settings.shell_harmonics) {
+                (Some(harmonics), _, _) => samples.to_harmonics(harmonics.order)?,
+                (None, Some(components), _) => samples.to_components(components.count)?,
+                (None, None, Some(shell_harmonics)) => samples.to_shell_harmonics(shell_harmonics.order)?,
+                (None, None, None) => samples,
             }
         }
     })

@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
 
 use super::bake::{BakeError, BakeProgress, BakeWatch, bake_caustic_volume_watched};
-use super::settings::BakeSettings;
+use super::settings::{BakeSettings, ValueEncoding};
 use super::volume::{CausticVolume, VolumeError};
 use crate::geometry::Mesh;
 use crate::scene::Material;
@@ -21,6 +21,10 @@ pub const BAKER_VERSION: &str = "caustic-baker 2 (track-length, fixed-point sums
 /// Identifies the multi-resolution layout in the keys of multi-resolution bakes only
 /// (changing it leaves full-table caches valid).
 const BRICK_LAYOUT: &str = "bricks 2 (smooth regions and bricks as trilinear nodes)";
+
+/// Identifies the rounding of square-root codes in the keys of bakes that store them
+/// (8-bit tables and multi-resolution bricks, whose nodes are codes).
+const SQUARE_ROOT_CODES: &str = "square-root codes 2 (the code whose square is nearest)";
 
 /// Where a volume came from.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -43,6 +47,9 @@ pub fn bake_key(mesh: &Mesh, material: &Material, settings: &BakeSettings) -> St
     hasher.update(&settings.canonical_bytes());
     if settings.multiresolution.is_some() {
         hasher.update(BRICK_LAYOUT.as_bytes());
+    }
+    if settings.multiresolution.is_some() || settings.encoding == ValueEncoding::U8 {
+        hasher.update(SQUARE_ROOT_CODES.as_bytes());
     }
     for p in mesh.positions.iter().chain(&mesh.normals) {
         for c in p.to_array() {

@@ -148,7 +148,9 @@ impl PreparedEmitter {
             if luminance <= 0.0 {
                 return Vec3::ZERO;
             }
-            let facing = Vec3::from(local_normal).dot(towards_light).max(0.0) / luminance;
+            // The vector irradiance is at most the fluence's luminance; where the light
+            // is faint, the two tables' separate rounding can break that.
+            let facing = (Vec3::from(local_normal).dot(towards_light) / luminance).clamp(0.0, 1.0);
             return value * (facing * fade) * light_irradiance;
         }
         value * (cosine * fade) * light_irradiance

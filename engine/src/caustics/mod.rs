@@ -17,6 +17,7 @@ mod lookup;
 mod region_index;
 mod scene_bake;
 mod settings;
+mod shell_harmonics;
 mod sparse_bricks;
 mod volume;
 

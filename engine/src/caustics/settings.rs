@@ -57,7 +57,8 @@ pub enum ValueEncoding {
     /// 16-bit float per channel, with a per-volume scale that keeps values in range.
     F16,
     /// 8 bits per channel, square-root companded against each light sample's peak
-    /// (instead of the paper's fixed [0, 3]): code `round(255 sqrt(v / peak))`, so a
+    /// (instead of the paper's fixed [0, 3]): the code `c` whose square is nearest to
+    /// `255^2 v / peak` (rounding the square root would favour the upper code), so a
     /// value `v` comes back within `peak (2 sqrt(v / peak) + 1/510) / 510` (0.4% at
     /// the peak, 4% at a hundredth of it). Non-negative values only: not for
     /// directional storage, except in multi-resolution bricks, whose codes are against
@@ -114,6 +115,11 @@ pub struct BakeSettings {
     /// samples (absent: the samples).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub components: Option<ComponentSettings>,
+    /// Keep, per light sample and shell, the spherical harmonics fitted to the shell's
+    /// values over its directions (the paper's SH per shell; shell layouts only; absent:
+    /// the values).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub shell_harmonics: Option<HarmonicsSettings>,
 }
 
 /// Principal components across light samples (`components.rs`).
@@ -124,8 +130,9 @@ pub struct ComponentSettings {
     pub count: u32,
 }
 
-/// Spherical harmonics over light directions (`harmonics.rs`): each cell keeps the
-/// `(order + 1)^2` coefficients of the least-squares fit to its light samples.
+/// A spherical harmonic fit: over light directions (`harmonics.rs`: each cell keeps the
+/// `(order + 1)^2` coefficients of the least-squares fit to its light samples), or over
+/// each shell's directions (`shell_harmonics.rs`).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct HarmonicsSettings {
@@ -154,6 +161,7 @@ impl Default for BakeSettings {
             multiresolution: None,
             harmonics: None,
             components: None,
+            shell_harmonics: None,
         }
     }
 }
@@ -272,6 +280,32 @@ impl BakeSettings {
                 "components",
                 "with [multiresolution], [harmonics] or encoding = \"u8\"",
                 "a full f32 or f16 table of light samples (the components are signed)",
+            )?;
+        }
+        if let Some(shell_harmonics) = self.shell_harmonics {
+            let order = shell_harmonics.order;
+            check(
+                (1..=super::harmonics::MAX_ORDER).contains(&order),
+                "shell_harmonics.order",
+                order,
+                "1 to 15",
+            )?;
+            let needed = super::harmonics::coefficient_count(order);
+            let directions = match self.layout {
+                LayoutSettings::Shells { direction_level, .. } => Some(10 * 4usize.pow(direction_level.min(6)) + 2),
+                LayoutSettings::Grid { .. } => None,
+            };
+            check(
+                directions.is_some_and(|d| d >= needed),
+                "layout",
+                format!("{:?}", self.layout),
+                "shells with at least (order + 1)^2 directions each (direction level 2 has 162, 3 has 642)",
+            )?;
+            check(
+                self.harmonics.is_none() && self.components.is_none() && self.encoding != ValueEncoding::U8,
+                "shell_harmonics",
+                "with [harmonics], [components] or encoding = \"u8\"",
+                "a full f32 or f16 table of light samples (the coefficients are signed)",
             )?;
         }
         match self.light_samples {
@@ -440,6 +474,40 @@ mod tests {
                 .to_string()
                 .contains("one less")
         );
+        let per_shell: BakeSettings = toml::from_str("[shell_harmonics]\norder = 11\n").expect("valid toml");
+        per_shell
+            .validate()
+            .expect("642 directions per shell determine order 11");
+        for (bad, needle) in [
+            (
+                BakeSettings {
+                    layout: LayoutSettings::Shells {
+                        count: 8,
+                        direction_level: 1,
+                        radii: None,
+                    },
+                    ..per_shell.clone()
+                },
+                "at least (order + 1)^2 directions",
+            ),
+            (
+                BakeSettings {
+                    layout: LayoutSettings::Grid { resolution: 32 },
+                    ..per_shell.clone()
+                },
+                "shells with",
+            ),
+            (
+                BakeSettings {
+                    encoding: ValueEncoding::U8,
+                    ..per_shell.clone()
+                },
+                "signed",
+            ),
+        ] {
+            let error = bad.validate().expect_err(needle).to_string();
+            assert!(error.contains(needle), "{error}");
+        }
         let fitted: BakeSettings = toml::from_str("[harmonics]\norder = 5\n").expect("valid toml");
         assert_eq!(fitted.harmonics, Some(HarmonicsSettings { order: 5 }));
         fitted.validate().expect("162 samples determine order 5");

@@ -31,7 +31,7 @@
 use glam::Vec3;
 use rayon::prelude::*;
 
-use super::cell_table::CellStorage;
+use super::cell_table::{CellStorage, square_root_code};
 use super::layout::CellWeights;
 
 /// The finest grid bricks take (cells per axis); full tables stop at 256.
@@ -65,8 +65,12 @@ const ZERO_SLOT: u32 = CONSTANT | CONSTANT_OFFSET | (CONSTANT_OFFSET << 10) | (C
 /// The code of constant `value` against the sample's `peak` (a slot or node).
 fn constant_slot(value: Vec3, peak: f32) -> u32 {
     let code = |x: f32| {
-        let magnitude = if peak > 0.0 { (x.abs() / peak).sqrt() } else { 0.0 };
-        let c = (CONSTANT_LEVELS * magnitude).round().min(CONSTANT_LEVELS).copysign(x) as i32;
+        let magnitude = if peak > 0.0 {
+            square_root_code(x.abs() / peak, CONSTANT_LEVELS)
+        } else {
+            0.0
+        };
+        let c = magnitude.copysign(x) as i32;
         (c + CONSTANT_OFFSET as i32) as u32
     };
     CONSTANT | code(value.x) | (code(value.y) << 10) | (code(value.z) << 20)
@@ -539,8 +543,11 @@ impl BrickCells {
             .flat_map(|(brick, &peak)| {
                 brick.iter().map(move |v| {
                     v.to_array().map(|x| {
-                        let magnitude = if peak > 0.0 { (x.abs() / peak).sqrt() } else { 0.0 };
-                        let code = (levels * magnitude).round().min(levels);
+                        let code = if peak > 0.0 {
+                            square_root_code(x.abs() / peak, levels)
+                        } else {
+                            0.0
+                        };
                         if signed {
                             (code.copysign(x) as i8) as u8
                         } else {

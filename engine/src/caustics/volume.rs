@@ -25,6 +25,10 @@
 //! brick followed by 64 * 3 codes per brick; see `sparse_bricks.rs`. Encodings 3 and 4
 //! were bricks with constant blocks (before the nodes) and are refused as stale.
 //! Directional volumes follow it with a second such section for the vectors.
+//!
+//! Shell harmonics (header `shell_harmonics`, the paper's SH per shell per light
+//! sample) store in place of each table's cells its `shells * (order + 1)^2` RGB
+//! coefficients (f32 or f16; `cells` counts the coefficients); see `shell_harmonics.rs`.
 
 use std::borrow::Cow;
 
@@ -34,10 +38,11 @@ use glam::{Vec3, Vec3A};
 use half::f16;
 use serde::{Deserialize, Serialize};
 
-use super::cell_table::{CellStorage, CellTable};
+use super::cell_table::{CellStorage, CellTable, square_root_code};
 use super::layout::{CellWeights, GridLayout, ShellLayout, VolumeLayout};
 use super::light_samples::LightSampleSet;
 use super::settings::{DepositQuantity, ValueEncoding};
+use super::shell_harmonics::{self, ShellHarmonics};
 use super::sparse_bricks::{BrickCells, BrickParts, MAX_BRICK_RESOLUTION, SparseBricks, SparseSample};
 use super::{components, harmonics};
 
@@ -121,6 +126,11 @@ pub struct VolumeHeader {
     /// and this holds each sample's coordinates; see `components.rs`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub components: Option<ComponentCoordinates>,
+    /// When set (shell layouts), each table holds per shell the `(order + 1)^2`
+    /// spherical harmonic coefficients over the shell's directions fitted to its values
+    /// (the paper's SH per shell per light sample); see `shell_harmonics.rs`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub shell_harmonics: Option<u32>,
 }
 
 /// Each light sample's coordinates in a component basis.
@@ -145,7 +155,7 @@ impl VolumeHeader {
 
     /// Whether the tables hold signed values (harmonics or components).
     fn has_signed_tables(&self) -> bool {
-        self.harmonics.is_some() || self.components.is_some()
+        self.harmonics.is_some() || self.components.is_some() || self.shell_harmonics.is_some()
     }
 }
 
@@ -226,11 +236,11 @@ fn push_companded(out: &mut Vec<u8>, values: &[[f32; 3]], cells: usize) {
     for (sample, &peak) in values.chunks(cells.max(1)).zip(&peaks) {
         for &v in sample.iter().flatten() {
             let code = if peak > 0.0 {
-                (255.0 * (v.max(0.0) / peak).sqrt()).round()
+                square_root_code(v / peak, 255.0)
             } else {
                 0.0
             };
-            out.push(code.clamp(0.0, 255.0) as u8);
+            out.push(code as u8);
         }
     }
 }
@@ -322,6 +332,10 @@ impl CausticVolume {
                 )));
             }
         }
+        let (values, vectors) = match header.shell_harmonics {
+            Some(order) => Self::shell_harmonics_tables(&header, &layout, order, values, vectors)?,
+            None => (values, vectors),
+        };
         let expected = header.table_count().saturating_mul(layout.cell_count());
         if values.cell_count() != expected {
             return Err(VolumeError::Malformed(format!(
@@ -344,6 +358,54 @@ impl CausticVolume {
             values,
             vectors,
             baked: Vec::new(),
+        })
+    }
+
+    /// The coefficient tables of a volume of shell harmonics of `order` (values and
+    /// vectors as they were read or fitted) as the storage that rebuilds their cells.
+    fn shell_harmonics_tables(
+        header: &VolumeHeader,
+        layout: &VolumeLayout,
+        order: u32,
+        values: CellTable,
+        vectors: CellTable,
+    ) -> Result<(CellTable, CellTable), VolumeError> {
+        let VolumeLayout::Shells(shells) = layout else {
+            return Err(VolumeError::Malformed("shell harmonics need a shell layout".into()));
+        };
+        if header.harmonics.is_some() || header.components.is_some() {
+            return Err(VolumeError::Malformed(
+                "shell harmonics of harmonics or components".into(),
+            ));
+        }
+        let basis = shell_harmonics::basis_table(order, shells).map_err(VolumeError::Malformed)?;
+        let wrap = |table: CellTable| match table {
+            CellTable::F32(coefficients) if coefficients.is_empty() => Ok(CellTable::F32(coefficients)),
+            CellTable::F32(coefficients) => ShellHarmonics::new(order, shells, coefficients, basis.clone())
+                .map(CellTable::ShellHarmonics)
+                .map_err(VolumeError::Malformed),
+            other @ CellTable::ShellHarmonics(_) => Ok(other),
+            _ => Err(VolumeError::Malformed(
+                "shell harmonics are kept as 32-bit coefficients".into(),
+            )),
+        };
+        Ok((wrap(values)?, wrap(vectors)?))
+    }
+
+    /// Values per table as stored: the layout's cells, or for shell harmonics their
+    /// coefficients.
+    fn stored_cells(&self) -> usize {
+        match (self.header.shell_harmonics, &self.layout) {
+            (Some(order), VolumeLayout::Shells(shells)) => shells.radii().len() * harmonics::coefficient_count(order),
+            _ => self.layout.cell_count(),
+        }
+    }
+
+    /// The values and vectors as stored (coefficients for shell harmonics).
+    fn stored_tables(&self) -> [Cow<'_, [[f32; 3]]>; 2] {
+        [&self.values, &self.vectors].map(|table| match table {
+            CellTable::ShellHarmonics(harmonics) => Cow::Borrowed(harmonics.coefficients()),
+            other => other.range(0, other.cell_count()),
         })
     }
 
@@ -436,9 +498,14 @@ impl CausticVolume {
             .weighted_sum(sample, sample * self.layout.cell_count(), weights)
     }
 
-    /// Bytes the volume's tables take in memory (8-bit volumes stay 8-bit).
+    /// Bytes the volume's tables take in memory (8-bit volumes stay 8-bit; shell
+    /// harmonics count their basis table once).
     pub fn memory_bytes(&self) -> usize {
-        self.values.memory_bytes() + self.vectors.memory_bytes()
+        let basis = match &self.values {
+            CellTable::ShellHarmonics(harmonics) => harmonics.basis_bytes(),
+            _ => 0,
+        };
+        self.values.memory_bytes() + self.vectors.memory_bytes() + basis
     }
 
     /// The interpolated value of light sample `sample` at `point` (object frame), per
@@ -463,7 +530,7 @@ impl CausticVolume {
             ValueEncoding::U8 => 1,
         };
         let copies = if self.is_directional() { 2 } else { 1 };
-        self.table_count() * self.layout.cell_count() * 3 * width * copies / self.sample_count().max(1)
+        self.table_count() * self.stored_cells() * 3 * width * copies / self.sample_count().max(1)
     }
 
     /// The same volume as the mean and the `count` principal components of its light
@@ -566,6 +633,47 @@ impl CausticVolume {
             ..self.header.clone()
         };
         Self::with_vectors(header, values, vectors)
+    }
+
+    /// The same volume with each light sample's values on each shell as their spherical
+    /// harmonics of `order` over the shell's directions (the paper's SH per shell per
+    /// light sample; vectors too). Needs a full table of a shell layout with at least
+    /// `(order + 1)^2` directions per shell.
+    pub fn to_shell_harmonics(&self, order: u32) -> Result<Self, VolumeError> {
+        let VolumeLayout::Shells(shells) = &self.layout else {
+            return Err(VolumeError::Malformed("shell harmonics need a shell layout".into()));
+        };
+        if self.header.has_signed_tables() || self.is_multiresolution() {
+            return Err(VolumeError::Malformed(
+                "shell harmonics are fitted to a full table of light samples".into(),
+            ));
+        }
+        let tables = |vectors: bool| -> Vec<Cow<'_, [[f32; 3]]>> {
+            (0..self.sample_count())
+                .filter_map(|s| {
+                    if vectors {
+                        self.sample_vectors(s)
+                    } else {
+                        Some(self.sample_values(s))
+                    }
+                })
+                .collect()
+        };
+        let fit = |tables: &[Cow<'_, [[f32; 3]]>]| {
+            shell_harmonics::fit(order, shells, tables).map_err(VolumeError::Malformed)
+        };
+        let values = fit(&tables(false))?;
+        let vectors = fit(&tables(true))?;
+        let header = VolumeHeader {
+            shell_harmonics: Some(order),
+            ..self.header.clone()
+        };
+        Self::with_vectors(header, values, vectors)
+    }
+
+    /// The shell harmonics' order, if the tables hold them.
+    pub fn shell_harmonics_order(&self) -> Option<u32> {
+        self.header.shell_harmonics
     }
 
     /// The same volume in multi-resolution bricks that keep every cell within
@@ -768,7 +876,7 @@ impl CausticVolume {
             out.extend_from_slice(checksum.as_bytes());
             return out;
         }
-        let values = self.values.range(0, self.values.cell_count());
+        let [values, vectors] = self.stored_tables();
         let max = values.iter().flatten().fold(0.0f32, |m, &v| m.max(v.abs()));
         // Keep f16 values below 60000 (its largest finite value is 65504).
         let scale = match encoding {
@@ -788,14 +896,13 @@ impl CausticVolume {
         out.extend_from_slice(&[code, 0, 0, 0]);
         out.extend_from_slice(&scale.to_le_bytes());
         out.extend_from_slice(&(self.table_count() as u32).to_le_bytes());
-        out.extend_from_slice(&(self.layout.cell_count() as u32).to_le_bytes());
+        out.extend_from_slice(&(self.stored_cells() as u32).to_le_bytes());
         if encoding == ValueEncoding::U8 {
             push_companded(&mut out, &values, self.layout.cell_count());
         } else {
             push_values(&mut out, &values, (encoding == ValueEncoding::F16).then_some(scale));
         }
         if self.is_directional() {
-            let vectors = self.vectors.range(0, self.vectors.cell_count());
             let max = vectors.iter().flatten().fold(0.0f32, |m, &v| m.max(v.abs()));
             let vector_scale = match encoding {
                 ValueEncoding::F16 if max > 0.0 => max / 60_000.0,
@@ -908,6 +1015,7 @@ impl CausticVolume {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::caustics::geodesic::GeodesicSphere;
 
     fn small_volume() -> CausticVolume {
         let header = VolumeHeader {
@@ -923,6 +1031,7 @@ mod tests {
             max_bounces: 4,
             harmonics: None,
             components: None,
+            shell_harmonics: None,
         };
         let values = (0..2 * 64).map(|i| [i as f32 * 0.5, 1e-3 * i as f32, 7.0]).collect();
         CausticVolume::new(header, values).expect("consistent")
@@ -1122,6 +1231,79 @@ mod tests {
             }
             assert!(CausticVolume::decode(&bytes[..bytes.len() - 40]).is_err(), "truncated");
         }
+    }
+
+    #[test]
+    fn shell_harmonics_round_trip_and_refuse_what_they_cannot_fit() {
+        // Two directional light samples on 3 shells of 162 directions, values smooth
+        // over the directions (order 2), so order 5 holds them.
+        let layout = LayoutDescription::Shells {
+            radii: vec![0.5, 1.0, 2.0],
+            direction_level: 2,
+        };
+        let header = VolumeHeader {
+            layout: layout.clone(),
+            quantity: DepositQuantity::Directional,
+            ..small_volume().header().clone()
+        };
+        let directions = GeodesicSphere::new(2).vertices().to_vec();
+        let field = |scale: f32| -> Vec<[f32; 3]> {
+            (0..2 * 3)
+                .flat_map(|table_shell| {
+                    let directions = &directions;
+                    (0..directions.len()).map(move |v| {
+                        let d = directions[v];
+                        let x = scale * (1.0 + table_shell as f32) * (2.0 + d.x + 0.5 * d.y * d.z);
+                        [x, 0.5 * x, x - d.y]
+                    })
+                })
+                .collect()
+        };
+        let volume = CausticVolume::with_vectors(header, field(1.0), field(-0.1)).expect("consistent");
+        let fitted = volume.to_shell_harmonics(5).expect("a shell volume");
+        assert_eq!(fitted.shell_harmonics_order(), Some(5));
+        assert_eq!(fitted.bytes_per_sample(ValueEncoding::F32), 3 * 36 * 12 * 2);
+        let basis = 162 * 36 * 4;
+        assert_eq!(fitted.memory_bytes(), 2 * 3 * 36 * 12 * 2 + basis);
+        for sample in 0..2 {
+            for (a, b) in fitted
+                .sample_values(sample)
+                .iter()
+                .zip(volume.sample_values(sample).iter())
+            {
+                assert!(
+                    (Vec3::from(*a) - Vec3::from(*b)).abs().max_element() < 1e-3,
+                    "{a:?} vs {b:?}"
+                );
+            }
+        }
+        for encoding in [ValueEncoding::F32, ValueEncoding::F16, ValueEncoding::U8] {
+            let bytes = fitted.encode(encoding);
+            let back = CausticVolume::decode(&bytes).expect("decodes");
+            assert_eq!(back.shell_harmonics_order(), Some(5), "{encoding:?}");
+            let (a, b) = (
+                back.sample_vectors(1).expect("directional"),
+                fitted.sample_vectors(1).expect("directional"),
+            );
+            for (a, b) in a.iter().flatten().zip(b.iter().flatten()) {
+                assert!((a - b).abs() <= 1e-3 * b.abs().max(1.0), "{encoding:?}: {a} vs {b}");
+            }
+            assert!(CausticVolume::decode(&bytes[..bytes.len() - 40]).is_err(), "truncated");
+        }
+        // Coefficients of another order than the header's are refused.
+        let mut header = fitted.header().clone();
+        header.shell_harmonics = Some(4);
+        let [values, vectors] = fitted.stored_tables();
+        let error =
+            CausticVolume::with_vectors(header, values.into_owned(), vectors.into_owned()).expect_err("order 4");
+        assert!(error.to_string().contains("whole tables"), "{error}");
+        assert!(fitted.to_shell_harmonics(5).is_err(), "harmonics of harmonics");
+        assert!(fitted.to_components(1).is_err(), "components of harmonics");
+        assert!(
+            volume.to_shell_harmonics(12).is_err(),
+            "162 directions hold order 11 at most"
+        );
+        assert!(small_volume().to_shell_harmonics(2).is_err(), "a grid has no shells");
     }
 
     #[test]

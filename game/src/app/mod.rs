@@ -44,13 +44,14 @@ pub fn run(args: &PlayArgs) -> Result<()> {
         state.handle(GameInput::TogglePause);
     }
     state.handle(GameInput::SetCaustics(args.caustics == crate::cli::Switch::On));
-    let [as_baked, eight_bit, bricks, harmonics, components] = Representation::CHOICES;
+    let [as_baked, eight_bit, bricks, harmonics, components, shell_harmonics] = Representation::CHOICES;
     state.handle(GameInput::SetRepresentation(match args.read {
         ReadArg::AsBaked => as_baked,
         ReadArg::EightBit => eight_bit,
         ReadArg::Bricks => bricks,
         ReadArg::Sh5 => harmonics,
         ReadArg::Pca16 => components,
+        ReadArg::ShellSh11 => shell_harmonics,
     }));
     let event_loop = EventLoop::new().map_err(|e| {
         anyhow!(

@@ -1,7 +1,8 @@
 //! The caustic representation the demo reads, switchable at run time (issue 5): the
 //! volume as baked, or one made from it in memory: the 8-bit table, multi-resolution
-//! bricks (grid volumes), spherical harmonics (volumes of geodesic light samples) or
-//! principal components (volumes of more light samples than components).
+//! bricks (grid volumes), spherical harmonics (volumes of geodesic light samples),
+//! principal components (volumes of more light samples than components) or spherical
+//! harmonics per shell (shell volumes).
 //! A representation a volume cannot take leaves it as baked, and says why.
 
 use std::sync::Arc;
@@ -22,16 +23,19 @@ pub enum Representation {
     Harmonics(u32),
     /// The mean and this many principal components of the light samples.
     Components(u32),
+    /// Spherical harmonics of this order per shell per light sample (shell volumes).
+    ShellHarmonics(u32),
 }
 
 impl Representation {
     /// Every choice the panel offers.
-    pub const CHOICES: [Representation; 5] = [
+    pub const CHOICES: [Representation; 6] = [
         Representation::AsBaked,
         Representation::EightBit,
         Representation::Bricks(0.001),
         Representation::Harmonics(5),
         Representation::Components(16),
+        Representation::ShellHarmonics(11),
     ];
 
     /// A short name.
@@ -42,6 +46,7 @@ impl Representation {
             Representation::Bricks(tolerance) => format!("bricks {tolerance}"),
             Representation::Harmonics(order) => format!("SH {order}"),
             Representation::Components(count) => format!("PCA {count}"),
+            Representation::ShellHarmonics(order) => format!("shell SH {order}"),
         }
     }
 
@@ -50,7 +55,10 @@ impl Representation {
         let converted = match self {
             Representation::AsBaked => return Ok(baked.clone()),
             Representation::EightBit
-                if baked.is_directional() || baked.harmonics_order().is_some() || baked.components().is_some() =>
+                if baked.is_directional()
+                    || baked.harmonics_order().is_some()
+                    || baked.components().is_some()
+                    || baked.shell_harmonics_order().is_some() =>
             {
                 return Err("8-bit tables hold no signed values".into());
             }
@@ -61,6 +69,7 @@ impl Representation {
             Representation::Bricks(tolerance) => baked.to_multiresolution(tolerance, ValueEncoding::U8),
             Representation::Harmonics(order) => baked.to_harmonics(order),
             Representation::Components(count) => baked.to_components(count),
+            Representation::ShellHarmonics(order) => baked.to_shell_harmonics(order),
         };
         converted.map(Arc::new).map_err(|e| e.to_string())
     }
@@ -89,6 +98,7 @@ mod tests {
             max_bounces: 4,
             harmonics: None,
             components: None,
+            shell_harmonics: None,
         };
         let values = (0..162 * 512).map(|i| [(i % 97) as f32 * 0.01; 3]).collect();
         let baked = Arc::new(CausticVolume::new(header, values).expect("consistent"));
@@ -112,5 +122,23 @@ mod tests {
             Representation::Harmonics(5).apply(&harmonics).is_err(),
             "harmonics of harmonics"
         );
+        let error = Representation::ShellHarmonics(11).apply(&baked).expect_err("a grid");
+        assert!(error.contains("shell layout"), "{error}");
+        let shells = VolumeHeader {
+            layout: LayoutDescription::Shells {
+                radii: vec![1.0, 2.0],
+                direction_level: 2,
+            },
+            light_samples: LightSampleSet::Sphere,
+            ..baked.header().clone()
+        };
+        let shell_volume = Arc::new(CausticVolume::new(shells, vec![[0.5; 3]; 2 * 162]).expect("consistent"));
+        let fitted = Representation::ShellHarmonics(11)
+            .apply(&shell_volume)
+            .expect("162 directions");
+        assert_eq!(fitted.shell_harmonics_order(), Some(11));
+        assert_eq!(fitted.bytes_per_sample(ValueEncoding::F32), 2 * 144 * 12);
+        let error = Representation::EightBit.apply(&fitted).expect_err("signed");
+        assert!(error.contains("signed"), "{error}");
     }
 }

@@ -97,6 +97,11 @@ impl ShellLayout {
         self.directions.level()
     }
 
+    /// The unit directions of each shell's cells, in cell order.
+    pub fn shell_directions(&self) -> &[Vec3A] {
+        self.directions.vertices()
+    }
+
     /// Directions per shell.
     pub fn directions_per_shell(&self) -> usize {
         self.solid_angles.len()
