@@ -9,6 +9,7 @@
 //! leaves are [`TrianglePacket`](super::triangle_packet::TrianglePacket)s, the top
 //! level's leaves are instances.
 
+use arrayvec::ArrayVec;
 use glam::{Vec3A, Vec4};
 use obvhs::bvh2::Bvh2;
 
@@ -25,9 +26,41 @@ const MAX_LEAF_ITEMS: u32 = 8;
 /// Largest first item of a leaf.
 const MAX_LEAF_FIRST: u32 = (1 << 28) - 1;
 /// Stack entries kept on the call stack (enough for 15 levels of 4-wide nodes, a tree
-/// of ~4^15 leaves when balanced); deeper trees get a heap stack. Kept small because
-/// the array is zeroed for every ray.
+/// of ~4^15 leaves when balanced); deeper trees get a heap stack.
 const INLINE_STACK: usize = 46;
+
+/// A traversal stack: an [`ArrayVec`] on the call stack for trees that fit it (its
+/// storage is not zeroed per traversal, as an array's was, and pushes copy single
+/// entries, where copying a slice of them called `memcpy`: the two took about 6% of a
+/// sphere frame's samples), or a vector for deeper trees.
+trait TraversalStack<T> {
+    fn push(&mut self, item: T);
+    fn pop(&mut self) -> Option<T>;
+}
+
+impl<T, const N: usize> TraversalStack<T> for ArrayVec<T, N> {
+    #[inline(always)]
+    fn push(&mut self, item: T) {
+        ArrayVec::push(self, item);
+    }
+
+    #[inline(always)]
+    fn pop(&mut self) -> Option<T> {
+        ArrayVec::pop(self)
+    }
+}
+
+impl<T> TraversalStack<T> for Vec<T> {
+    #[inline(always)]
+    fn push(&mut self, item: T) {
+        Vec::push(self, item);
+    }
+
+    #[inline(always)]
+    fn pop(&mut self) -> Option<T> {
+        Vec::pop(self)
+    }
+}
 
 /// A ray ready for box tests: its inverse direction and the near/far box plane of each
 /// axis, chosen once by the sign of the direction.
@@ -186,10 +219,10 @@ impl WideBvh {
     #[inline(always)]
     pub fn closest_hit(&self, ray: &TraceRay, t_max: &mut f32, mut leaf: impl FnMut(u32, u32, &mut f32)) {
         if self.stack_needed <= INLINE_STACK {
-            let mut stack = [(0u32, 0f32); INLINE_STACK];
+            let mut stack = ArrayVec::<_, INLINE_STACK>::new();
             self.closest_hit_with(&mut stack, ray, t_max, &mut leaf);
         } else {
-            let mut stack = vec![(0u32, 0f32); self.stack_needed];
+            let mut stack = Vec::with_capacity(self.stack_needed);
             self.closest_hit_with(&mut stack, ray, t_max, &mut leaf);
         }
     }
@@ -197,7 +230,7 @@ impl WideBvh {
     #[inline(always)]
     fn closest_hit_with(
         &self,
-        stack: &mut [(ChildRef, f32)],
+        stack: &mut impl TraversalStack<(ChildRef, f32)>,
         ray: &TraceRay,
         t_max: &mut f32,
         leaf: &mut impl FnMut(u32, u32, &mut f32),
@@ -205,7 +238,6 @@ impl WideBvh {
         if self.root == EMPTY {
             return;
         }
-        let mut top = 0;
         let mut current = self.root;
         loop {
             // Descend toward the nearest child, leaving the others on the stack.
@@ -232,8 +264,9 @@ impl WideBvh {
                     hits[at] = entry;
                     count += 1;
                 }
-                stack[top..top + count - 1].copy_from_slice(&hits[..count - 1]);
-                top += count - 1;
+                for &entry in &hits[..count - 1] {
+                    stack.push(entry);
+                }
                 current = hits[count - 1].0;
             }
             if current != EMPTY {
@@ -241,11 +274,9 @@ impl WideBvh {
             }
             // The next box not yet beyond the closest hit.
             loop {
-                if top == 0 {
+                let Some((reference, near)) = stack.pop() else {
                     return;
-                }
-                top -= 1;
-                let (reference, near) = stack[top];
+                };
                 if near <= *t_max {
                     current = reference;
                     break;
@@ -259,24 +290,26 @@ impl WideBvh {
     #[inline(always)]
     pub fn any_hit(&self, ray: &TraceRay, mut leaf: impl FnMut(u32, u32) -> bool) -> bool {
         if self.stack_needed <= INLINE_STACK {
-            let mut stack = [0u32; INLINE_STACK];
+            let mut stack = ArrayVec::<_, INLINE_STACK>::new();
             self.any_hit_with(&mut stack, ray, &mut leaf)
         } else {
-            let mut stack = vec![0u32; self.stack_needed];
+            let mut stack = Vec::with_capacity(self.stack_needed);
             self.any_hit_with(&mut stack, ray, &mut leaf)
         }
     }
 
     #[inline(always)]
-    fn any_hit_with(&self, stack: &mut [ChildRef], ray: &TraceRay, leaf: &mut impl FnMut(u32, u32) -> bool) -> bool {
+    fn any_hit_with(
+        &self,
+        stack: &mut impl TraversalStack<ChildRef>,
+        ray: &TraceRay,
+        leaf: &mut impl FnMut(u32, u32) -> bool,
+    ) -> bool {
         if self.root == EMPTY {
             return false;
         }
-        stack[0] = self.root;
-        let mut top = 1;
-        while top > 0 {
-            top -= 1;
-            let current = stack[top];
+        stack.push(self.root);
+        while let Some(current) = stack.pop() {
             if current & LEAF != 0 {
                 if leaf(current & MAX_LEAF_FIRST, ((current >> 28) & 7) + 1) {
                     return true;
@@ -288,8 +321,7 @@ impl WideBvh {
             while mask != 0 {
                 let slot = mask.trailing_zeros() as usize;
                 mask &= mask - 1;
-                stack[top] = node.children[slot];
-                top += 1;
+                stack.push(node.children[slot]);
             }
         }
         false
