@@ -87,14 +87,13 @@ fn configs() -> Vec<Config> {
         shell_harmonics: None,
         eight_bit: false,
     };
-    let shell_harmonics = |order: u32, count: u32, direction_level: u32, quantity: DepositQuantity| Config {
-        name: format!(
-            "shell SH {order} of {count} x {}{}",
-            10 * 4u32.pow(direction_level) + 2,
-            suffix(quantity, " ")
-        ),
-        shell_harmonics: Some(order),
-        ..shells(count, direction_level, quantity)
+    let shell_harmonics = |order: u32, count: u32, direction_level: u32, quantity: DepositQuantity| {
+        let fitted = shells(count, direction_level, quantity);
+        Config {
+            name: fitted.name.replacen("shells", &format!("shell SH {order} of"), 1),
+            shell_harmonics: Some(order),
+            ..fitted
+        }
     };
     let bricks_of = |resolution: u32, what: String, multiresolution, eight_bit, quantity| Config {
         name: format!("bricks {resolution}^3{what}{}", suffix(quantity, ", ")),

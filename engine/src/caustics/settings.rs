@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-use super::geodesic::MAX_GEODESIC_LEVEL;
+use super::geodesic::{GeodesicSphere, MAX_GEODESIC_LEVEL};
 use super::light_samples::{LightSampleSet, SamplePlacement};
 use super::sparse_bricks::MAX_BRICK_RESOLUTION;
 
@@ -292,7 +292,9 @@ impl BakeSettings {
             )?;
             let needed = super::harmonics::coefficient_count(order);
             let directions = match self.layout {
-                LayoutSettings::Shells { direction_level, .. } => Some(10 * 4usize.pow(direction_level.min(6)) + 2),
+                LayoutSettings::Shells { direction_level, .. } => {
+                    Some(GeodesicSphere::vertex_count(direction_level.min(MAX_GEODESIC_LEVEL)))
+                }
                 LayoutSettings::Grid { .. } => None,
             };
             check(

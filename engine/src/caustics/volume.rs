@@ -379,12 +379,12 @@ impl CausticVolume {
             ));
         }
         let basis = shell_harmonics::basis_table(order, shells).map_err(VolumeError::Malformed)?;
+        // An empty table stays empty (the vectors of a non-directional volume).
         let wrap = |table: CellTable| match table {
             CellTable::F32(coefficients) if coefficients.is_empty() => Ok(CellTable::F32(coefficients)),
             CellTable::F32(coefficients) => ShellHarmonics::new(order, shells, coefficients, basis.clone())
                 .map(CellTable::ShellHarmonics)
                 .map_err(VolumeError::Malformed),
-            other @ CellTable::ShellHarmonics(_) => Ok(other),
             _ => Err(VolumeError::Malformed(
                 "shell harmonics are kept as 32-bit coefficients".into(),
             )),
