@@ -20,7 +20,8 @@ pub const BAKER_VERSION: &str = "caustic-baker 2 (track-length, fixed-point sums
 
 /// Identifies the multi-resolution layout in the keys of multi-resolution bakes only
 /// (changing it leaves full-table caches valid).
-const BRICK_LAYOUT: &str = "bricks 2 (smooth regions and bricks as trilinear nodes)";
+const BRICK_LAYOUT: &str =
+    "bricks 3 (smooth regions and bricks as trilinear nodes; next to full bricks, the strict tolerance)";
 
 /// Identifies the rounding of square-root codes in the keys of bakes that store them
 /// (8-bit tables and multi-resolution bricks, whose nodes are codes).

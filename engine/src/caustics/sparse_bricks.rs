@@ -315,14 +315,56 @@ struct Levels {
     full_bricks: Vec<bool>,
 }
 
+/// Whether any of the up to 26 neighbours of `at` in a `n^3` grid of flags is set.
+fn any_neighbour(flags: &[bool], n: usize, at: [usize; 3]) -> bool {
+    (0..27).filter(|&d| d != 13).any(|d| {
+        let offset = [d % 3, d / 3 % 3, d / 9];
+        let c = [0, 1, 2].map(|axis| (at[axis] + offset[axis]).wrapping_sub(1));
+        c.iter().all(|&c| c < n) && flags[c[0] + n * (c[1] + n * c[2])]
+    })
+}
+
 impl Levels {
-    fn new(fits: &[&SampleFit], tolerance: f32) -> Self {
-        let smooth_regions = (0..fits[0].region_need.len())
-            .map(|r| fits.iter().all(|fit| fit.region_need[r] <= tolerance))
+    /// The levels at `tolerance`; blocks next to a full brick (or to a region with one)
+    /// stay smooth only within `strict`, the tolerance asked for before a budget raised
+    /// it: their nodes share cells with the bright neighbour, and a raised tolerance
+    /// let them interpolate toward it, adding light around a focus.
+    fn new(fits: &[&SampleFit], tolerance: f32, strict: f32) -> Self {
+        let within = |need: &dyn Fn(&SampleFit) -> f32, limit: f32| fits.iter().all(|fit| need(fit) <= limit);
+        let mut smooth_regions: Vec<bool> = (0..fits[0].region_need.len())
+            .map(|r| within(&|fit| fit.region_need[r], tolerance))
             .collect();
-        let full_bricks = (0..fits[0].brick_need.len())
-            .map(|b| fits.iter().any(|fit| fit.brick_need[b] > tolerance))
+        let mut full_bricks: Vec<bool> = (0..fits[0].brick_need.len())
+            .map(|b| !within(&|fit| fit.brick_need[b], tolerance))
             .collect();
+        if strict < tolerance {
+            let bricks_axis = (full_bricks.len() as f64).cbrt().round() as usize;
+            let regions_axis = (smooth_regions.len() as f64).cbrt().round() as usize;
+            let coordinates = |i: usize, n: usize| [i % n, i / n % n, i / (n * n)];
+            // A brick counts as full only in a region that is not smooth.
+            let held = |b: usize, smooth: &[bool]| {
+                let [x, y, z] = coordinates(b, bricks_axis).map(|c| c / REGION_EDGE as usize);
+                !smooth[x + regions_axis * (y + regions_axis * z)]
+            };
+            let full: Vec<bool> = (0..full_bricks.len())
+                .map(|b| full_bricks[b] && held(b, &smooth_regions))
+                .collect();
+            let mut with_full = vec![false; smooth_regions.len()];
+            for b in (0..full.len()).filter(|&b| full[b]) {
+                let [x, y, z] = coordinates(b, bricks_axis).map(|c| c / REGION_EDGE as usize);
+                with_full[x + regions_axis * (y + regions_axis * z)] = true;
+            }
+            for (r, smooth) in smooth_regions.iter_mut().enumerate() {
+                *smooth = *smooth
+                    && (within(&|fit| fit.region_need[r], strict)
+                        || !any_neighbour(&with_full, regions_axis, coordinates(r, regions_axis)));
+            }
+            for (b, full_brick) in full_bricks.iter_mut().enumerate() {
+                *full_brick = *full_brick
+                    || (!within(&|fit| fit.brick_need[b], strict)
+                        && any_neighbour(&full, bricks_axis, coordinates(b, bricks_axis)));
+            }
+        }
         Self {
             smooth_regions,
             full_bricks,
@@ -335,7 +377,7 @@ impl SparseSample {
     #[cfg(test)]
     pub fn from_dense(resolution: u32, values: &[[f32; 3]], tolerance: f32) -> Self {
         let fit = SampleFit::new(resolution, values);
-        Self::with_levels(values, &fit, &Levels::new(&[&fit], tolerance))
+        Self::with_levels(values, &fit, &Levels::new(&[&fit], tolerance, tolerance))
     }
 
     /// The sample's regions and bricks at `levels`.
@@ -428,9 +470,9 @@ impl SparseSample {
         // The fits do not depend on the tolerance: each trial only picks levels.
         let value_fit = SampleFit::new(resolution, values);
         let vector_fit = vectors.map(|vectors| SampleFit::new(resolution, vectors));
-        let build = |tolerance: f32| {
+        let build = |trial: f32| {
             let fits: Vec<&SampleFit> = std::iter::once(&value_fit).chain(&vector_fit).collect();
-            let levels = Levels::new(&fits, tolerance);
+            let levels = Levels::new(&fits, trial, tolerance);
             let built_values = Self::with_levels(values, &value_fit, &levels);
             let built_vectors = vectors
                 .zip(vector_fit.as_ref())
@@ -979,6 +1021,70 @@ mod tests {
             );
             smallest = table.memory_bytes();
         }
+    }
+
+    #[test]
+    fn blocks_next_to_a_full_brick_keep_the_strict_tolerance() {
+        // A sharp focus on a faint, curved glow: at a raised tolerance the blocks
+        // around the focus follow nodes that average its cells; with the strict
+        // tolerance kept next to full bricks they are refined, and the light around
+        // the focus keeps its total.
+        let n = 48u32;
+        let values: Vec<[f32; 3]> = (0..n.pow(3))
+            .map(|i| {
+                let (x, y, z) = ((i % n) as f32, ((i / n) % n) as f32, (i / (n * n)) as f32);
+                let r2 = (x - 21.5).powi(2) + (y - 22.5).powi(2) + (z - 23.5).powi(2);
+                let v = 100.0 * (-r2 / 1.5).exp() + 1.0 / (1.0 + 0.05 * r2);
+                [v; 3]
+            })
+            .collect();
+        let fit = SampleFit::new(n, &values);
+        let (raised, strict) = (0.005, 0.0001);
+        let loose = Levels::new(&[&fit], raised, raised);
+        let kept = Levels::new(&[&fit], raised, strict);
+        let bricks_axis = (n / 4) as usize;
+        let refined: Vec<usize> = (0..kept.full_bricks.len())
+            .filter(|&b| kept.full_bricks[b] && !loose.full_bricks[b])
+            .collect();
+        assert!(!refined.is_empty(), "no brick was refined");
+        for &b in &refined {
+            let at = [
+                b % bricks_axis,
+                b / bricks_axis % bricks_axis,
+                b / (bricks_axis * bricks_axis),
+            ];
+            assert!(
+                any_neighbour(&loose.full_bricks, bricks_axis, at),
+                "brick {at:?} has no full neighbour"
+            );
+        }
+        // Within 6 cells of the focus, the light's total against the dense cells.
+        let total = |levels: &Levels| {
+            let table = SparseBricks::from_samples(n, raised, vec![SparseSample::with_levels(&values, &fit, levels)]);
+            let (mut read, mut dense) = (0.0f64, 0.0f64);
+            for (i, v) in values.iter().enumerate() {
+                let (x, y, z) = (
+                    (i as u32 % n) as f32,
+                    ((i as u32 / n) % n) as f32,
+                    (i as u32 / (n * n)) as f32,
+                );
+                if (x - 21.5).powi(2) + (y - 22.5).powi(2) + (z - 23.5).powi(2) < 36.0 {
+                    read += f64::from(table.value(i)[0]);
+                    dense += f64::from(v[0]);
+                }
+            }
+            read / dense
+        };
+        let (loose_total, kept_total) = (total(&loose), total(&kept));
+        assert!(
+            (kept_total - 1.0).abs() < (loose_total - 1.0).abs(),
+            "kept {kept_total:.4}, loose {loose_total:.4}"
+        );
+        println!("light around the focus: {kept_total:.4} kept, {loose_total:.4} loose");
+        // Without a raise (strict at or above the tolerance) the rule changes nothing.
+        let unraised = Levels::new(&[&fit], raised, 1.0);
+        assert_eq!(unraised.full_bricks, loose.full_bricks);
+        assert_eq!(unraised.smooth_regions, loose.smooth_regions);
     }
 
     #[test]
