@@ -77,7 +77,8 @@ pub struct MultiresolutionSettings {
     pub tolerance: f32,
     /// A memory budget per light sample (kB, in memory): a sample whose bricks do not
     /// fit at `tolerance` gets the smallest larger tolerance that fits (up to 0.5),
-    /// so the bricks refine wherever the caustic varies most within the budget.
+    /// so the bricks refine wherever the caustic varies most within the budget; blocks
+    /// next to a full brick keep `tolerance`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub max_kilobytes_per_sample: Option<f32>,
 }

@@ -457,7 +457,8 @@ impl SparseSample {
 
     /// Bricks of one sample's values (and, for directional storage, vectors) at
     /// `tolerance`, or, when that does not fit `budget` bytes, at the smallest larger
-    /// tolerance that does (found by bisection to within 10%; at most 0.5). Returns the
+    /// tolerance that does (found by bisection to within 10%; at most 0.5), blocks next
+    /// to full bricks still held to `tolerance` (see [`Levels::new`]). Returns the
     /// bricks and the tolerance they keep.
     pub fn within_budget(
         resolution: u32,
