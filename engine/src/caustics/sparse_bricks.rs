@@ -338,8 +338,9 @@ impl Levels {
             .map(|b| !within(&|fit| fit.brick_need[b], tolerance))
             .collect();
         if strict < tolerance {
-            let bricks_axis = (full_bricks.len() as f64).cbrt().round() as usize;
-            let regions_axis = (smooth_regions.len() as f64).cbrt().round() as usize;
+            let resolution = fits[0].resolution;
+            let bricks_axis = resolution.div_ceil(BRICK_EDGE) as usize;
+            let regions_axis = regions_per_axis(resolution) as usize;
             let coordinates = |i: usize, n: usize| [i % n, i / n % n, i / (n * n)];
             // A brick counts as full only in a region that is not smooth.
             let held = |b: usize, smooth: &[bool]| {
