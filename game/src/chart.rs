@@ -32,13 +32,14 @@ pub struct Chart {
 }
 
 /// Series colours, in order.
-pub const PALETTE: [egui::Color32; 6] = [
+pub const PALETTE: [egui::Color32; 7] = [
     egui::Color32::from_rgb(40, 90, 200),
     egui::Color32::from_rgb(200, 60, 40),
     egui::Color32::from_rgb(30, 150, 70),
     egui::Color32::from_rgb(150, 80, 170),
     egui::Color32::from_rgb(220, 150, 20),
     egui::Color32::from_rgb(20, 170, 180),
+    egui::Color32::from_rgb(210, 40, 130),
 ];
 
 /// Draws `charts` in a grid of `columns` and writes the image as PNG.

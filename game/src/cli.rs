@@ -239,6 +239,8 @@ pub enum ReadArg {
     EightBit,
     /// 8-bit multi-resolution bricks at tolerance 0.001 (grid volumes).
     Bricks,
+    /// Interpolating wavelets at tolerance 0.001 (grid volumes).
+    Wavelets,
     /// Spherical harmonics of order 5 (volumes of 36 or more geodesic light samples).
     Sh5,
     /// The mean and 16 principal components of the light samples (volumes of 17 or

@@ -1,6 +1,7 @@
 //! `game bench lookup`: the per-hit caustic lookup alone (paper sec. 5.1 step 2), in
 //! nanoseconds per hit, for each layout (the sidecar's shells and a 64^3 grid, each also
-//! in 8-bit codes, and the grid as multi-resolution bricks) and interpolation mode, one
+//! in 8-bit codes, and the grid as multi-resolution bricks and as wavelets) and
+//! interpolation mode, one
 //! thread. Three point orders over the floor under the
 //! object: scanline (coherent, like pixels), shuffled (every lookup a cache miss), and
 //! a 2 cm cluster (the cells stay in L1: the compute bound). Ratios to the bound say
@@ -11,7 +12,7 @@ use std::time::Instant;
 use anyhow::{Context, Result};
 use engine::caustics::{
     BakeSettings, DepositQuantity, LightInterpolation, MultiresolutionSettings, OutsidePolicy, PreparedEmitter,
-    ValueEncoding, attach_emitters,
+    ValueEncoding, WaveletSettings, attach_emitters,
 };
 use engine::prelude::*;
 use glam::{Vec3, Vec3A};
@@ -94,6 +95,13 @@ pub fn bench_lookup(args: &BenchArgs) -> Result<()> {
                 }),
                 ..grid.clone()
             });
+            configs.push(BakeSettings {
+                wavelets: Some(WaveletSettings {
+                    tolerance: BRICK_TOLERANCE,
+                    max_kilobytes_per_sample: None,
+                }),
+                ..grid.clone()
+            });
         }
         for settings in configs {
             let emitters = crate::bake::bake_with_progress(&description, path, &settings, false)?;
@@ -101,6 +109,7 @@ pub fn bench_lookup(args: &BenchArgs) -> Result<()> {
             let cells = first.volume.layout().cell_count();
             let kb = first.volume.memory_bytes() as f64 / first.volume.sample_count().max(1) as f64 / 1e3;
             let layout = match (first.volume.layout(), settings.encoding) {
+                _ if first.volume.is_wavelets() => "grid, wavelets",
                 _ if first.volume.is_multiresolution() => "grid, bricks",
                 (engine::caustics::layout::VolumeLayout::Grid(_), ValueEncoding::U8) => "grid, 8-bit",
                 (engine::caustics::layout::VolumeLayout::Grid(_), _) => "grid",

@@ -12,7 +12,7 @@
 use anyhow::{Context, Result};
 use engine::caustics::{
     BakeSettings, CacheOutcome, ComponentSettings, DepositQuantity, HarmonicsSettings, LayoutSettings,
-    LightInterpolation, MultiresolutionSettings, OutsidePolicy, ValueEncoding, attach_emitters,
+    LightInterpolation, MultiresolutionSettings, OutsidePolicy, ValueEncoding, WaveletSettings, attach_emitters,
 };
 use engine::prelude::*;
 use glam::Vec3A;
@@ -30,6 +30,8 @@ struct Config {
     layout: LayoutSettings,
     quantity: DepositQuantity,
     multiresolution: Option<MultiresolutionSettings>,
+    /// Interpolating wavelets (grids only).
+    wavelets: Option<WaveletSettings>,
     /// Spherical harmonics of this order over the light samples (grids only).
     harmonics: Option<u32>,
     /// This many principal components across the light samples (grids only).
@@ -54,6 +56,7 @@ fn configs() -> Vec<Config> {
         layout: LayoutSettings::Grid { resolution },
         quantity,
         multiresolution: None,
+        wavelets: None,
         harmonics: None,
         components: None,
         shell_harmonics: None,
@@ -82,6 +85,7 @@ fn configs() -> Vec<Config> {
         },
         quantity,
         multiresolution: None,
+        wavelets: None,
         harmonics: None,
         components: None,
         shell_harmonics: None,
@@ -100,6 +104,7 @@ fn configs() -> Vec<Config> {
         layout: LayoutSettings::Grid { resolution },
         quantity,
         multiresolution: Some(multiresolution),
+        wavelets: None,
         harmonics: None,
         components: None,
         shell_harmonics: None,
@@ -127,6 +132,18 @@ fn configs() -> Vec<Config> {
             quantity,
         )
     };
+    // Wavelets as fine as a memory budget allows (tolerance from 0.0001 up).
+    let wavelets = |resolution: u32, kilobytes: f32, quantity: DepositQuantity| Config {
+        name: format!(
+            "wavelets {resolution}^3, {kilobytes} kB budget{}",
+            suffix(quantity, ", ")
+        ),
+        wavelets: Some(WaveletSettings {
+            tolerance: 0.0001,
+            max_kilobytes_per_sample: Some(kilobytes),
+        }),
+        ..grid(resolution, quantity)
+    };
     let paper = DepositQuantity::FacingCentre;
     let directional = DepositQuantity::Directional;
     vec![
@@ -148,6 +165,8 @@ fn configs() -> Vec<Config> {
         // 512^3 bakes hold about 11 GB (one 3.2 GB table per thread, the dense sample
         // and its per-cell data); directional storage would need about twice that.
         budgeted(512, 1500.0, paper),
+        wavelets(512, 1500.0, paper),
+        wavelets(512, 250.0, paper),
         shells(16, 2, paper),
         shells(32, 3, paper),
         shells(48, 4, paper),
@@ -182,6 +201,14 @@ fn configs() -> Vec<Config> {
         bricks(256, true, 0.001, directional),
         budgeted(256, 1500.0, directional),
         budgeted(512, 1500.0, directional),
+        // At equal memory: wavelets and bricks of the same bakes within smaller budgets.
+        budgeted(512, 500.0, directional),
+        budgeted(512, 250.0, directional),
+        wavelets(256, 1500.0, directional),
+        wavelets(512, 1500.0, directional),
+        wavelets(512, 500.0, directional),
+        wavelets(512, 250.0, directional),
+        wavelets(512, 100.0, directional),
     ]
 }
 
@@ -279,7 +306,7 @@ pub fn quality(args: &QualityArgs) -> Result<()> {
         };
         let megabytes = (cells * 12 * copies * sidecar.light_samples.len()) as f64 / 1e6;
         // Bricks are made one light sample at a time and hold a fraction of the table.
-        if megabytes > f64::from(args.max_megabytes) && config.multiresolution.is_none() {
+        if megabytes > f64::from(args.max_megabytes) && config.multiresolution.is_none() && config.wavelets.is_none() {
             eprintln!("{}: skipped, {megabytes:.0} MB is above --max-megabytes", config.name);
             continue;
         }
@@ -288,6 +315,7 @@ pub fn quality(args: &QualityArgs) -> Result<()> {
             layout: config.layout,
             quantity: config.quantity,
             multiresolution: config.multiresolution,
+            wavelets: config.wavelets,
             harmonics: config.harmonics.map(|order| HarmonicsSettings { order }),
             components: config.components.map(|count| ComponentSettings { count }),
             shell_harmonics: config.shell_harmonics.map(|order| HarmonicsSettings { order }),
@@ -479,6 +507,7 @@ fn on_front(row: &Row, family: &[&Row]) -> bool {
 fn short_name(row: &Row) -> String {
     row.name
         .replace("bricks ", "")
+        .replace("wavelets ", "")
         .replace(", directional", "")
         .replace(" directional", "")
         .replace("tolerance ", "tol ")
@@ -495,6 +524,7 @@ fn plot(rows: &[Row], path: &std::path::Path) -> Result<()> {
         ("harmonics", PALETTE[1]),
         ("components", PALETTE[4]),
         ("shell SH", PALETTE[5]),
+        ("wavelets", PALETTE[6]),
     ];
     let chart = |directional: bool| {
         let series = families

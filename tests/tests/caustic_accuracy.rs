@@ -16,7 +16,7 @@ use engine::caustics::harmonics;
 use engine::caustics::{
     BakeSettings, CausticEmitter, CausticVolume, DepositQuantity, LayoutDescription, LayoutSettings,
     LightInterpolation, LightSampleSet, MultiresolutionSettings, SamplePlacement, ValueEncoding, VolumeHeader,
-    bake_caustic_volume,
+    WaveletSettings, bake_caustic_volume,
 };
 use engine::geometry::shapes;
 use engine::prelude::*;
@@ -379,6 +379,101 @@ fn a_light_with_a_size_blurs_the_caustic_and_keeps_its_power() {
         error < 0.45 && error < point_error + 0.1,
         "against the reference: {error:.3} (directional {point_error:.3})"
     );
+}
+
+/// Interpolating wavelets (issue 5's representation beyond the paper) of the baked
+/// ball's 48^3 grid: every lookup is within the stated tolerance of the full table, the
+/// caustic against the photon map is nearly the full table's, the wavelets take a
+/// fraction of its memory, and baking with the setting stores what converting the full
+/// table makes.
+#[test]
+fn wavelets_keep_the_caustic_within_their_tolerance() {
+    let grid = LayoutSettings::Grid { resolution: 48 };
+    let full = bake(LightSampleSet::Sphere, grid.clone(), 600_000);
+    let peak = full.sample_values(0).iter().flatten().fold(0.0f32, |m, &v| m.max(v));
+    let to_light = Vec3::new(1.0, 1.0, 0.0);
+    let points = floor_points(caustic_centre(to_light), 2.5, 100);
+    let (rt, _) = scene(full.clone(), LightInterpolation::Blend, to_light);
+    let e_ref = reference(&rt, &points);
+    let full_error = relative_l1(&baked(&rt, &points, |_| Vec3A::Y), &e_ref);
+    for (tolerance, most_memory, most_loss) in [(0.001, 0.2, 0.005), (0.003, 0.1, 0.01)] {
+        let wavelets = Arc::new(full.to_wavelets(tolerance).expect("a grid volume"));
+        assert!(wavelets.is_wavelets());
+        for k in 0..20_000 {
+            let t = k as f32 / 20_000.0;
+            let point = full.centre()
+                + Vec3A::new(
+                    7.9 * ((t * 7.31).fract() - 0.5),
+                    7.9 * ((t * 13.17).fract() - 0.5),
+                    7.9 * (t - 0.5),
+                );
+            let (a, b) = (full.value_at(0, point), wavelets.value_at(0, point));
+            let (a, b) = (a.expect("inside"), b.expect("inside"));
+            assert!(
+                (a - b).abs().max_element() <= tolerance * peak * 1.001,
+                "tolerance {tolerance}: {a} vs {b} at {point}"
+            );
+        }
+        let (rt, _) = scene(wavelets.clone(), LightInterpolation::Blend, to_light);
+        let error = relative_l1(&baked(&rt, &points, |_| Vec3A::Y), &e_ref);
+        let memory = wavelets.memory_bytes() as f64 / full.memory_bytes() as f64;
+        let bricks = full
+            .to_multiresolution(tolerance, ValueEncoding::U8)
+            .expect("a grid volume");
+        println!(
+            "wavelets, tolerance {tolerance}: relative L1 {error:.4} (full table {full_error:.4}), memory {memory:.3} \
+             of the table (8-bit bricks at the same tolerance: {:.3})",
+            bricks.memory_bytes() as f64 / full.memory_bytes() as f64
+        );
+        assert!(
+            (error - full_error).abs() < most_loss,
+            "tolerance {tolerance}: {error:.4} vs {full_error:.4}"
+        );
+        assert!(memory < most_memory, "tolerance {tolerance}: {memory:.3} of the table");
+    }
+    // The bake setting stores what the conversion makes, for directional storage too.
+    let settings = |wavelets| BakeSettings {
+        light_samples: LightSampleSet::Sphere,
+        layout: LayoutSettings::Grid { resolution: 24 },
+        photons_per_sample: 40_000,
+        quantity: DepositQuantity::Directional,
+        encoding: ValueEncoding::F32,
+        wavelets,
+        ..BakeSettings::default()
+    };
+    let ball = shapes::icosphere("ball", 1.0, 3);
+    let dense = bake_caustic_volume(&ball, GLASS, &settings(None), &|_| {}).expect("bake");
+    let baked_wavelets = bake_caustic_volume(
+        &ball,
+        GLASS,
+        &settings(Some(WaveletSettings {
+            tolerance: 0.003,
+            max_kilobytes_per_sample: None,
+        })),
+        &|_| {},
+    )
+    .expect("bake");
+    assert!(baked_wavelets.is_wavelets() && baked_wavelets.is_directional());
+    assert_eq!(
+        baked_wavelets.encode(ValueEncoding::F32),
+        dense.to_wavelets(0.003).expect("grid").encode(ValueEncoding::F32)
+    );
+    // A budget: the bake raises the tolerance until the sample fits. (Blocks next to
+    // the focus keep the asked tolerance, so this small grid cannot go much lower:
+    // 20.4 kB at tolerance 0.5 against 23.2 kB.)
+    let budget = baked_wavelets.memory_bytes() as f32 / 1.1 / 1e3;
+    let budgeted = bake_caustic_volume(
+        &ball,
+        GLASS,
+        &settings(Some(WaveletSettings {
+            tolerance: 0.003,
+            max_kilobytes_per_sample: Some(budget),
+        })),
+        &|_| {},
+    )
+    .expect("bake");
+    assert!(budgeted.memory_bytes() as f32 <= budget * 1e3);
+    assert!(budgeted.multiresolution_tolerance().expect("wavelets") > 0.003);
 }
 
 /// Multi-resolution bricks (issue 5) of the baked ball's 48^3 grid: every lookup is

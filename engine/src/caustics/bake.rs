@@ -24,6 +24,7 @@ use super::layout::{ShellLayout, VolumeLayout};
 use super::settings::{BakeSettings, DepositQuantity, LayoutSettings, SettingsError, ValueEncoding};
 use super::sparse_bricks::{SparseBricks, SparseSample};
 use super::volume::{CausticVolume, LayoutDescription, VolumeError, VolumeHeader};
+use super::wavelets::{WaveletSample, Wavelets};
 use crate::geometry::Mesh;
 use crate::optics::{beer_transmittance, orient_normals, reflect, scatter_dielectric};
 use crate::render::{MeshBvh, traversal_ray};
@@ -489,9 +490,18 @@ pub fn bake_caustic_volume_watched(
         (VolumeLayout::Grid(grid), Some(multiresolution)) => Some((grid.resolution, multiresolution)),
         _ => None,
     };
+    // Wavelet bakes, likewise, turn each sample into its lattices.
+    let waveleted = match (&layout, settings.wavelets) {
+        (VolumeLayout::Grid(grid), Some(wavelets)) if bricked.is_none() => Some((grid.resolution, wavelets)),
+        _ => None,
+    };
     let eight_bit = settings.encoding == ValueEncoding::U8;
     // The largest tolerance a sample needed to fit the budget: the volume's guarantee.
-    let mut kept_tolerance = bricked.map_or(0.0, |(_, m)| m.tolerance);
+    let mut kept_tolerance = match (bricked, waveleted) {
+        (Some((_, m)), _) => m.tolerance,
+        (None, Some((_, w))) => w.tolerance,
+        (None, None) => 0.0,
+    };
     // 8-bit bricks hold codes against each brick's peak (signed for the vectors).
     let assemble = |samples: Vec<SparseSample>, signed: bool, tolerance: f32| {
         let bricks = SparseBricks::from_samples(bricked.map_or(2, |(r, _)| r), tolerance, samples);
@@ -501,7 +511,17 @@ pub fn bake_caustic_volume_watched(
     let sparse_count = if bricked.is_some() { lights.len() } else { 0 };
     let mut sparse = vec![SparseSample::default(); sparse_count];
     let mut sparse_vectors = vec![SparseSample::default(); if directional { sparse_count } else { 0 }];
-    let dense_cells = if bricked.is_some() { 0 } else { lights.len() * cells };
+    let lattice_count = if waveleted.is_some() { lights.len() } else { 0 };
+    let mut lattices = vec![WaveletSample::default(); lattice_count];
+    let mut lattice_vectors = vec![WaveletSample::default(); if directional { lattice_count } else { 0 }];
+    let assemble_lattices = |samples: Vec<WaveletSample>, tolerance: f32| {
+        Wavelets::from_samples(waveleted.map_or(2, |(r, _)| r), tolerance, samples)
+    };
+    let dense_cells = if bricked.is_some() || waveleted.is_some() {
+        0
+    } else {
+        lights.len() * cells
+    };
     let mut values = vec![[0.0f32; 3]; dense_cells];
     let mut vectors = vec![[0.0f32; 3]; if directional { dense_cells } else { 0 }];
     let mut baked = vec![false; lights.len()];
@@ -512,6 +532,23 @@ pub fn bake_caustic_volume_watched(
         let (sample, sample_vectors) =
             baker.bake_light_sample(&layout, &outward, index as u32, lights[index], photons_per_axis);
         match bricked {
+            None if let Some((resolution, wavelets)) = waveleted => {
+                let budget = wavelets
+                    .max_kilobytes_per_sample
+                    .map(|kb| (f64::from(kb) * 1e3) as usize);
+                let (values, vectors, tolerance) = WaveletSample::within_budget(
+                    resolution,
+                    &sample,
+                    directional.then_some(&sample_vectors[..]),
+                    wavelets.tolerance,
+                    budget,
+                );
+                lattices[index] = values;
+                if let Some(vectors) = vectors {
+                    lattice_vectors[index] = vectors;
+                }
+                kept_tolerance = kept_tolerance.max(tolerance);
+            }
             Some((resolution, multiresolution)) => {
                 let budget = multiresolution
                     .max_kilobytes_per_sample
@@ -548,6 +585,11 @@ pub fn bake_caustic_volume_watched(
             && done + 1 < lights.len()
         {
             let snapshot = match bricked {
+                None if waveleted.is_some() => CausticVolume::from_wavelets(
+                    header.clone(),
+                    assemble_lattices(lattices.clone(), kept_tolerance),
+                    directional.then(|| assemble_lattices(lattice_vectors.clone(), kept_tolerance)),
+                )?,
                 Some(_) => CausticVolume::from_sparse(
                     header.clone(),
                     assemble(sparse.clone(), false, kept_tolerance),
@@ -559,6 +601,11 @@ pub fn bake_caustic_volume_watched(
         }
     }
     Ok(match bricked {
+        None if waveleted.is_some() => CausticVolume::from_wavelets(
+            header,
+            assemble_lattices(lattices, kept_tolerance),
+            directional.then(|| assemble_lattices(lattice_vectors, kept_tolerance)),
+        )?,
         Some(_) => CausticVolume::from_sparse(
             header,
             assemble(sparse, false, kept_tolerance),

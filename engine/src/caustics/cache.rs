@@ -23,6 +23,9 @@ pub const BAKER_VERSION: &str = "caustic-baker 2 (track-length, fixed-point sums
 const BRICK_LAYOUT: &str =
     "bricks 3 (smooth regions and bricks as trilinear nodes; next to full bricks, the strict tolerance)";
 
+/// Identifies the wavelets' lattices and codes in the keys of wavelet bakes only.
+const WAVELET_LAYOUT: &str = "wavelets 1 (root every 64 cells, 4^3 blocks of surpluses, 8/16-bit codes)";
+
 /// Identifies the rounding of square-root codes in the keys of bakes that store them
 /// (8-bit tables and multi-resolution bricks, whose nodes are codes).
 const SQUARE_ROOT_CODES: &str = "square-root codes 2 (the code whose square is nearest)";
@@ -48,6 +51,9 @@ pub fn bake_key(mesh: &Mesh, material: &Material, settings: &BakeSettings) -> St
     hasher.update(&settings.canonical_bytes());
     if settings.multiresolution.is_some() {
         hasher.update(BRICK_LAYOUT.as_bytes());
+    }
+    if settings.wavelets.is_some() {
+        hasher.update(WAVELET_LAYOUT.as_bytes());
     }
     if settings.multiresolution.is_some() || settings.encoding == ValueEncoding::U8 {
         hasher.update(SQUARE_ROOT_CODES.as_bytes());

@@ -1,10 +1,11 @@
 //! A volume's RGB cell values as they sit in memory (paper sec. 4.3: the table is what
 //! costs memory), behind one trait, [`CellStorage`], that answers the two questions the
-//! renderer asks: one cell's value, and a weighted sum of cells. Four forms: 32-bit
+//! renderer asks: one cell's value, and a weighted sum of cells. Five forms: 32-bit
 //! floats; the file's 8-bit square-root codes kept as they are, with each light sample's
 //! peak (a quarter of the memory, decoded per read by a conversion and two multiplies,
-//! `code^2 * peak / 255^2`); the multi-resolution bricks of `sparse_bricks.rs`; and the
-//! per-shell harmonics of `shell_harmonics.rs`.
+//! `code^2 * peak / 255^2`); the multi-resolution bricks of `sparse_bricks.rs`; the
+//! interpolating wavelets of `wavelets.rs`; and the per-shell harmonics of
+//! `shell_harmonics.rs`.
 
 use std::borrow::Cow;
 
@@ -13,6 +14,7 @@ use glam::Vec3;
 use super::layout::CellWeights;
 use super::shell_harmonics::ShellHarmonics;
 use super::sparse_bricks::SparseBricks;
+use super::wavelets::Wavelets;
 
 /// What every in-memory form of a volume's values answers.
 pub(crate) trait CellStorage {
@@ -73,6 +75,8 @@ pub(crate) enum CellTable {
     },
     /// Constant and full 4^3 bricks of a grid (multi-resolution).
     Bricks(SparseBricks),
+    /// Interpolating wavelets of a grid (multi-resolution).
+    Wavelets(Wavelets),
     /// Per light sample and shell, spherical harmonics over the shell's directions.
     ShellHarmonics(ShellHarmonics),
 }
@@ -83,6 +87,7 @@ impl CellStorage for CellTable {
             Self::F32(values) => values.len(),
             Self::Companded { codes, .. } => codes.len(),
             Self::Bricks(bricks) => bricks.cell_count(),
+            Self::Wavelets(wavelets) => wavelets.cell_count(),
             Self::ShellHarmonics(harmonics) => harmonics.cell_count(),
         }
     }
@@ -92,6 +97,7 @@ impl CellStorage for CellTable {
             Self::F32(values) => values.len() * 12,
             Self::Companded { codes, peaks, .. } => codes.len() * 3 + peaks.len() * 4,
             Self::Bricks(bricks) => bricks.memory_bytes(),
+            Self::Wavelets(wavelets) => wavelets.memory_bytes(),
             Self::ShellHarmonics(harmonics) => harmonics.memory_bytes(),
         }
     }
@@ -105,6 +111,7 @@ impl CellStorage for CellTable {
                 (squared(codes[index]) * (peak * INVERSE_FULL_SQUARE)).to_array()
             }
             Self::Bricks(bricks) => bricks.value(index),
+            Self::Wavelets(wavelets) => wavelets.value(index),
             Self::ShellHarmonics(harmonics) => harmonics.value(index),
         }
     }
@@ -124,6 +131,7 @@ impl CellStorage for CellTable {
                 sum * (peaks[sample] * INVERSE_FULL_SQUARE)
             }
             Self::Bricks(bricks) => bricks.weighted_sum(sample, first, weights),
+            Self::Wavelets(wavelets) => wavelets.weighted_sum(sample, weights),
             Self::ShellHarmonics(harmonics) => harmonics.weighted_sum(sample, first, weights),
         }
     }
@@ -134,7 +142,7 @@ impl CellTable {
     pub fn range(&self, first: usize, count: usize) -> Cow<'_, [[f32; 3]]> {
         match self {
             Self::F32(values) => Cow::Borrowed(&values[first..first + count]),
-            Self::Companded { .. } | Self::Bricks(_) | Self::ShellHarmonics(_) => {
+            Self::Companded { .. } | Self::Bricks(_) | Self::Wavelets(_) | Self::ShellHarmonics(_) => {
                 Cow::Owned((first..first + count).map(|i| self.value(i)).collect())
             }
         }

@@ -20,6 +20,7 @@ mod settings;
 mod shell_harmonics;
 mod sparse_bricks;
 mod volume;
+mod wavelets;
 
 pub use bake::{BakeError, BakeProgress, BakeWatch, bake_caustic_volume, bake_caustic_volume_watched, bounding_sphere};
 pub use cache::{BAKER_VERSION, BakeCache, CacheError, CacheOutcome, bake_key};
@@ -33,6 +34,6 @@ pub use region_index::EmitterRegions;
 pub use scene_bake::{BakedEmitter, PartialVolume, attach_emitters, bake_scene, bake_scene_watched};
 pub use settings::{
     BakeSettings, ComponentSettings, DepositQuantity, HarmonicsSettings, LayoutSettings, MultiresolutionSettings,
-    SettingsError, ValueEncoding,
+    SettingsError, ValueEncoding, WaveletSettings,
 };
 pub use volume::{CausticVolume, ComponentCoordinates, FORMAT_VERSION, LayoutDescription, VolumeError, VolumeHeader};

@@ -78,7 +78,27 @@ pub struct MultiresolutionSettings {
     /// A memory budget per light sample (kB, in memory): a sample whose bricks do not
     /// fit at `tolerance` gets the smallest larger tolerance that fits (up to 0.5),
     /// so the bricks refine wherever the caustic varies most within the budget; blocks
-    /// next to a full brick keep `tolerance`.
+    /// next to a full brick keep `tolerance`. A budget below what the regions' entries
+    /// and nodes take (556 kB for the sphere asset's 512^3 directional bricks) is not met:
+    /// the bake warns and keeps tolerance 0.5.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_kilobytes_per_sample: Option<f32>,
+}
+
+/// Interpolating wavelets of a grid volume (`wavelets.rs`): per light sample, a root
+/// lattice of nodes every 64 cells and, on the lattices every 32 to 1 cells, blocks of
+/// 4^3 surpluses over the coarser lattices' interpolation where they exceed the
+/// tolerance.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WaveletSettings {
+    /// Largest error of any cell, as a fraction of its light sample's brightest cell,
+    /// 0 to 0.5.
+    pub tolerance: f32,
+    /// A memory budget per light sample (kB, in memory): a sample whose lattices do
+    /// not fit at `tolerance` gets the smallest larger tolerance that fits (up to 0.5;
+    /// the bake warns when even that does not fit); blocks next to a kept block keep
+    /// `tolerance`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub max_kilobytes_per_sample: Option<f32>,
 }
@@ -108,6 +128,9 @@ pub struct BakeSettings {
     /// Keep a grid volume as multi-resolution bricks (absent: the full table).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub multiresolution: Option<MultiresolutionSettings>,
+    /// Keep a grid volume as interpolating wavelets (absent: the full table).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub wavelets: Option<WaveletSettings>,
     /// Keep the spherical harmonics fitted to the light samples instead of the samples
     /// (absent: the samples).
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -160,6 +183,7 @@ impl Default for BakeSettings {
             encoding: ValueEncoding::F16,
             aperture: 1.0,
             multiresolution: None,
+            wavelets: None,
             harmonics: None,
             components: None,
             shell_harmonics: None,
@@ -239,6 +263,37 @@ impl BakeSettings {
                 "multiresolution",
                 "with shells",
                 "only with layout kind = \"grid\" (bricks are blocks of grid cells)",
+            )?;
+        }
+        if let Some(wavelets) = self.wavelets {
+            check(
+                wavelets.tolerance.is_finite() && (0.0..=0.5).contains(&wavelets.tolerance),
+                "wavelets.tolerance",
+                wavelets.tolerance,
+                "0 to 0.5 (a fraction of the light sample's peak)",
+            )?;
+            check(
+                wavelets
+                    .max_kilobytes_per_sample
+                    .is_none_or(|kb| kb.is_finite() && kb > 0.0),
+                "wavelets.max_kilobytes_per_sample",
+                format!("{:?}", wavelets.max_kilobytes_per_sample),
+                "above 0",
+            )?;
+            check(
+                matches!(self.layout, LayoutSettings::Grid { .. }),
+                "wavelets",
+                "with shells",
+                "only with layout kind = \"grid\" (the lattices are of grid cells)",
+            )?;
+            check(
+                self.multiresolution.is_none()
+                    && self.harmonics.is_none()
+                    && self.components.is_none()
+                    && self.encoding != ValueEncoding::U8,
+                "wavelets",
+                "with [multiresolution], [harmonics], [components] or encoding = \"u8\"",
+                "a grid of light samples (the wavelets hold their own 8- and 16-bit codes)",
             )?;
         }
         if let Some(harmonics) = self.harmonics {
@@ -326,10 +381,11 @@ impl BakeSettings {
         match &self.layout {
             LayoutSettings::Grid { resolution } => check(
                 (2..=256).contains(resolution)
-                    || (self.multiresolution.is_some() && (2..=MAX_BRICK_RESOLUTION).contains(resolution)),
+                    || ((self.multiresolution.is_some() || self.wavelets.is_some())
+                        && (2..=MAX_BRICK_RESOLUTION).contains(resolution)),
                 "layout.resolution",
                 resolution,
-                "2 to 256 (to 512 with [multiresolution]: the bake still holds one dense sample per thread)",
+                "2 to 256 (to 512 with [multiresolution] or [wavelets]: the bake still holds one dense sample per thread)",
             )?,
             LayoutSettings::Shells {
                 count,
@@ -605,6 +661,79 @@ mod tests {
             }
             .canonical_bytes(),
             "the tolerance is part of the cache key"
+        );
+    }
+
+    #[test]
+    fn wavelets_are_for_grids_of_light_samples() {
+        let waveleted: BakeSettings = toml::from_str(
+            "[layout]\nkind = \"grid\"\nresolution = 512\n[wavelets]\ntolerance = 0.0001\nmax_kilobytes_per_sample = 1500\n",
+        )
+        .expect("valid toml");
+        assert_eq!(
+            waveleted.wavelets,
+            Some(WaveletSettings {
+                tolerance: 0.0001,
+                max_kilobytes_per_sample: Some(1500.0)
+            })
+        );
+        waveleted.validate().expect("512^3 wavelets");
+        let refused = |settings: BakeSettings, expected: &str| {
+            let message = settings.validate().expect_err(expected).to_string();
+            assert!(message.contains(expected), "{message}");
+        };
+        refused(
+            BakeSettings {
+                wavelets: waveleted.wavelets,
+                ..BakeSettings::default()
+            },
+            "grid",
+        );
+        refused(
+            BakeSettings {
+                encoding: ValueEncoding::U8,
+                ..waveleted.clone()
+            },
+            "wavelets",
+        );
+        refused(
+            BakeSettings {
+                multiresolution: Some(MultiresolutionSettings {
+                    tolerance: 0.001,
+                    max_kilobytes_per_sample: None,
+                }),
+                ..waveleted.clone()
+            },
+            "wavelets",
+        );
+        refused(
+            BakeSettings {
+                wavelets: Some(WaveletSettings {
+                    tolerance: f32::NAN,
+                    max_kilobytes_per_sample: None,
+                }),
+                ..waveleted.clone()
+            },
+            "wavelets.tolerance",
+        );
+        refused(
+            BakeSettings {
+                wavelets: Some(WaveletSettings {
+                    tolerance: 0.001,
+                    max_kilobytes_per_sample: Some(0.0),
+                }),
+                ..waveleted.clone()
+            },
+            "wavelets.max_kilobytes_per_sample",
+        );
+        assert_ne!(
+            waveleted.canonical_bytes(),
+            BakeSettings {
+                wavelets: None,
+                ..waveleted.clone()
+            }
+            .canonical_bytes(),
+            "the wavelets are part of the cache key"
         );
     }
 }

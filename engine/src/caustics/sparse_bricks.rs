@@ -113,14 +113,14 @@ fn within_block(at: [u32; 3], shift: u32) -> Vec3 {
 /// (Lemire, Kaser and Kurz 2019, "Faster remainder by direct computation"): the grid's
 /// cell index is split into coordinates per read without a hardware division.
 #[derive(Clone, Copy, Debug, PartialEq)]
-struct Divisor {
+pub(crate) struct Divisor {
     multiplier: u64,
     divisor: u32,
 }
 
 impl Divisor {
     /// `divisor` must be at least 2.
-    fn new(divisor: u32) -> Self {
+    pub(crate) fn new(divisor: u32) -> Self {
         Self {
             multiplier: u64::MAX / u64::from(divisor.max(2)) + 1,
             divisor: divisor.max(2),
@@ -129,7 +129,7 @@ impl Divisor {
 
     /// `(n / divisor, n % divisor)`.
     #[inline(always)]
-    fn divide(self, n: u32) -> (u32, u32) {
+    pub(crate) fn divide(self, n: u32) -> (u32, u32) {
         let quotient = ((u128::from(self.multiplier) * u128::from(n)) >> 64) as u32;
         (quotient, n - quotient * self.divisor)
     }
@@ -495,8 +495,19 @@ impl SparseSample {
         let mut fitting = loop {
             high = (high * 4.0).min(MAX_TOLERANCE);
             let bricks = build(high);
-            if fits(&bricks) || high >= MAX_TOLERANCE {
+            if fits(&bricks) {
                 break bricks;
+            }
+            if high >= MAX_TOLERANCE {
+                let bytes =
+                    bricks.0.memory_bytes(eight_bit) + bricks.1.as_ref().map_or(0, |v| v.memory_bytes(eight_bit));
+                tracing::warn!(
+                    "bricks of a {resolution}^3 grid do not fit {} kB per light sample even at tolerance \
+                     {MAX_TOLERANCE} ({} kB, mostly the regions' entries and nodes): keeping that",
+                    budget.unwrap_or_default() / 1000,
+                    bytes / 1000
+                );
+                return (bricks.0, bricks.1, high);
             }
             low = high;
         };

@@ -9,7 +9,8 @@
 //! header length         u32, then the header as JSON (VolumeHeader: centre and
 //!                       bounding radius in the object frame, layout, light samples and
 //!                       symmetry, deposited quantity, photons, bounces)
-//! encoding              u8 (0 = f32, 1 = f16, 2 = 8-bit, 5 and 6 = sparse bricks), 3 bytes zero
+//! encoding              u8 (0 = f32, 1 = f16, 2 = 8-bit, 5 and 6 = sparse bricks,
+//!                       7 = wavelets), 3 bytes zero
 //! scale                 f32: stored value = value / scale
 //! samples, cells        u32, u32
 //! data                  samples * cells * 3 values, sample-major (8-bit: after one
@@ -25,6 +26,11 @@
 //! brick followed by 64 * 3 codes per brick; see `sparse_bricks.rs`. Encodings 3 and 4
 //! were bricks with constant blocks (before the nodes) and are refused as stale.
 //! Directional volumes follow it with a second such section for the vectors.
+//!
+//! Wavelets (multi-resolution, grid only; encoding 7) replace the data with the
+//! tolerance f32 and, per light sample, its lattices: root values, table entries,
+//! blocks and codes (see `wavelets.rs`); directional volumes follow it with a second
+//! such section for the vectors.
 //!
 //! Shell harmonics (header `shell_harmonics`, the paper's SH per shell per light
 //! sample) store in place of each table's cells its `shells * (order + 1)^2` RGB
@@ -44,6 +50,7 @@ use super::light_samples::LightSampleSet;
 use super::settings::{DepositQuantity, ValueEncoding};
 use super::shell_harmonics::{self, ShellHarmonics};
 use super::sparse_bricks::{BrickCells, BrickParts, MAX_BRICK_RESOLUTION, SparseBricks, SparseSample};
+use super::wavelets::{WaveletSample, Wavelets};
 use super::{components, harmonics};
 
 /// Version of the file format; files of any other version are refused as stale.
@@ -732,9 +739,64 @@ impl CausticVolume {
         Self::from_table(header, CellTable::Bricks(bricks), vectors)
     }
 
-    /// Whether the values are kept as multi-resolution bricks.
+    /// A grid volume from its header and per-sample wavelets of values and, for
+    /// directional storage, of vectors.
+    pub(crate) fn from_wavelets(
+        header: VolumeHeader,
+        wavelets: Wavelets,
+        vectors: Option<Wavelets>,
+    ) -> Result<Self, VolumeError> {
+        let fits = |w: &Wavelets| matches!(header.layout, LayoutDescription::Grid { resolution, .. } if resolution == w.resolution());
+        if !fits(&wavelets) || !vectors.as_ref().is_none_or(fits) {
+            return Err(VolumeError::Malformed("the wavelets do not fit the layout".into()));
+        }
+        let vectors = vectors.map_or(CellTable::F32(Vec::new()), CellTable::Wavelets);
+        Self::from_table(header, CellTable::Wavelets(wavelets), vectors)
+    }
+
+    /// The same volume as interpolating wavelets that keep every cell within
+    /// `tolerance` times its light sample's peak (grid volumes only).
+    pub fn to_wavelets(&self, tolerance: f32) -> Result<Self, VolumeError> {
+        let VolumeLayout::Grid(grid) = &self.layout else {
+            return Err(VolumeError::Malformed("wavelets need a grid layout".into()));
+        };
+        if self.header.has_signed_tables() || self.is_multiresolution() {
+            return Err(VolumeError::Malformed(
+                "wavelets are made of a full table of light samples".into(),
+            ));
+        }
+        let resolution = grid.resolution;
+        let (values, vectors): (Vec<WaveletSample>, Vec<WaveletSample>) = (0..self.sample_count())
+            .map(|s| {
+                let vectors = self.sample_vectors(s);
+                let (values, vectors, _) = WaveletSample::within_budget(
+                    resolution,
+                    &self.sample_values(s),
+                    vectors.as_deref(),
+                    tolerance,
+                    None,
+                );
+                (values, vectors.unwrap_or_default())
+            })
+            .unzip();
+        let vectors = self
+            .is_directional()
+            .then(|| Wavelets::from_samples(resolution, tolerance, vectors));
+        Self::from_wavelets(
+            self.header.clone(),
+            Wavelets::from_samples(resolution, tolerance, values),
+            vectors,
+        )
+    }
+
+    /// Whether the values are kept as multi-resolution bricks or wavelets.
     pub fn is_multiresolution(&self) -> bool {
-        matches!(self.values, CellTable::Bricks(_))
+        matches!(self.values, CellTable::Bricks(_) | CellTable::Wavelets(_))
+    }
+
+    /// Whether the values are kept as interpolating wavelets.
+    pub fn is_wavelets(&self) -> bool {
+        matches!(self.values, CellTable::Wavelets(_))
     }
 
     /// The tolerance multi-resolution bricks keep (a fraction of each light sample's
@@ -742,6 +804,7 @@ impl CausticVolume {
     pub fn multiresolution_tolerance(&self) -> Option<f32> {
         match &self.values {
             CellTable::Bricks(bricks) => Some(bricks.tolerance()),
+            CellTable::Wavelets(wavelets) => Some(wavelets.tolerance()),
             _ => None,
         }
     }
@@ -857,6 +920,24 @@ impl CausticVolume {
             other => other,
         };
         let header = serde_json::to_vec(&self.header).unwrap_or_default();
+        if let CellTable::Wavelets(wavelets) = &self.values {
+            let mut out = Vec::with_capacity(64 + header.len() + self.memory_bytes());
+            out.extend_from_slice(MAGIC);
+            out.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
+            out.extend_from_slice(&(header.len() as u32).to_le_bytes());
+            out.extend_from_slice(&header);
+            out.extend_from_slice(&[7, 0, 0, 0]);
+            out.extend_from_slice(&1.0f32.to_le_bytes());
+            out.extend_from_slice(&(self.table_count() as u32).to_le_bytes());
+            out.extend_from_slice(&(self.layout.cell_count() as u32).to_le_bytes());
+            wavelets.push(&mut out);
+            if let CellTable::Wavelets(vectors) = &self.vectors {
+                vectors.push(&mut out);
+            }
+            let checksum = blake3::hash(&out);
+            out.extend_from_slice(checksum.as_bytes());
+            return out;
+        }
         if let CellTable::Bricks(bricks) = &self.values {
             let mut out = Vec::with_capacity(64 + header.len() + bricks.memory_bytes());
             out.extend_from_slice(MAGIC);
@@ -945,6 +1026,29 @@ impl CausticVolume {
             return Err(VolumeError::Malformed(
                 "multi-resolution bricks of an earlier layout (constant blocks, before nodes): re-bake".into(),
             ));
+        }
+        if encoding == 7 {
+            let LayoutDescription::Grid { resolution, .. } = header.layout else {
+                return Err(VolumeError::Malformed("wavelets in a shell volume".into()));
+            };
+            let mut section = || {
+                let (wavelets, read) =
+                    Wavelets::read(&body[reader.at..], resolution, samples as usize).map_err(VolumeError::Malformed)?;
+                reader.at += read;
+                Ok::<_, VolumeError>(wavelets)
+            };
+            let wavelets = section()?;
+            let vectors = if header.quantity == DepositQuantity::Directional {
+                Some(section()?)
+            } else {
+                None
+            };
+            if wavelets.cell_count() as u64 != samples.saturating_mul(cells) || reader.at != body.len() {
+                return Err(VolumeError::Malformed(format!(
+                    "{samples} samples of {cells} cells do not match the wavelets"
+                )));
+            }
+            return Self::from_wavelets(header, wavelets, vectors);
         }
         if encoding == 5 || encoding == 6 {
             let codes = encoding == 6;
@@ -1171,6 +1275,60 @@ mod tests {
         };
         let shell_volume = CausticVolume::new(shells, vec![[1.0; 3]; 2 * 24]).expect("consistent");
         assert!(shell_volume.to_multiresolution(0.01, ValueEncoding::F32).is_err());
+    }
+
+    #[test]
+    fn wavelets_round_trip_keep_the_tolerance_and_bad_lattices_are_refused() {
+        let plain = small_volume();
+        let header = VolumeHeader {
+            quantity: DepositQuantity::Directional,
+            ..plain.header().clone()
+        };
+        let values = plain.values.range(0, plain.values.cell_count()).into_owned();
+        let vectors: Vec<[f32; 3]> = (0..values.len()).map(|i| [-(i as f32), 0.5, 1e-3 * i as f32]).collect();
+        let directional = CausticVolume::with_vectors(header, values.clone(), vectors.clone()).expect("consistent");
+        for volume in [&plain, &directional] {
+            let wavelets = volume.to_wavelets(0.001).expect("a grid volume");
+            assert!(wavelets.is_wavelets() && wavelets.is_multiresolution());
+            assert_eq!(wavelets.multiresolution_tolerance(), Some(0.001));
+            let bytes = wavelets.encode(ValueEncoding::F16);
+            let back = CausticVolume::decode(&bytes).expect("wavelets decode");
+            assert_eq!(back.values, wavelets.values);
+            assert_eq!(back.vectors, wavelets.vectors);
+            assert_eq!(back.encode(ValueEncoding::F32), bytes, "wavelets re-encode unchanged");
+            for s in 0..volume.sample_count() {
+                let original = volume.sample_values(s);
+                let peak = original.iter().flatten().fold(0.0f32, |m, &v| m.max(v.abs()));
+                for (a, b) in back.sample_values(s).iter().flatten().zip(original.iter().flatten()) {
+                    assert!((a - b).abs() <= 0.001 * peak + 1e-5, "{a} vs {b}");
+                }
+            }
+            assert_eq!(back.is_directional(), volume.is_directional());
+            for cut in [bytes.len() - 33, bytes.len() - 40, bytes.len() / 2] {
+                assert!(CausticVolume::decode(&bytes[..cut]).is_err(), "truncated at {cut}");
+            }
+            assert!(wavelets.to_wavelets(0.001).is_err(), "wavelets of wavelets");
+            assert!(wavelets.to_harmonics(1).is_err());
+        }
+        // A tolerance above 0.5 under a valid checksum.
+        let bytes = plain.to_wavelets(0.001).expect("a grid").encode(ValueEncoding::F32);
+        let header_length = u32::from_le_bytes(bytes[12..16].try_into().expect("4 bytes")) as usize;
+        let tolerance_at = 16 + header_length + 4 + 4 + 8;
+        let mut forged = bytes[..bytes.len() - 32].to_vec();
+        forged[tolerance_at..tolerance_at + 4].copy_from_slice(&0.75f32.to_le_bytes());
+        let checksum = blake3::hash(&forged);
+        forged.extend_from_slice(checksum.as_bytes());
+        let error = CausticVolume::decode(&forged).expect_err("a bad tolerance");
+        assert!(error.to_string().contains("tolerance"), "{error}");
+        let shells = VolumeHeader {
+            layout: LayoutDescription::Shells {
+                radii: vec![1.0, 2.0],
+                direction_level: 0,
+            },
+            ..plain.header().clone()
+        };
+        let shell_volume = CausticVolume::new(shells, vec![[1.0; 3]; 2 * 24]).expect("consistent");
+        assert!(shell_volume.to_wavelets(0.01).is_err());
     }
 
     #[test]

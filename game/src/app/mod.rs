@@ -44,11 +44,20 @@ pub fn run(args: &PlayArgs) -> Result<()> {
         state.handle(GameInput::TogglePause);
     }
     state.handle(GameInput::SetCaustics(args.caustics == crate::cli::Switch::On));
-    let [as_baked, eight_bit, bricks, harmonics, components, shell_harmonics] = Representation::CHOICES;
+    let [
+        as_baked,
+        eight_bit,
+        bricks,
+        wavelets,
+        harmonics,
+        components,
+        shell_harmonics,
+    ] = Representation::CHOICES;
     state.handle(GameInput::SetRepresentation(match args.read {
         ReadArg::AsBaked => as_baked,
         ReadArg::EightBit => eight_bit,
         ReadArg::Bricks => bricks,
+        ReadArg::Wavelets => wavelets,
         ReadArg::Sh5 => harmonics,
         ReadArg::Pca16 => components,
         ReadArg::ShellSh11 => shell_harmonics,

@@ -1,6 +1,6 @@
 //! The caustic representation the demo reads, switchable at run time (issue 5): the
 //! volume as baked, or one made from it in memory: the 8-bit table, multi-resolution
-//! bricks (grid volumes), spherical harmonics (volumes of geodesic light samples),
+//! bricks or interpolating wavelets (grid volumes), spherical harmonics (volumes of geodesic light samples),
 //! principal components (volumes of more light samples than components) or spherical
 //! harmonics per shell (shell volumes).
 //! A representation a volume cannot take leaves it as baked, and says why.
@@ -19,6 +19,8 @@ pub enum Representation {
     EightBit,
     /// 8-bit multi-resolution bricks at this tolerance (grid volumes only).
     Bricks(f32),
+    /// Interpolating wavelets at this tolerance (grid volumes only).
+    Wavelets(f32),
     /// Spherical harmonics of this order over the light samples (geodesic sets only).
     Harmonics(u32),
     /// The mean and this many principal components of the light samples.
@@ -29,10 +31,11 @@ pub enum Representation {
 
 impl Representation {
     /// Every choice the panel offers.
-    pub const CHOICES: [Representation; 6] = [
+    pub const CHOICES: [Representation; 7] = [
         Representation::AsBaked,
         Representation::EightBit,
         Representation::Bricks(0.001),
+        Representation::Wavelets(0.001),
         Representation::Harmonics(5),
         Representation::Components(16),
         Representation::ShellHarmonics(11),
@@ -44,6 +47,7 @@ impl Representation {
             Representation::AsBaked => "as baked".into(),
             Representation::EightBit => "8-bit".into(),
             Representation::Bricks(tolerance) => format!("bricks {tolerance}"),
+            Representation::Wavelets(tolerance) => format!("wavelets {tolerance}"),
             Representation::Harmonics(order) => format!("SH {order}"),
             Representation::Components(count) => format!("PCA {count}"),
             Representation::ShellHarmonics(order) => format!("shell SH {order}"),
@@ -63,10 +67,11 @@ impl Representation {
                 return Err("8-bit tables hold no signed values".into());
             }
             Representation::EightBit if baked.is_multiresolution() => {
-                return Err("already bricks".into());
+                return Err("already multi-resolution".into());
             }
             Representation::EightBit => CausticVolume::decode(&baked.encode(ValueEncoding::U8)),
             Representation::Bricks(tolerance) => baked.to_multiresolution(tolerance, ValueEncoding::U8),
+            Representation::Wavelets(tolerance) => baked.to_wavelets(tolerance),
             Representation::Harmonics(order) => baked.to_harmonics(order),
             Representation::Components(count) => baked.to_components(count),
             Representation::ShellHarmonics(order) => baked.to_shell_harmonics(order),
@@ -106,6 +111,8 @@ mod tests {
         assert!(eight_bit.memory_bytes() * 3 < baked.memory_bytes());
         let bricks = Representation::Bricks(0.001).apply(&baked).expect("a grid");
         assert!(bricks.is_multiresolution());
+        let wavelets = Representation::Wavelets(0.001).apply(&baked).expect("a grid");
+        assert!(wavelets.is_wavelets() && wavelets.memory_bytes() < baked.memory_bytes());
         let harmonics = Representation::Harmonics(5)
             .apply(&baked)
             .expect("162 geodesic samples");
@@ -122,6 +129,10 @@ mod tests {
             Representation::Harmonics(5).apply(&harmonics).is_err(),
             "harmonics of harmonics"
         );
+        let error = Representation::Wavelets(0.001)
+            .apply(&harmonics)
+            .expect_err("harmonics");
+        assert!(error.contains("full table"), "{error}");
         let error = Representation::ShellHarmonics(11).apply(&baked).expect_err("a grid");
         assert!(error.contains("shell layout"), "{error}");
         let shells = VolumeHeader {

@@ -1,0 +1,937 @@
+//! Interpolating wavelets of a grid volume (issue 5's representation beyond the paper,
+//! whose conclusion names wavelets as future work). Per light sample, the grid's values
+//! are written in the hierarchical basis of trilinear interpolation: the predict step
+//! of the lifting scheme with no update (Sweldens 1996; sparse grids call the
+//! coefficients hierarchical surpluses). A root lattice of nodes every 64 cells keeps
+//! its values; each finer lattice, every 32, 16, 8, 4, 2 and 1 cells, keeps at its new
+//! nodes the surplus of the value over the trilinear interpolation of the coarser
+//! lattices' reconstruction. Past a lattice's last node the light is held constant,
+//! so grids of any size work.
+//!
+//! The surpluses of a lattice are grouped in blocks of 4^3 nodes. A block whose
+//! surpluses are all within `tolerance * peak` (`peak`: the sample's largest
+//! |channel|) is dropped; a kept block holds linear codes against its largest surplus,
+//! 8-bit when their rounding stays within the tolerance, else 16-bit. Each lattice is
+//! coded against the reconstruction of the coarser ones as it will be read (closed
+//! loop), so the errors do not add up: every cell reads back within the tolerance
+//! (for tolerances above 1/65534). A focal spot keeps blocks of the finest lattice
+//! around it only; a smooth fade keeps a few coarse blocks; dark space keeps nothing.
+//!
+//! Kept blocks, and the coarser blocks above them (kept without codes, so that a read
+//! stops at the first level with no block around the point), are found through one
+//! open-addressing table per sample keyed by level and block. A lookup at a point sums
+//! the root's trilinear interpolation and, per level, that of the surpluses at the
+//! corners of the point's cell: the trilinear interpolation of the reconstructed cells.
+
+use std::collections::HashMap;
+
+use glam::Vec3;
+use rayon::prelude::*;
+
+use super::layout::CellWeights;
+use super::sparse_bricks::{Divisor, MAX_BRICK_RESOLUTION, MAX_TOLERANCE};
+
+/// log2 of the root lattice's spacing in cells.
+const ROOT_SHIFT: u32 = 6;
+/// The root and the six finer lattices.
+const LEVELS: u32 = ROOT_SHIFT + 1;
+/// Nodes of a block (4^3, x fastest); 8 of them (even offsets along every axis) are
+/// nodes of the coarser lattice, whose surplus is zero and not stored.
+const BLOCK_NODES: usize = 64;
+const STORED_NODES: usize = 56;
+const BLOCK_CODES: usize = STORED_NODES * 3;
+/// Per node of a block, where its codes are among the block's stored nodes
+/// (`COARSER` for a node of the coarser lattice).
+const COARSER: u8 = u8::MAX;
+const STORED_NODE: [u8; BLOCK_NODES] = {
+    let mut table = [COARSER; BLOCK_NODES];
+    let mut within = 0;
+    let mut next = 0;
+    while within < BLOCK_NODES {
+        if within & 0b010101 != 0 {
+            table[within] = next;
+            next += 1;
+        }
+        within += 1;
+    }
+    table
+};
+/// A free place in a sample's table of blocks (its key half names no level).
+const EMPTY: u64 = u64::MAX;
+/// The entry of a block kept only because a finer block lies under it.
+const ANCESTOR: u32 = u32::MAX;
+/// Set in a block's code offset when its codes are 16-bit.
+const WIDE: u32 = 1 << 31;
+/// Largest code magnitudes of the two widths.
+const NARROW_LEVELS: f32 = 127.0;
+const WIDE_LEVELS: f32 = 32767.0;
+
+/// The key of block `block` of lattice `level` (1 to 5) in a sample's table: 7 bits
+/// per coordinate (a 512^3 grid has 128 blocks along its finest lattice).
+fn key(level: u32, block: [u32; 3]) -> u32 {
+    (level << 21) | (block[2] << 14) | (block[1] << 7) | block[0]
+}
+
+/// Where the search for `key` starts in a table of `mask + 1` places.
+#[inline(always)]
+fn home(key: u32, mask: usize) -> usize {
+    (u64::from(key).wrapping_mul(0x9E37_79B9_7F4A_7C15) >> 32) as usize & mask
+}
+
+/// The index of the last node of the lattice every `2^shift` cells of a grid of `n`.
+fn last_node(n: u32, shift: u32) -> u32 {
+    (n - 1) >> shift
+}
+
+/// Blocks along each axis of lattice `level` of a grid of `n` cells.
+fn blocks_per_axis(n: u32, level: u32) -> u32 {
+    (last_node(n, ROOT_SHIFT - level) + 1).div_ceil(4)
+}
+
+/// The coordinates of item `i` of a cube `n` on a side, x fastest.
+fn coordinates(i: u32, n: u32) -> [u32; 3] {
+    [i % n, i / n % n, i / (n * n)]
+}
+
+/// One light sample's lattices.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub(crate) struct WaveletSample {
+    /// The root lattice's values, `(last root node + 1)^3`, x fastest.
+    root: Vec<[f32; 3]>,
+    /// The table of blocks, a power of two of places, at most three quarters full:
+    /// per place, a key in the low half (`EMPTY` where free) and in the high half the
+    /// number of its block in `blocks` or `ANCESTOR`.
+    table: Vec<u64>,
+    /// Per kept block: the step its codes count, and where they start in `codes`
+    /// (`WIDE` set: 16-bit little-endian codes).
+    blocks: Vec<(f32, u32)>,
+    /// Two's complement codes, 168 per block (56 stored nodes x RGB).
+    codes: Vec<u8>,
+}
+
+/// The surpluses of one block of a lattice, before they are kept or dropped.
+struct BlockSurpluses {
+    /// Per node, the coarser lattices' interpolation and the value's surplus over it.
+    predicted: [Vec3; BLOCK_NODES],
+    surplus: [Vec3; BLOCK_NODES],
+    /// Bit per node of the lattice (inside the grid, not of the coarser lattice).
+    new_nodes: u64,
+    /// The largest |channel| of a surplus.
+    largest: f32,
+}
+
+impl WaveletSample {
+    /// The entry of `key`, if the table has it.
+    #[inline(always)]
+    fn find(&self, key: u32) -> Option<u32> {
+        if self.table.is_empty() {
+            return None;
+        }
+        let mask = self.table.len() - 1;
+        let mut at = home(key, mask);
+        loop {
+            let place = self.table[at];
+            if place as u32 == key {
+                return Some((place >> 32) as u32);
+            }
+            if place == EMPTY {
+                return None;
+            }
+            at = (at + 1) & mask;
+        }
+    }
+
+    /// The surplus of stored node `node` (0 to 55) of block `block`.
+    #[inline(always)]
+    fn surplus(&self, block: u32, node: usize) -> Vec3 {
+        let (step, at) = self.blocks[block as usize];
+        let c = if at & WIDE != 0 {
+            let o = (at & !WIDE) as usize + node * 6;
+            let code = |i: usize| f32::from(i16::from_le_bytes([self.codes[o + 2 * i], self.codes[o + 2 * i + 1]]));
+            Vec3::new(code(0), code(1), code(2))
+        } else {
+            let o = at as usize + node * 3;
+            let code = |i: usize| f32::from(self.codes[o + i] as i8);
+            Vec3::new(code(0), code(1), code(2))
+        };
+        c * step
+    }
+
+    /// Fills the table from `(key, entry)` pairs with distinct keys, in key order (so
+    /// that the same pairs give the same table).
+    fn index(&mut self, pairs: &[(u32, u32)]) {
+        let capacity = (pairs.len() * 4).div_ceil(3).max(1).next_power_of_two();
+        self.table = vec![EMPTY; capacity];
+        let mask = capacity - 1;
+        for &(key, entry) in pairs {
+            let mut at = home(key, mask);
+            while self.table[at] != EMPTY {
+                at = (at + 1) & mask;
+            }
+            self.table[at] = u64::from(key) | (u64::from(entry) << 32);
+        }
+    }
+
+    /// The `(key, entry)` pairs of the table, in key order.
+    fn pairs(&self) -> Vec<(u32, u32)> {
+        let mut pairs: Vec<(u32, u32)> = self
+            .table
+            .iter()
+            .filter(|&&place| place != EMPTY)
+            .map(|&place| (place as u32, (place >> 32) as u32))
+            .collect();
+        pairs.sort_unstable();
+        pairs
+    }
+
+    /// Bytes in memory.
+    pub fn memory_bytes(&self) -> usize {
+        self.root.len() * 12 + self.table.len() * 8 + self.blocks.len() * 8 + self.codes.len()
+    }
+
+    /// The lattices of one sample's dense grid values (`resolution^3`, x fastest) that
+    /// keep every cell within `tolerance` times the sample's peak (see [`Self::build`]).
+    #[cfg(test)]
+    pub fn from_dense(resolution: u32, values: &[[f32; 3]], tolerance: f32, strict: f32) -> Self {
+        Self::build(resolution, &[values], tolerance, strict).remove(0)
+    }
+
+    /// The lattices of one sample's dense grid tables (values and, for directional
+    /// storage, vectors; `resolution^3` each, x fastest) that keep every cell within
+    /// `tolerance` times its table's peak. The tables keep the same blocks, so that a
+    /// point's light and its direction come from the same lattices. Blocks next to a
+    /// block the tolerance keeps are kept unless within `strict` (at most `tolerance`:
+    /// the tolerance asked for before a budget raised it), as they border a focus and
+    /// their dropped surpluses, mostly of one sign there, would shift its light.
+    fn build(resolution: u32, tables: &[&[[f32; 3]]], tolerance: f32, strict: f32) -> Vec<Self> {
+        let n = resolution as usize;
+        let root_axis = last_node(resolution, ROOT_SHIFT) + 1;
+        let half_axis = last_node(resolution, 1) as usize + 1;
+        // The reconstruction on the lattice every other cell (all the coarser lattices
+        // a level's prediction reads), indexed by position / 2.
+        let half_index =
+            |p: [u32; 3]| (p[0] / 2) as usize + half_axis * ((p[1] / 2) as usize + half_axis * (p[2] / 2) as usize);
+        struct Table<'a> {
+            values: &'a [[f32; 3]],
+            limit: f32,
+            strict_limit: f32,
+            reconstruction: Vec<Vec3>,
+            sample: WaveletSample,
+            pairs: HashMap<u32, u32>,
+        }
+        let mut states: Vec<Table> = tables
+            .iter()
+            .map(|&values| {
+                let peak = values
+                    .par_iter()
+                    .map(|v| v.iter().fold(0.0f32, |m, c| m.max(c.abs())))
+                    .reduce(|| 0.0, f32::max);
+                let at = |p: [u32; 3]| values[p[0] as usize + n * (p[1] as usize + n * p[2] as usize)];
+                let sample = WaveletSample {
+                    root: (0..root_axis.pow(3))
+                        .map(|i| at(coordinates(i, root_axis).map(|c| c << ROOT_SHIFT)))
+                        .collect(),
+                    ..WaveletSample::default()
+                };
+                let mut reconstruction = vec![Vec3::ZERO; half_axis.pow(3)];
+                for (i, v) in sample.root.iter().enumerate() {
+                    let node = coordinates(i as u32, root_axis).map(|c| c << ROOT_SHIFT);
+                    reconstruction[half_index(node)] = Vec3::from(*v);
+                }
+                Table {
+                    values,
+                    limit: tolerance * peak,
+                    strict_limit: strict.min(tolerance) * peak,
+                    reconstruction,
+                    sample,
+                    pairs: HashMap::new(),
+                }
+            })
+            .collect();
+        for level in 1..LEVELS {
+            let shift = ROOT_SHIFT - level;
+            let last = last_node(resolution, shift);
+            let coarse_last = last_node(resolution, shift + 1);
+            let blocks_axis = blocks_per_axis(resolution, level);
+            let block_count = blocks_axis.pow(3) as usize;
+            // The surpluses of a table's block over the coarser lattices' trilinear
+            // interpolation.
+            let surpluses = |table: &Table, block: [u32; 3]| {
+                let known = &table.reconstruction;
+                let predict = |p: [u32; 3]| {
+                    let mut low = [0u32; 3];
+                    let mut high = [0u32; 3];
+                    let mut t = [0.0f32; 3];
+                    for axis in 0..3 {
+                        let j = p[axis] >> (shift + 1);
+                        let odd = (p[axis] >> shift) & 1 == 1;
+                        low[axis] = j << (shift + 1);
+                        high[axis] = (j + 1).min(coarse_last) << (shift + 1);
+                        t[axis] = if odd && high[axis] > low[axis] { 0.5 } else { 0.0 };
+                    }
+                    let mut sum = Vec3::ZERO;
+                    for corner in 0..8 {
+                        let mut weight = 1.0;
+                        let mut at = [0u32; 3];
+                        for axis in 0..3 {
+                            let upper = (corner >> axis) & 1 == 1;
+                            weight *= if upper { t[axis] } else { 1.0 - t[axis] };
+                            at[axis] = if upper { high[axis] } else { low[axis] };
+                        }
+                        if weight > 0.0 {
+                            sum += known[half_index(at)] * weight;
+                        }
+                    }
+                    sum
+                };
+                let mut out = BlockSurpluses {
+                    predicted: [Vec3::ZERO; BLOCK_NODES],
+                    surplus: [Vec3::ZERO; BLOCK_NODES],
+                    new_nodes: 0,
+                    largest: 0.0,
+                };
+                for (within, &stored) in STORED_NODE.iter().enumerate() {
+                    let node = [0, 1, 2].map(|axis| block[axis] * 4 + ((within >> (2 * axis)) & 3) as u32);
+                    if stored == COARSER || node.iter().any(|&c| c > last) {
+                        continue;
+                    }
+                    let p = node.map(|c| c << shift);
+                    out.predicted[within] = predict(p);
+                    out.surplus[within] =
+                        Vec3::from(table.values[p[0] as usize + n * (p[1] as usize + n * p[2] as usize)])
+                            - out.predicted[within];
+                    out.largest = out.largest.max(out.surplus[within].abs().max_element());
+                    out.new_nodes |= 1 << within;
+                }
+                out
+            };
+            // Which blocks are kept: beyond the tolerance in any table, or beyond the
+            // strict one in any table next to a block beyond the tolerance.
+            let largest: Vec<Vec<f32>> = states
+                .iter()
+                .map(|table| {
+                    (0..block_count as u32)
+                        .into_par_iter()
+                        .map(|b| surpluses(table, coordinates(b, blocks_axis)).largest)
+                        .collect()
+                })
+                .collect();
+            let beyond = |b: usize, limit: &dyn Fn(&Table) -> f32| {
+                states
+                    .iter()
+                    .zip(&largest)
+                    .any(|(table, largest)| largest[b] > limit(table))
+            };
+            let beyond_tolerance: Vec<bool> = (0..block_count).map(|b| beyond(b, &|t| t.limit)).collect();
+            let kept: Vec<bool> = (0..block_count as u32)
+                .into_par_iter()
+                .map(|b| {
+                    let at = coordinates(b, blocks_axis);
+                    beyond_tolerance[b as usize]
+                        || (beyond(b as usize, &|t| t.strict_limit)
+                            && (0..27u32).any(|d| {
+                                let c =
+                                    [0, 1, 2].map(|axis| (at[axis] + (d / 3u32.pow(axis as u32)) % 3).wrapping_sub(1));
+                                d != 13
+                                    && c.iter().all(|&c| c < blocks_axis)
+                                    && beyond_tolerance[(c[0] + blocks_axis * (c[1] + blocks_axis * c[2])) as usize]
+                            }))
+                })
+                .collect();
+            let finest = shift == 0;
+            for table in &mut states {
+                // Per z row of blocks: the kept blocks' codes, and the reconstruction at
+                // the new nodes (the finest lattice's is not needed).
+                type Coded = ([u32; 3], f32, bool, Vec<u8>);
+                let limit = table.limit;
+                let rows: Vec<(Vec<Coded>, Vec<(usize, Vec3)>)> = (0..blocks_axis)
+                    .into_par_iter()
+                    .map(|bz| {
+                        let mut coded = Vec::new();
+                        let mut rebuilt = Vec::new();
+                        for by in 0..blocks_axis {
+                            for bx in 0..blocks_axis {
+                                let block = [bx, by, bz];
+                                let keep = kept[(bx + blocks_axis * (by + blocks_axis * bz)) as usize];
+                                if finest && !keep {
+                                    continue;
+                                }
+                                let block_surpluses = surpluses(table, block);
+                                let largest = block_surpluses.largest;
+                                // 8-bit codes when their rounding keeps the tolerance.
+                                let wide = largest / (2.0 * NARROW_LEVELS) > limit;
+                                let levels = if wide { WIDE_LEVELS } else { NARROW_LEVELS };
+                                let step = largest / levels;
+                                let mut codes =
+                                    Vec::with_capacity(if keep { BLOCK_CODES * (1 + wide as usize) } else { 0 });
+                                for (within, &stored) in STORED_NODE.iter().enumerate() {
+                                    if stored == COARSER {
+                                        continue;
+                                    }
+                                    let mut back = Vec3::ZERO;
+                                    if keep {
+                                        let code = if step > 0.0 {
+                                            (block_surpluses.surplus[within] / step)
+                                                .round()
+                                                .clamp(Vec3::splat(-levels), Vec3::splat(levels))
+                                        } else {
+                                            Vec3::ZERO
+                                        };
+                                        back = code * step;
+                                        for c in code.to_array() {
+                                            if wide {
+                                                codes.extend_from_slice(&(c as i16).to_le_bytes());
+                                            } else {
+                                                codes.push(c as i8 as u8);
+                                            }
+                                        }
+                                    }
+                                    if !finest && block_surpluses.new_nodes & (1 << within) != 0 {
+                                        let p = [0, 1, 2].map(|axis| {
+                                            (block[axis] * 4 + ((within >> (2 * axis)) & 3) as u32) << shift
+                                        });
+                                        rebuilt.push((half_index(p), block_surpluses.predicted[within] + back));
+                                    }
+                                }
+                                if keep {
+                                    coded.push((block, step, wide, codes));
+                                }
+                            }
+                        }
+                        (coded, rebuilt)
+                    })
+                    .collect();
+                for (coded, rebuilt) in rows {
+                    for (at, v) in rebuilt {
+                        table.reconstruction[at] = v;
+                    }
+                    for (block, step, wide, codes) in coded {
+                        let sample = &mut table.sample;
+                        let offset = sample.codes.len() as u32 | if wide { WIDE } else { 0 };
+                        sample.codes.extend_from_slice(&codes);
+                        table.pairs.insert(key(level, block), sample.blocks.len() as u32);
+                        sample.blocks.push((step, offset));
+                        // The blocks above it, so that a read goes down to it.
+                        let mut above = block;
+                        for coarser in (1..level).rev() {
+                            above = above.map(|c| c / 2);
+                            table.pairs.entry(key(coarser, above)).or_insert(ANCESTOR);
+                        }
+                    }
+                }
+            }
+        }
+        states
+            .into_iter()
+            .map(|table| {
+                let mut sample = table.sample;
+                let mut pairs: Vec<(u32, u32)> = table.pairs.into_iter().collect();
+                pairs.sort_unstable();
+                sample.index(&pairs);
+                sample
+            })
+            .collect()
+    }
+
+    /// The lattices of one sample's values (and, for directional storage, vectors) at
+    /// `tolerance`, or, when they do not fit `budget` bytes, at the smallest larger
+    /// tolerance that does (found by bisection to within 10%; at most 0.5), blocks next
+    /// to kept ones still held to `tolerance` (see [`Self::from_dense`]). Returns the
+    /// lattices and the tolerance they keep.
+    pub fn within_budget(
+        resolution: u32,
+        values: &[[f32; 3]],
+        vectors: Option<&[[f32; 3]]>,
+        tolerance: f32,
+        budget: Option<usize>,
+    ) -> (Self, Option<Self>, f32) {
+        let build = |trial: f32| {
+            let tables: Vec<&[[f32; 3]]> = std::iter::once(values).chain(vectors).collect();
+            let mut built = Self::build(resolution, &tables, trial, tolerance).into_iter();
+            let values = built.next().unwrap_or_default();
+            (values, built.next())
+        };
+        let fits = |built: &(Self, Option<Self>)| {
+            let bytes = built.0.memory_bytes() + built.1.as_ref().map_or(0, Self::memory_bytes);
+            budget.is_none_or(|budget| bytes <= budget)
+        };
+        let first = build(tolerance);
+        if fits(&first) {
+            return (first.0, first.1, tolerance);
+        }
+        let (mut low, mut high) = (tolerance.max(1e-6), tolerance.max(1e-6));
+        let mut fitting = loop {
+            high = (high * 4.0).min(MAX_TOLERANCE);
+            let built = build(high);
+            if fits(&built) {
+                break built;
+            }
+            if high >= MAX_TOLERANCE {
+                let bytes = built.0.memory_bytes() + built.1.as_ref().map_or(0, Self::memory_bytes);
+                tracing::warn!(
+                    "wavelets of a {resolution}^3 grid do not fit {} kB per light sample even at tolerance \
+                     {MAX_TOLERANCE} ({} kB): keeping that",
+                    budget.unwrap_or_default() / 1000,
+                    bytes / 1000
+                );
+                return (built.0, built.1, high);
+            }
+            low = high;
+        };
+        while high > low * 1.1 {
+            let middle = (low * high).sqrt();
+            let built = build(middle);
+            if fits(&built) {
+                (high, fitting) = (middle, built);
+            } else {
+                low = middle;
+            }
+        }
+        (fitting.0, fitting.1, high)
+    }
+}
+
+/// A grid volume's values for all light samples as interpolating wavelets.
+#[derive(Clone, Debug, PartialEq)]
+pub(crate) struct Wavelets {
+    resolution: u32,
+    cells_per_axis: Divisor,
+    /// Largest error of a cell, as a fraction of its sample's peak.
+    tolerance: f32,
+    samples: Vec<WaveletSample>,
+}
+
+impl Wavelets {
+    /// Puts per-sample lattices together, in light-sample order. A default
+    /// [`WaveletSample`] stands for a sample not baked yet (zero throughout).
+    pub fn from_samples(resolution: u32, tolerance: f32, samples: Vec<WaveletSample>) -> Self {
+        let root_nodes = (last_node(resolution, ROOT_SHIFT) as usize + 1).pow(3);
+        let samples = samples
+            .into_iter()
+            .map(|s| {
+                if s.root.len() == root_nodes {
+                    s
+                } else {
+                    WaveletSample {
+                        root: vec![[0.0; 3]; root_nodes],
+                        ..WaveletSample::default()
+                    }
+                }
+            })
+            .collect();
+        Self {
+            resolution,
+            cells_per_axis: Divisor::new(resolution),
+            tolerance,
+            samples,
+        }
+    }
+
+    /// Cells per axis of the grid.
+    pub fn resolution(&self) -> u32 {
+        self.resolution
+    }
+
+    /// The tolerance every cell keeps.
+    pub fn tolerance(&self) -> f32 {
+        self.tolerance
+    }
+
+    fn cells_per_sample(&self) -> usize {
+        (self.resolution as usize).pow(3)
+    }
+
+    pub fn cell_count(&self) -> usize {
+        self.samples.len() * self.cells_per_sample()
+    }
+
+    pub fn memory_bytes(&self) -> usize {
+        self.samples.iter().map(WaveletSample::memory_bytes).sum()
+    }
+
+    /// The value of sample `sample` at `x`, in cell units (cell centres at integers),
+    /// clamped to the grid.
+    #[inline]
+    fn evaluate(&self, sample: usize, x: Vec3) -> Vec3 {
+        let lattices = &self.samples[sample];
+        let n = self.resolution;
+        let x = x.clamp(Vec3::ZERO, Vec3::splat((n - 1) as f32));
+        // The cell of lattice `shift` around `x`: corner nodes and weights per axis.
+        let cell = |shift: u32| {
+            let last = last_node(n, shift);
+            let u = x * (1.0 / (1u32 << shift) as f32);
+            let mut low = [0u32; 3];
+            let mut high = [0u32; 3];
+            let mut t = [0.0f32; 3];
+            for axis in 0..3 {
+                let j = (u[axis] as u32).min(last);
+                low[axis] = j;
+                high[axis] = (j + 1).min(last);
+                t[axis] = if high[axis] > j {
+                    (u[axis] - j as f32).min(1.0)
+                } else {
+                    0.0
+                };
+            }
+            (low, high, t)
+        };
+        let weight = |corner: usize, t: &[f32; 3]| {
+            (0..3).fold(1.0, |w, axis| {
+                w * if (corner >> axis) & 1 == 1 {
+                    t[axis]
+                } else {
+                    1.0 - t[axis]
+                }
+            })
+        };
+        let pick = |corner: usize, low: &[u32; 3], high: &[u32; 3]| {
+            [0, 1, 2].map(|axis| {
+                if (corner >> axis) & 1 == 1 {
+                    high[axis]
+                } else {
+                    low[axis]
+                }
+            })
+        };
+        let (low, high, t) = cell(ROOT_SHIFT);
+        let root_axis = last_node(n, ROOT_SHIFT) as usize + 1;
+        let mut value = Vec3::ZERO;
+        for corner in 0..8 {
+            let w = weight(corner, &t);
+            if w > 0.0 {
+                let [a, b, c] = pick(corner, &low, &high).map(|c| c as usize);
+                value += Vec3::from(lattices.root[a + root_axis * (b + root_axis * c)]) * w;
+            }
+        }
+        for level in 1..LEVELS {
+            let (low, high, t) = cell(ROOT_SHIFT - level);
+            // The blocks around the cell: one, or two along each axis where the cell's
+            // far corner lies in the next block.
+            let mut split = 0usize;
+            for axis in 0..3 {
+                if high[axis] >> 2 != low[axis] >> 2 {
+                    split |= 1 << axis;
+                }
+            }
+            let mut blocks = [None; 8];
+            let mut any = false;
+            for (corner, block) in blocks.iter_mut().enumerate() {
+                if corner & !split == 0 {
+                    *block = lattices.find(key(level, pick(corner, &low, &high).map(|c| c >> 2)));
+                    any |= block.is_some();
+                }
+            }
+            // No block here or below: the finer lattices add nothing.
+            if !any {
+                break;
+            }
+            for corner in 0..8 {
+                let w = weight(corner, &t);
+                match blocks[corner & split] {
+                    Some(block) if block != ANCESTOR && w > 0.0 => {
+                        let node = pick(corner, &low, &high);
+                        let within = (node[0] & 3) | ((node[1] & 3) << 2) | ((node[2] & 3) << 4);
+                        let stored = STORED_NODE[within as usize];
+                        if stored != COARSER {
+                            value += lattices.surplus(block, stored as usize) * w;
+                        }
+                    }
+                    _ => {}
+                }
+            }
+        }
+        value
+    }
+
+    /// The coordinates of cell `cell` of a sample.
+    #[inline(always)]
+    fn coordinates(&self, cell: u32) -> Vec3 {
+        let (rest, x) = self.cells_per_axis.divide(cell);
+        let (z, y) = self.cells_per_axis.divide(rest);
+        Vec3::new(x as f32, y as f32, z as f32)
+    }
+
+    pub fn value(&self, index: usize) -> [f32; 3] {
+        let cells = self.cells_per_sample();
+        self.evaluate(index / cells, self.coordinates((index % cells) as u32))
+            .to_array()
+    }
+
+    /// The trilinear read of `weights` (the grid's eight cells around a point) is the
+    /// value at the weighted mean of their positions.
+    #[inline]
+    pub fn weighted_sum(&self, sample: usize, weights: &CellWeights) -> Vec3 {
+        let x = weights.iter().map(|(cell, w)| self.coordinates(cell) * w).sum();
+        self.evaluate(sample, x)
+    }
+
+    /// Appends the lattices to a volume file (see `volume.rs`): the tolerance, then per
+    /// sample its table entry count, block count and code bytes (u32 each), its root
+    /// values (f32), its `(key u32, entry u32)` pairs, its blocks `(step f32, offset
+    /// u32)` and its codes.
+    pub fn push(&self, out: &mut Vec<u8>) {
+        out.extend_from_slice(&self.tolerance.to_le_bytes());
+        for sample in &self.samples {
+            let pairs = sample.pairs();
+            for count in [pairs.len(), sample.blocks.len(), sample.codes.len()] {
+                out.extend_from_slice(&(count as u32).to_le_bytes());
+            }
+            for v in sample.root.iter().flatten() {
+                out.extend_from_slice(&v.to_le_bytes());
+            }
+            for (key, entry) in pairs {
+                out.extend_from_slice(&key.to_le_bytes());
+                out.extend_from_slice(&entry.to_le_bytes());
+            }
+            for (step, offset) in &sample.blocks {
+                out.extend_from_slice(&step.to_le_bytes());
+                out.extend_from_slice(&offset.to_le_bytes());
+            }
+            out.extend_from_slice(&sample.codes);
+        }
+    }
+
+    /// Reads what [`Self::push`] wrote for `samples` samples of a `resolution^3` grid
+    /// from the start of `bytes`; returns the lattices and the bytes read. Checks every
+    /// key, entry, offset and value.
+    pub fn read(bytes: &[u8], resolution: u32, samples: usize) -> Result<(Self, usize), String> {
+        if !(2..=MAX_BRICK_RESOLUTION).contains(&resolution) {
+            return Err(format!("wavelets of a grid of {resolution} cells per axis"));
+        }
+        let mut at = 0usize;
+        let mut take = |count: usize| -> Result<&[u8], String> {
+            let end = at
+                .checked_add(count)
+                .filter(|&end| end <= bytes.len())
+                .ok_or_else(|| format!("the wavelets are cut short at byte {at}"))?;
+            let slice = &bytes[at..end];
+            at = end;
+            Ok(slice)
+        };
+        let word = |b: &[u8]| u32::from_le_bytes([b[0], b[1], b[2], b[3]]);
+        let float = |b: &[u8]| f32::from_le_bytes([b[0], b[1], b[2], b[3]]);
+        let tolerance = float(take(4)?);
+        if !(tolerance.is_finite() && (0.0..=MAX_TOLERANCE).contains(&tolerance)) {
+            return Err(format!("wavelet tolerance {tolerance} outside 0 to 0.5"));
+        }
+        let root_nodes = (last_node(resolution, ROOT_SHIFT) as usize + 1).pow(3);
+        let mut read = Vec::with_capacity(samples.min(1 << 16));
+        for _ in 0..samples {
+            let counts = take(12)?;
+            let (pair_count, block_count, code_bytes) = (
+                word(&counts[0..4]) as usize,
+                word(&counts[4..8]) as usize,
+                word(&counts[8..12]) as usize,
+            );
+            let root: Vec<[f32; 3]> = take(root_nodes * 12)?
+                .chunks_exact(12)
+                .map(|c| [float(&c[0..4]), float(&c[4..8]), float(&c[8..12])])
+                .collect();
+            let pairs: Vec<(u32, u32)> = take(pair_count.checked_mul(8).ok_or("too many wavelet blocks")?)?
+                .chunks_exact(8)
+                .map(|c| (word(&c[0..4]), word(&c[4..8])))
+                .collect();
+            let blocks: Vec<(f32, u32)> = take(block_count.checked_mul(8).ok_or("too many wavelet blocks")?)?
+                .chunks_exact(8)
+                .map(|c| (float(&c[0..4]), word(&c[4..8])))
+                .collect();
+            let codes = take(code_bytes)?.to_vec();
+            if root.iter().flatten().any(|v| !v.is_finite()) {
+                return Err("a wavelet root value is not finite".into());
+            }
+            for &(step, offset) in &blocks {
+                let width = if offset & WIDE != 0 { 2 } else { 1 };
+                let start = (offset & !WIDE) as usize;
+                if !(step.is_finite() && step >= 0.0) || start + width * BLOCK_CODES > codes.len() {
+                    return Err(format!(
+                        "wavelet block ({step}, {offset:#x}) is not finite or names no stored codes"
+                    ));
+                }
+            }
+            let mut seen = std::collections::HashSet::new();
+            for &(key, entry) in &pairs {
+                let level = key >> 21;
+                let block = [key & 0x7F, (key >> 7) & 0x7F, (key >> 14) & 0x7F];
+                let valid_key =
+                    (1..LEVELS).contains(&level) && block.iter().all(|&c| c < blocks_per_axis(resolution, level));
+                if !valid_key || !(entry == ANCESTOR || (entry as usize) < blocks.len()) || !seen.insert(key) {
+                    return Err(format!(
+                        "wavelet table entry ({key:#x}, {entry:#x}) is invalid or repeated"
+                    ));
+                }
+            }
+            let mut sample = WaveletSample {
+                root,
+                blocks,
+                codes,
+                ..WaveletSample::default()
+            };
+            let mut pairs = pairs;
+            pairs.sort_unstable();
+            sample.index(&pairs);
+            read.push(sample);
+        }
+        Ok((Self::from_samples(resolution, tolerance, read), at))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A smooth fade with a sharp spot in it, on a grid whose size is no power of two.
+    fn field(n: u32) -> Vec<[f32; 3]> {
+        let spot = Vec3::new(0.41, 0.55, 0.37) * n as f32;
+        (0..n.pow(3))
+            .map(|i| {
+                let p = Vec3::new((i % n) as f32, (i / n % n) as f32, (i / (n * n)) as f32);
+                let fade = 0.2 * (1.0 - p.x / n as f32) + 0.05;
+                let sharp = 4.0 * (-(p - spot).length_squared() / 2.0).exp();
+                [fade + sharp, 0.8 * fade + sharp, 0.5 * fade]
+            })
+            .collect()
+    }
+
+    #[test]
+    fn every_cell_reads_back_within_the_tolerance() {
+        let n = 45;
+        let values = field(n);
+        let peak = values.iter().flatten().fold(0.0f32, |m, v| m.max(v.abs()));
+        for tolerance in [0.0, 0.0003, 0.003, 0.03] {
+            let sample = WaveletSample::from_dense(n, &values, tolerance, tolerance);
+            let table = Wavelets::from_samples(n, tolerance, vec![sample]);
+            let worst = (0..values.len())
+                .map(|i| {
+                    let back = table.value(i);
+                    (0..3).map(|c| (back[c] - values[i][c]).abs()).fold(0.0f32, f32::max)
+                })
+                .fold(0.0f32, f32::max);
+            // 16-bit codes round to 1/65534 of a block's largest surpluses; the floats'
+            // rounding adds about 1e-6 of the peak.
+            let bound = (tolerance.max(1.0 / 65534.0) + 2e-6) * peak;
+            assert!(
+                worst <= bound,
+                "tolerance {tolerance}: worst error {worst}, bound {bound}"
+            );
+            assert!(
+                table.memory_bytes() < values.len() * 12,
+                "{} bytes",
+                table.memory_bytes()
+            );
+        }
+    }
+
+    #[test]
+    fn a_point_between_cells_reads_their_trilinear_interpolation() {
+        let n = 40;
+        let values = field(n);
+        let table = Wavelets::from_samples(n, 0.001, vec![WaveletSample::from_dense(n, &values, 0.001, 0.001)]);
+        let grid = super::super::layout::GridLayout {
+            resolution: n,
+            half_extent: 1.0,
+        };
+        for k in 0..500 {
+            let p = glam::Vec3A::new(
+                (k as f32 * 0.618_034).fract(),
+                (k as f32 * 0.414_214).fract(),
+                (k as f32 * 0.732_051).fract(),
+            ) * 2.0
+                - 1.0;
+            let weights = grid.interpolation(p).expect("inside");
+            let expected: Vec3 = weights
+                .iter()
+                .map(|(cell, w)| Vec3::from(table.value(cell as usize)) * w)
+                .sum();
+            let read = table.weighted_sum(0, &weights);
+            assert!(
+                (read - expected).abs().max_element() < 1e-5,
+                "at {p}: {read} against {expected}"
+            );
+        }
+    }
+
+    #[test]
+    fn smooth_light_keeps_few_blocks_and_dark_space_none() {
+        let n = 65;
+        // Trilinear within the root's one cell (its nodes at 0 and 64): nothing finer
+        // is needed.
+        let ramp: Vec<[f32; 3]> = (0..n * n * n).map(|i| [(i % n) as f32 * 0.01 + 0.1; 3]).collect();
+        let sample = WaveletSample::from_dense(n, &ramp, 0.0001, 0.0001);
+        assert_eq!(sample.blocks.len(), 0, "a field the root interpolates needs no blocks");
+        let dark = WaveletSample::from_dense(n, &vec![[0.0; 3]; (n * n * n) as usize], 0.0, 0.0);
+        assert_eq!(dark.blocks.len(), 0);
+        let spot = WaveletSample::from_dense(n, &field(n), 0.001, 0.001);
+        let dense_blocks = (n as usize / 4).pow(3);
+        assert!(spot.blocks.len() * 8 < dense_blocks, "{} blocks", spot.blocks.len());
+    }
+
+    #[test]
+    fn tables_share_their_blocks_and_a_focus_keeps_the_strict_tolerance_around_it() {
+        let n = 48;
+        let values = field(n);
+        let vectors: Vec<[f32; 3]> = values.iter().map(|v| [v[1] - v[0], 0.3 * v[2], -v[0]]).collect();
+        let keys = |sample: &WaveletSample| sample.pairs().into_iter().map(|(key, _)| key).collect::<Vec<_>>();
+        let shared = WaveletSample::build(n, &[&values, &vectors], 0.003, 0.003);
+        assert_eq!(
+            keys(&shared[0]),
+            keys(&shared[1]),
+            "light and direction from the same lattices"
+        );
+        let loose = WaveletSample::from_dense(n, &values, 0.01, 0.01);
+        let strict = WaveletSample::from_dense(n, &values, 0.01, 0.0003);
+        assert!(strict.blocks.len() > loose.blocks.len());
+        // Every block the loose build keeps, the strict one keeps too.
+        let strict_keys = keys(&strict);
+        assert!(keys(&loose).iter().all(|key| strict_keys.contains(key)));
+    }
+
+    #[test]
+    fn a_budget_raises_the_tolerance_until_the_lattices_fit() {
+        let n = 48;
+        let values = field(n);
+        let (free, _, kept) = WaveletSample::within_budget(n, &values, None, 0.0001, None);
+        assert_eq!(kept, 0.0001);
+        let budget = free.memory_bytes() / 3;
+        let (fitted, vectors, raised) = WaveletSample::within_budget(n, &values, Some(&values), 0.0001, Some(budget));
+        let vectors = vectors.expect("vectors asked for");
+        assert!(fitted.memory_bytes() + vectors.memory_bytes() <= budget);
+        assert!(raised > 0.0001);
+    }
+
+    #[test]
+    fn lattices_round_trip_and_bad_bytes_are_refused() {
+        let n = 36;
+        let table = Wavelets::from_samples(
+            n,
+            0.001,
+            vec![
+                WaveletSample::from_dense(n, &field(n), 0.001, 0.001),
+                WaveletSample::default(),
+            ],
+        );
+        let mut bytes = Vec::new();
+        table.push(&mut bytes);
+        let (back, read) = Wavelets::read(&bytes, n, 2).expect("reads back");
+        assert_eq!(read, bytes.len());
+        assert!(
+            (0..table.cell_count())
+                .step_by(7)
+                .all(|i| back.value(i) == table.value(i))
+        );
+        assert!(Wavelets::read(&bytes[..bytes.len() - 1], n, 2).is_err());
+        assert!(Wavelets::read(&bytes, 1024, 2).is_err());
+        // A key with a level of 7, a block offset past the codes, a NaN tolerance.
+        let pairs_at = 4 + 12 + (last_node(n, ROOT_SHIFT) as usize + 1).pow(3) * 12;
+        let mut bad = bytes.clone();
+        bad[pairs_at + 2] |= 0xE0;
+        assert!(Wavelets::read(&bad, n, 2).is_err());
+        let mut bad = bytes.clone();
+        bad[..4].copy_from_slice(&f32::NAN.to_le_bytes());
+        assert!(Wavelets::read(&bad, n, 2).is_err());
+        let pair_count = u32::from_le_bytes(bytes[4..8].try_into().expect("4 bytes")) as usize;
+        let mut bad = bytes.clone();
+        let offset_at = pairs_at + pair_count * 8 + 4;
+        bad[offset_at..offset_at + 4].copy_from_slice(&0x7FFF_0000u32.to_le_bytes());
+        assert!(Wavelets::read(&bad, n, 2).is_err());
+    }
+}
