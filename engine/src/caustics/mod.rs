@@ -4,6 +4,7 @@
 //! once-per-frame light-sample selection and the per-hit lookup (sec. 5).
 
 mod bake;
+mod budget;
 pub(crate) use bake::{concentric_disk, hash, unit_float};
 mod cache;
 mod cell_table;

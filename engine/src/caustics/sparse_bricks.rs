@@ -31,6 +31,7 @@
 use glam::Vec3;
 use rayon::prelude::*;
 
+use super::budget::smallest_fitting;
 use super::cell_table::{CellStorage, square_root_code};
 use super::layout::CellWeights;
 
@@ -40,8 +41,6 @@ pub(crate) const MAX_BRICK_RESOLUTION: u32 = 512;
 pub(crate) const BRICK_EDGE: u32 = 4;
 /// Cells in a brick.
 pub(crate) const BRICK_CELLS: usize = 64;
-/// The largest tolerance (a fraction of the peak) a bake may grow to for its budget.
-pub(crate) const MAX_TOLERANCE: f32 = 0.5;
 /// Bricks along a region's edge (a region is 16^3 cells), and bricks in a region.
 const REGION_EDGE: u32 = 4;
 const REGION_BRICKS: usize = 64;
@@ -481,46 +480,12 @@ impl SparseSample {
                 .map(|(v, fit)| Self::with_levels(v, fit, &levels));
             (built_values, built_vectors)
         };
-        let fits = |bricks: &(Self, Option<Self>)| {
-            let bytes = bricks.0.memory_bytes(eight_bit) + bricks.1.as_ref().map_or(0, |v| v.memory_bytes(eight_bit));
-            budget.is_none_or(|budget| bytes <= budget)
+        let bytes = |bricks: &(Self, Option<Self>)| {
+            bricks.0.memory_bytes(eight_bit) + bricks.1.as_ref().map_or(0, |v| v.memory_bytes(eight_bit))
         };
-        let first = build(tolerance);
-        if fits(&first) {
-            return (first.0, first.1, tolerance);
-        }
-        // Grow fourfold until it fits, then bisect (geometrically) between the last
-        // tolerance that did not fit and the first that did.
-        let (mut low, mut high) = (tolerance.max(1e-6), tolerance.max(1e-6));
-        let mut fitting = loop {
-            high = (high * 4.0).min(MAX_TOLERANCE);
-            let bricks = build(high);
-            if fits(&bricks) {
-                break bricks;
-            }
-            if high >= MAX_TOLERANCE {
-                let bytes =
-                    bricks.0.memory_bytes(eight_bit) + bricks.1.as_ref().map_or(0, |v| v.memory_bytes(eight_bit));
-                tracing::warn!(
-                    "bricks of a {resolution}^3 grid do not fit {} kB per light sample even at tolerance \
-                     {MAX_TOLERANCE} ({} kB, mostly the regions' entries and nodes): keeping that",
-                    budget.unwrap_or_default() / 1000,
-                    bytes / 1000
-                );
-                return (bricks.0, bricks.1, high);
-            }
-            low = high;
-        };
-        while high > low * 1.1 {
-            let middle = (low * high).sqrt();
-            let bricks = build(middle);
-            if fits(&bricks) {
-                (high, fitting) = (middle, bricks);
-            } else {
-                low = middle;
-            }
-        }
-        (fitting.0, fitting.1, high)
+        let what = format!("bricks of a {resolution}^3 grid (mostly their regions' entries and nodes)");
+        let ((values, vectors), kept) = smallest_fitting(tolerance, budget, &what, build, bytes);
+        (values, vectors, kept)
     }
 }
 

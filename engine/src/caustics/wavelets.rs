@@ -28,8 +28,9 @@ use std::collections::HashMap;
 use glam::Vec3;
 use rayon::prelude::*;
 
+use super::budget::{MAX_TOLERANCE, smallest_fitting};
 use super::layout::CellWeights;
-use super::sparse_bricks::{Divisor, MAX_BRICK_RESOLUTION, MAX_TOLERANCE};
+use super::sparse_bricks::{Divisor, MAX_BRICK_RESOLUTION};
 
 /// log2 of the root lattice's spacing in cells.
 const ROOT_SHIFT: u32 = 6;
@@ -451,43 +452,11 @@ impl WaveletSample {
             let values = built.next().unwrap_or_default();
             (values, built.next())
         };
-        let fits = |built: &(Self, Option<Self>)| {
-            let bytes = built.0.memory_bytes() + built.1.as_ref().map_or(0, Self::memory_bytes);
-            budget.is_none_or(|budget| bytes <= budget)
-        };
-        let first = build(tolerance);
-        if fits(&first) {
-            return (first.0, first.1, tolerance);
-        }
-        let (mut low, mut high) = (tolerance.max(1e-6), tolerance.max(1e-6));
-        let mut fitting = loop {
-            high = (high * 4.0).min(MAX_TOLERANCE);
-            let built = build(high);
-            if fits(&built) {
-                break built;
-            }
-            if high >= MAX_TOLERANCE {
-                let bytes = built.0.memory_bytes() + built.1.as_ref().map_or(0, Self::memory_bytes);
-                tracing::warn!(
-                    "wavelets of a {resolution}^3 grid do not fit {} kB per light sample even at tolerance \
-                     {MAX_TOLERANCE} ({} kB): keeping that",
-                    budget.unwrap_or_default() / 1000,
-                    bytes / 1000
-                );
-                return (built.0, built.1, high);
-            }
-            low = high;
-        };
-        while high > low * 1.1 {
-            let middle = (low * high).sqrt();
-            let built = build(middle);
-            if fits(&built) {
-                (high, fitting) = (middle, built);
-            } else {
-                low = middle;
-            }
-        }
-        (fitting.0, fitting.1, high)
+        let bytes =
+            |built: &(Self, Option<Self>)| built.0.memory_bytes() + built.1.as_ref().map_or(0, Self::memory_bytes);
+        let what = format!("wavelets of a {resolution}^3 grid");
+        let ((values, vectors), kept) = smallest_fitting(tolerance, budget, &what, build, bytes);
+        (values, vectors, kept)
     }
 }
 
