@@ -437,7 +437,7 @@ impl WaveletSample {
     /// The lattices of one sample's values (and, for directional storage, vectors) at
     /// `tolerance`, or, when they do not fit `budget` bytes, at the smallest larger
     /// tolerance that does (found by bisection to within 10%; at most 0.5), blocks next
-    /// to kept ones still held to `tolerance` (see [`Self::from_dense`]). Returns the
+    /// to kept ones still held to `tolerance` (see [`Self::build`]). Returns the
     /// lattices and the tolerance they keep.
     pub fn within_budget(
         resolution: u32,
