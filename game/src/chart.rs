@@ -28,6 +28,9 @@ pub struct Chart {
     pub title: String,
     pub x_label: String,
     pub log_x: bool,
+    /// The y axis ends here at most, so that a few outliers do not squash the rest;
+    /// points above it sit on the top edge as triangles, labelled with their value.
+    pub y_max: Option<f64>,
     pub series: Vec<Series>,
 }
 
@@ -101,7 +104,8 @@ fn draw(painter: &egui::Painter, chart: &Chart, cell: egui::Rect) {
         let pad = (x_hi - x_lo).max(1e-9) * 0.05;
         (x_lo - pad, x_hi + pad)
     };
-    let top = points().map(|(_, y)| y).fold(0.0, f64::max).max(1e-9) * 1.1;
+    let highest = points().map(|(_, y)| y).fold(0.0, f64::max).max(1e-9) * 1.1;
+    let top = chart.y_max.map_or(highest, |cap| highest.min(cap));
     let x = |v: f64| plot.left() + plot.width() * ((axis(v) - lo) / (hi - lo)) as f32;
     let y = |v: f64| plot.bottom() - plot.height() * (v / top) as f32;
     let ink = egui::Color32::from_gray(40);
@@ -174,20 +178,60 @@ fn draw(painter: &egui::Painter, chart: &Chart, cell: egui::Rect) {
         plot.right() - 150.0
     };
     let mut legend = egui::pos2(legend_x, plot.top() + 8.0);
-    // Labels already drawn: a label that would cover one of them is left out (its
-    // point stays), so crowded clusters stay readable.
-    let mut taken: Vec<egui::Rect> = Vec::new();
+    // The legend and the labels already drawn: a label that would cover one of them
+    // is left out (its point stays), so crowded clusters stay readable.
+    let entries = chart.series.iter().filter(|s| !s.name.is_empty()).count();
+    let title = painter.layout_no_wrap(chart.title.clone(), font.clone(), ink);
+    let mut taken = vec![
+        egui::Rect::from_min_size(legend - egui::vec2(8.0, 9.0), egui::vec2(150.0, 18.0 * entries as f32)),
+        egui::Rect::from_min_size(cell.min, egui::vec2(title.size().x + 16.0, 24.0)),
+    ];
+    // Points off the scale at one place share one label.
+    let mut off_scale_labels: Vec<(egui::Pos2, String)> = Vec::new();
     for series in &chart.series {
-        let screen: Vec<egui::Pos2> = series.points.iter().map(|&(a, b)| egui::pos2(x(a), y(b))).collect();
+        let screen: Vec<egui::Pos2> = series
+            .points
+            .iter()
+            .map(|&(a, b)| egui::pos2(x(a), y(b.min(top))))
+            .collect();
         if series.joined && screen.len() > 1 {
             painter.add(egui::Shape::line(screen.clone(), (2.0, series.colour)));
         }
         for (i, &point) in screen.iter().enumerate() {
-            painter.circle_filled(point, 4.5, series.colour);
-            if let Some(label) = series.labels.get(i).filter(|l| !l.is_empty()) {
-                let galley = painter.layout_no_wrap(label.clone(), font.clone(), series.colour);
-                let rect = egui::Rect::from_min_size(point + egui::vec2(7.0, -7.0 - galley.size().y), galley.size());
-                if !taken.iter().any(|t| t.intersects(rect)) {
+            let off_scale = series.points[i].1 > top;
+            let label = if off_scale {
+                painter.add(egui::Shape::convex_polygon(
+                    vec![
+                        point + egui::vec2(0.0, -6.0),
+                        point + egui::vec2(5.5, 4.0),
+                        point + egui::vec2(-5.5, 4.0),
+                    ],
+                    series.colour,
+                    egui::Stroke::NONE,
+                ));
+                format!("{:.2} (off the scale)", series.points[i].1)
+            } else {
+                painter.circle_filled(point, 4.5, series.colour);
+                series.labels.get(i).cloned().unwrap_or_default()
+            };
+            let repeated = off_scale && off_scale_labels.iter().any(|(at, text)| *at == point && *text == label);
+            if off_scale {
+                off_scale_labels.push((point, label.clone()));
+            }
+            if !label.is_empty() && !repeated {
+                let galley = painter.layout_no_wrap(label, font.clone(), series.colour);
+                // Right of the point: above it, or below it on the top edge, one line
+                // lower per label already there.
+                let rises: &[f32] = if off_scale {
+                    &[6.0, 22.0, 38.0]
+                } else {
+                    &[-7.0 - galley.size().y]
+                };
+                let free = rises
+                    .iter()
+                    .map(|&rise| egui::Rect::from_min_size(point + egui::vec2(7.0, rise), galley.size()))
+                    .find(|rect| !taken.iter().any(|t| t.intersects(*rect)));
+                if let Some(rect) = free {
                     taken.push(rect);
                     painter.galley(rect.min, galley, series.colour);
                 }
@@ -229,10 +273,13 @@ mod tests {
     fn a_chart_draws_its_series_in_their_colours() {
         let dir = tempfile::tempdir().expect("temporary folder");
         let path = dir.path().join("chart.png");
-        let chart = |log_x| Chart {
+        // The linear chart's axis ends at 2.5, below its second point: drawn on the
+        // top edge as a triangle.
+        let chart = |log_x: bool| Chart {
             title: "t".into(),
             x_label: "x".into(),
             log_x,
+            y_max: (!log_x).then_some(2.5),
             series: vec![Series {
                 name: "red".into(),
                 colour: egui::Color32::from_rgb(255, 0, 0),

@@ -239,7 +239,7 @@ pub enum ReadArg {
     EightBit,
     /// 8-bit multi-resolution bricks at tolerance 0.001 (grid volumes).
     Bricks,
-    /// Interpolating wavelets at tolerance 0.001 (grid volumes).
+    /// Interpolating wavelets at tolerance 0.01 of the light's square root (grid volumes).
     Wavelets,
     /// Spherical harmonics of order 5 (volumes of 36 or more geodesic light samples).
     Sh5,

@@ -22,8 +22,11 @@ use crate::timing::median;
 
 /// Lookups per measurement.
 const POINTS: usize = 1 << 20;
-/// The multi-resolution rows' tolerance (a fraction of each light sample's peak).
+/// The bricks' tolerance (a fraction of each light sample's peak).
 const BRICK_TOLERANCE: f32 = 0.003;
+/// The wavelets' tolerance (a fraction of the square root of each light sample's
+/// peak, on the light's square root): near the bricks' memory on the sphere.
+const WAVELET_TOLERANCE: f32 = 0.03;
 
 /// Median ns per lookup of `emitter` over `points` (floor normal +Y).
 pub fn time_lookups(emitter: &PreparedEmitter, points: &[Vec3A], runs: u32) -> f64 {
@@ -97,7 +100,7 @@ pub fn bench_lookup(args: &BenchArgs) -> Result<()> {
             });
             configs.push(BakeSettings {
                 wavelets: Some(WaveletSettings {
-                    tolerance: BRICK_TOLERANCE,
+                    tolerance: WAVELET_TOLERANCE,
                     max_kilobytes_per_sample: None,
                 }),
                 ..grid.clone()

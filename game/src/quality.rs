@@ -566,6 +566,8 @@ fn plot(rows: &[Row], path: &std::path::Path) -> Result<()> {
             ),
             x_label: "kB per light sample in memory (log)".into(),
             log_x: true,
+            // Past 1.6 a representation has failed; its value is printed instead.
+            y_max: Some(1.6),
             series,
         }
     };

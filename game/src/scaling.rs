@@ -275,6 +275,7 @@ pub fn scaling(args: &ScalingArgs) -> Result<()> {
                 title: axis.title.into(),
                 x_label: axis.x_label.into(),
                 log_x: i > 0,
+                y_max: None,
                 series: [("caustics off", PALETTE[0]), ("caustics on", PALETTE[1])]
                     .into_iter()
                     .enumerate()

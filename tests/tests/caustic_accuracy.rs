@@ -396,7 +396,7 @@ fn wavelets_keep_the_caustic_within_their_tolerance() {
     let (rt, _) = scene(full.clone(), LightInterpolation::Blend, to_light);
     let e_ref = reference(&rt, &points);
     let full_error = relative_l1(&baked(&rt, &points, |_| Vec3A::Y), &e_ref);
-    for (tolerance, most_memory, most_loss) in [(0.001, 0.2, 0.005), (0.003, 0.1, 0.01)] {
+    for (tolerance, most_memory, most_loss) in [(0.01, 0.06, 0.005), (0.03, 0.015, 0.01)] {
         let wavelets = Arc::new(full.to_wavelets(tolerance).expect("a grid volume"));
         assert!(wavelets.is_wavelets());
         for k in 0..20_000 {
@@ -409,9 +409,13 @@ fn wavelets_keep_the_caustic_within_their_tolerance() {
                 );
             let (a, b) = (full.value_at(0, point), wavelets.value_at(0, point));
             let (a, b) = (a.expect("inside"), b.expect("inside"));
+            // Each cell's root is within `tolerance * sqrt(peak)`; blended (the square
+            // root is concave), the light is within this of the full table's.
+            let bound = ((a / peak).max(Vec3::ZERO).powf(0.5) * 2.0 * tolerance + tolerance * tolerance) * peak * 1.001
+                + 1e-6 * peak;
             assert!(
-                (a - b).abs().max_element() <= tolerance * peak * 1.001,
-                "tolerance {tolerance}: {a} vs {b} at {point}"
+                (a - b).abs().cmple(bound).all(),
+                "tolerance {tolerance}: {a} vs {b} at {point}, bound {bound}"
             );
         }
         let (rt, _) = scene(wavelets.clone(), LightInterpolation::Blend, to_light);
@@ -459,8 +463,8 @@ fn wavelets_keep_the_caustic_within_their_tolerance() {
         dense.to_wavelets(0.003).expect("grid").encode(ValueEncoding::F32)
     );
     // A budget: the bake raises the tolerance until the sample fits. (Blocks next to
-    // the focus keep the asked tolerance, so this small grid cannot go much lower:
-    // 20.4 kB at tolerance 0.5 against 23.2 kB.)
+    // the focus keep the asked tolerance, which limits how far a budget goes on this
+    // small grid; measured: 97.6 kB at 0.003, 82.8 kB at 0.026 within 88.7 kB.)
     let budget = baked_wavelets.memory_bytes() as f32 / 1.1 / 1e3;
     let budgeted = bake_caustic_volume(
         &ball,

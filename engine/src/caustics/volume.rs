@@ -10,7 +10,7 @@
 //!                       bounding radius in the object frame, layout, light samples and
 //!                       symmetry, deposited quantity, photons, bounces)
 //! encoding              u8 (0 = f32, 1 = f16, 2 = 8-bit, 5 and 6 = sparse bricks,
-//!                       7 = wavelets), 3 bytes zero
+//!                       8 = wavelets), 3 bytes zero
 //! scale                 f32: stored value = value / scale
 //! samples, cells        u32, u32
 //! data                  samples * cells * 3 values, sample-major (8-bit: after one
@@ -27,10 +27,11 @@
 //! were bricks with constant blocks (before the nodes) and are refused as stale.
 //! Directional volumes follow it with a second such section for the vectors.
 //!
-//! Wavelets (multi-resolution, grid only; encoding 7) replace the data with the
-//! tolerance f32 and, per light sample, its lattices: root values, table entries,
-//! blocks and codes (see `wavelets.rs`); directional volumes follow it with a second
-//! such section for the vectors.
+//! Wavelets (multi-resolution, grid only; encoding 8) replace the data with the
+//! tolerance f32 and, per light sample, its lattices of the light's square root: root
+//! values, table entries, blocks and codes (see `wavelets.rs`); directional volumes
+//! follow it with a second such section for the vectors. Encoding 7 was the wavelets
+//! of the light itself and is refused as stale.
 //!
 //! Shell harmonics (header `shell_harmonics`, the paper's SH per shell per light
 //! sample) store in place of each table's cells its `shells * (order + 1)^2` RGB
@@ -926,7 +927,7 @@ impl CausticVolume {
             out.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
             out.extend_from_slice(&(header.len() as u32).to_le_bytes());
             out.extend_from_slice(&header);
-            out.extend_from_slice(&[7, 0, 0, 0]);
+            out.extend_from_slice(&[8, 0, 0, 0]);
             out.extend_from_slice(&1.0f32.to_le_bytes());
             out.extend_from_slice(&(self.table_count() as u32).to_le_bytes());
             out.extend_from_slice(&(self.layout.cell_count() as u32).to_le_bytes());
@@ -1028,6 +1029,11 @@ impl CausticVolume {
             ));
         }
         if encoding == 7 {
+            return Err(VolumeError::Malformed(
+                "wavelets of an earlier layout (the light, before its square root): re-bake".into(),
+            ));
+        }
+        if encoding == 8 {
             let LayoutDescription::Grid { resolution, .. } = header.layout else {
                 return Err(VolumeError::Malformed("wavelets in a shell volume".into()));
             };
@@ -1299,8 +1305,10 @@ mod tests {
             for s in 0..volume.sample_count() {
                 let original = volume.sample_values(s);
                 let peak = original.iter().flatten().fold(0.0f32, |m, &v| m.max(v.abs()));
+                // The wavelets keep the roots within the tolerance (see wavelets.rs).
                 for (a, b) in back.sample_values(s).iter().flatten().zip(original.iter().flatten()) {
-                    assert!((a - b).abs() <= 0.001 * peak + 1e-5, "{a} vs {b}");
+                    let bound = (2.0 * (b.abs() / peak).sqrt() * 0.001 + 1e-6) * peak + 1e-5;
+                    assert!((a - b).abs() <= bound, "{a} vs {b}");
                 }
             }
             assert_eq!(back.is_directional(), volume.is_directional());
@@ -1320,6 +1328,13 @@ mod tests {
         forged.extend_from_slice(checksum.as_bytes());
         let error = CausticVolume::decode(&forged).expect_err("a bad tolerance");
         assert!(error.to_string().contains("tolerance"), "{error}");
+        // The wavelets of the light itself (encoding 7, before the square root).
+        let mut stale = bytes[..bytes.len() - 32].to_vec();
+        stale[16 + header_length] = 7;
+        let checksum = blake3::hash(&stale);
+        stale.extend_from_slice(checksum.as_bytes());
+        let error = CausticVolume::decode(&stale).expect_err("stale wavelets");
+        assert!(error.to_string().contains("earlier layout"), "{error}");
         let shells = VolumeHeader {
             layout: LayoutDescription::Shells {
                 radii: vec![1.0, 2.0],

@@ -1,6 +1,8 @@
 //! Interpolating wavelets of a grid volume (issue 5's representation beyond the paper,
-//! whose conclusion names wavelets as future work). Per light sample, the grid's values
-//! are written in the hierarchical basis of trilinear interpolation: the predict step
+//! whose conclusion names wavelets as future work). Per light sample, the signed
+//! square root of the grid's values (which evens out photon noise, as Anscombe's
+//! transform does, and keeps faint light from drowning under a focus's tolerance) is
+//! written in the hierarchical basis of trilinear interpolation: the predict step
 //! of the lifting scheme with no update (Sweldens 1996; sparse grids call the
 //! coefficients hierarchical surpluses). A root lattice of nodes every 64 cells keeps
 //! its values; each finer lattice, every 32, 16, 8, 4, 2 and 1 cells, keeps at its new
@@ -9,19 +11,22 @@
 //! so grids of any size work.
 //!
 //! The surpluses of a lattice are grouped in blocks of 4^3 nodes. A block whose
-//! surpluses are all within `tolerance * peak` (`peak`: the sample's largest
+//! surpluses are all within `tolerance * sqrt(peak)` (`peak`: the sample's largest
 //! |channel|) is dropped; a kept block holds linear codes against its largest surplus,
 //! 8-bit when their rounding stays within the tolerance, else 16-bit. Each lattice is
 //! coded against the reconstruction of the coarser ones as it will be read (closed
-//! loop), so the errors do not add up: every cell reads back within the tolerance
-//! (for tolerances above 1/65534). A focal spot keeps blocks of the finest lattice
-//! around it only; a smooth fade keeps a few coarse blocks; dark space keeps nothing.
+//! loop), so the errors do not add up: every cell's root reads back within the
+//! tolerance (for tolerances above 1/65534), so light `v` within
+//! `(2 sqrt(v / peak) tolerance + tolerance^2) peak`. A focal spot keeps blocks of the
+//! finest lattice around it only; a smooth fade keeps a few coarse blocks; dark space
+//! keeps nothing.
 //!
 //! Kept blocks, and the coarser blocks above them (kept without codes, so that a read
 //! stops at the first level with no block around the point), are found through one
-//! open-addressing table per sample keyed by level and block. A lookup at a point sums
-//! the root's trilinear interpolation and, per level, that of the surpluses at the
-//! corners of the point's cell: the trilinear interpolation of the reconstructed cells.
+//! open-addressing table per sample keyed by level and block. A lookup at a point
+//! reads the roots of the grid's eight cells around it at once (per level, the
+//! surpluses at the at most 27 nodes they interpolate), squares each and blends them:
+//! the trilinear interpolation of the decoded cells.
 
 use std::collections::HashMap;
 
@@ -87,6 +92,39 @@ fn last_node(n: u32, shift: u32) -> u32 {
 /// Blocks along each axis of lattice `level` of a grid of `n` cells.
 fn blocks_per_axis(n: u32, level: u32) -> u32 {
     (last_node(n, ROOT_SHIFT - level) + 1).div_ceil(4)
+}
+
+/// The signed square root of each channel, which the lattices code: it evens out
+/// the photon noise (Anscombe's transform) and spends the codes' precision on faint
+/// light as well as on the focus.
+fn root_of(v: [f32; 3]) -> [f32; 3] {
+    v.map(|c| c.abs().sqrt().copysign(c))
+}
+
+/// The light whose signed square root is `root`.
+#[inline(always)]
+fn square_of(root: Vec3) -> Vec3 {
+    root * root.abs()
+}
+
+/// Along one axis, the lower node of the cell of the lattice every `2^shift` cells (of
+/// a grid of `n`) that holds grid cells `first` and `first + 1` (clamped to the grid;
+/// when `first + 1` is the next node, it is that cell's far corner), and each grid
+/// cell's weights on that node and the next.
+#[inline(always)]
+fn node_weights(n: u32, shift: u32, first: u32) -> (u32, [[f32; 2]; 2]) {
+    let last = last_node(n, shift);
+    let node = (first >> shift).min(last);
+    // Past the last node the light is held constant.
+    let weight = |cell: u32| {
+        if node < last {
+            let t = ((cell - (node << shift)) as f32 / (1u32 << shift) as f32).min(1.0);
+            [1.0 - t, t]
+        } else {
+            [1.0, 0.0]
+        }
+    };
+    (node, [weight(first), weight((first + 1).min(n - 1))])
 }
 
 /// The coordinates of item `i` of a cube `n` on a side, x fastest.
@@ -191,15 +229,16 @@ impl WaveletSample {
     }
 
     /// The lattices of one sample's dense grid values (`resolution^3`, x fastest) that
-    /// keep every cell within `tolerance` times the sample's peak (see [`Self::build`]).
+    /// keep every cell's root within `tolerance` times the peak's (see [`Self::build`]).
     #[cfg(test)]
     pub fn from_dense(resolution: u32, values: &[[f32; 3]], tolerance: f32, strict: f32) -> Self {
         Self::build(resolution, &[values], tolerance, strict).remove(0)
     }
 
     /// The lattices of one sample's dense grid tables (values and, for directional
-    /// storage, vectors; `resolution^3` each, x fastest) that keep every cell within
-    /// `tolerance` times its table's peak. The tables keep the same blocks, so that a
+    /// storage, vectors; `resolution^3` each, x fastest) that keep every cell's signed
+    /// square root within `tolerance` times the root of its table's peak. The tables
+    /// keep the same blocks, so that a
     /// point's light and its direction come from the same lattices. Blocks next to a
     /// block the tolerance keeps are kept unless within `strict` (at most `tolerance`:
     /// the tolerance asked for before a budget raised it), as they border a focus and
@@ -226,8 +265,9 @@ impl WaveletSample {
                 let peak = values
                     .par_iter()
                     .map(|v| v.iter().fold(0.0f32, |m, c| m.max(c.abs())))
-                    .reduce(|| 0.0, f32::max);
-                let at = |p: [u32; 3]| values[p[0] as usize + n * (p[1] as usize + n * p[2] as usize)];
+                    .reduce(|| 0.0, f32::max)
+                    .sqrt();
+                let at = |p: [u32; 3]| root_of(values[p[0] as usize + n * (p[1] as usize + n * p[2] as usize)]);
                 let sample = WaveletSample {
                     root: (0..root_axis.pow(3))
                         .map(|i| at(coordinates(i, root_axis).map(|c| c << ROOT_SHIFT)))
@@ -298,9 +338,9 @@ impl WaveletSample {
                     }
                     let p = node.map(|c| c << shift);
                     out.predicted[within] = predict(p);
-                    out.surplus[within] =
-                        Vec3::from(table.values[p[0] as usize + n * (p[1] as usize + n * p[2] as usize)])
-                            - out.predicted[within];
+                    out.surplus[within] = Vec3::from(root_of(
+                        table.values[p[0] as usize + n * (p[1] as usize + n * p[2] as usize)],
+                    )) - out.predicted[within];
                     out.largest = out.largest.max(out.surplus[within].abs().max_element());
                     out.new_nodes |= 1 << within;
                 }
@@ -518,120 +558,146 @@ impl Wavelets {
         self.samples.iter().map(WaveletSample::memory_bytes).sum()
     }
 
-    /// The value of sample `sample` at `x`, in cell units (cell centres at integers),
-    /// clamped to the grid.
+    /// The coded roots of sample `sample` at the eight cells `first + {0, 1}^3`
+    /// (clamped to the grid), corner bits x, y, z. Per lattice the eight cells lie in
+    /// one cell of it, so each lattice adds the surpluses at that cell's eight corners,
+    /// weighted per grid cell one axis at a time.
     #[inline]
-    fn evaluate(&self, sample: usize, x: Vec3) -> Vec3 {
+    fn corner_roots(&self, sample: usize, first: [u32; 3]) -> [Vec3; 8] {
         let lattices = &self.samples[sample];
         let n = self.resolution;
-        let x = x.clamp(Vec3::ZERO, Vec3::splat((n - 1) as f32));
-        // The cell of lattice `shift` around `x`: corner nodes and weights per axis.
-        let cell = |shift: u32| {
+        let mut roots = [Vec3::ZERO; 8];
+        for level in 0..LEVELS {
+            let shift = ROOT_SHIFT - level;
             let last = last_node(n, shift);
-            let u = x * (1.0 / (1u32 << shift) as f32);
             let mut low = [0u32; 3];
             let mut high = [0u32; 3];
-            let mut t = [0.0f32; 3];
+            let mut weights = [[[0.0f32; 2]; 2]; 3];
             for axis in 0..3 {
-                let j = (u[axis] as u32).min(last);
-                low[axis] = j;
-                high[axis] = (j + 1).min(last);
-                t[axis] = if high[axis] > j {
-                    (u[axis] - j as f32).min(1.0)
-                } else {
-                    0.0
-                };
+                (low[axis], weights[axis]) = node_weights(n, shift, first[axis].min(n - 1));
+                high[axis] = (low[axis] + 1).min(last);
             }
-            (low, high, t)
-        };
-        let weight = |corner: usize, t: &[f32; 3]| {
-            (0..3).fold(1.0, |w, axis| {
-                w * if (corner >> axis) & 1 == 1 {
-                    t[axis]
-                } else {
-                    1.0 - t[axis]
-                }
-            })
-        };
-        let pick = |corner: usize, low: &[u32; 3], high: &[u32; 3]| {
-            [0, 1, 2].map(|axis| {
-                if (corner >> axis) & 1 == 1 {
-                    high[axis]
-                } else {
-                    low[axis]
-                }
-            })
-        };
-        let (low, high, t) = cell(ROOT_SHIFT);
-        let root_axis = last_node(n, ROOT_SHIFT) as usize + 1;
-        let mut value = Vec3::ZERO;
-        for corner in 0..8 {
-            let w = weight(corner, &t);
-            if w > 0.0 {
-                let [a, b, c] = pick(corner, &low, &high).map(|c| c as usize);
-                value += Vec3::from(lattices.root[a + root_axis * (b + root_axis * c)]) * w;
-            }
-        }
-        for level in 1..LEVELS {
-            let (low, high, t) = cell(ROOT_SHIFT - level);
-            // The blocks around the cell: one, or two along each axis where the cell's
-            // far corner lies in the next block.
-            let mut split = 0usize;
-            for axis in 0..3 {
-                if high[axis] >> 2 != low[axis] >> 2 {
-                    split |= 1 << axis;
-                }
-            }
-            let mut blocks = [None; 8];
-            let mut any = false;
-            for (corner, block) in blocks.iter_mut().enumerate() {
-                if corner & !split == 0 {
-                    *block = lattices.find(key(level, pick(corner, &low, &high).map(|c| c >> 2)));
-                    any |= block.is_some();
-                }
-            }
-            // No block here or below: the finer lattices add nothing.
-            if !any {
-                break;
-            }
-            for corner in 0..8 {
-                let w = weight(corner, &t);
-                match blocks[corner & split] {
-                    Some(block) if block != ANCESTOR && w > 0.0 => {
-                        let node = pick(corner, &low, &high);
-                        let within = (node[0] & 3) | ((node[1] & 3) << 2) | ((node[2] & 3) << 4);
-                        let stored = STORED_NODE[within as usize];
-                        if stored != COARSER {
-                            value += lattices.surplus(block, stored as usize) * w;
-                        }
+            let node = |corner: usize| {
+                let pick = |axis: usize| {
+                    if (corner >> axis) & 1 == 1 {
+                        high[axis]
+                    } else {
+                        low[axis]
                     }
-                    _ => {}
+                };
+                [pick(0), pick(1), pick(2)]
+            };
+            let mut nodes = [Vec3::ZERO; 8];
+            if level == 0 {
+                let root_axis = last as usize + 1;
+                for (corner, value) in nodes.iter_mut().enumerate() {
+                    let [x, y, z] = node(corner);
+                    *value = Vec3::from(lattices.root[x as usize + root_axis * (y as usize + root_axis * z as usize)]);
+                }
+            } else {
+                // The blocks around the cell: one, or two along each axis where its far
+                // corner lies in the next block.
+                let mut split = 0;
+                for axis in 0..3 {
+                    if high[axis] >> 2 != low[axis] >> 2 {
+                        split |= 1 << axis;
+                    }
+                }
+                let mut blocks = [None; 8];
+                let mut any = false;
+                for (corner, block) in blocks.iter_mut().enumerate() {
+                    if corner & !split == 0 {
+                        let [x, y, z] = node(corner);
+                        *block = lattices.find(key(level, [x >> 2, y >> 2, z >> 2]));
+                        any |= block.is_some();
+                    }
+                }
+                // No block here or below: the finer lattices add nothing.
+                if !any {
+                    break;
+                }
+                for (corner, value) in nodes.iter_mut().enumerate() {
+                    match blocks[corner & split] {
+                        Some(block) if block != ANCESTOR => {
+                            let [x, y, z] = node(corner);
+                            let within = (x & 3) | ((y & 3) << 2) | ((z & 3) << 4);
+                            let stored = STORED_NODE[within as usize];
+                            if stored != COARSER {
+                                *value = lattices.surplus(block, stored as usize);
+                            }
+                        }
+                        _ => {}
+                    }
                 }
             }
+            // Weight along x, then y, then z.
+            let [wx, wy, wz] = weights;
+            let mut along_x = [Vec3::ZERO; 8];
+            for (yz, pair) in nodes.chunks_exact(2).enumerate() {
+                for i in 0..2 {
+                    along_x[i + 2 * yz] = pair[0] * wx[i][0] + pair[1] * wx[i][1];
+                }
+            }
+            let mut along_y = [Vec3::ZERO; 8];
+            for z in 0..2 {
+                for j in 0..2 {
+                    for i in 0..2 {
+                        along_y[i + 2 * j + 4 * z] = along_x[i + 4 * z] * wy[j][0] + along_x[i + 2 + 4 * z] * wy[j][1];
+                    }
+                }
+            }
+            for (corner, root) in roots.iter_mut().enumerate() {
+                let (ij, k) = (corner & 3, corner >> 2);
+                *root += along_y[ij] * wz[k][0] + along_y[ij + 4] * wz[k][1];
+            }
         }
-        value
+        roots
     }
 
     /// The coordinates of cell `cell` of a sample.
     #[inline(always)]
-    fn coordinates(&self, cell: u32) -> Vec3 {
+    fn coordinates(&self, cell: u32) -> [u32; 3] {
         let (rest, x) = self.cells_per_axis.divide(cell);
         let (z, y) = self.cells_per_axis.divide(rest);
-        Vec3::new(x as f32, y as f32, z as f32)
+        [x, y, z]
     }
 
     pub fn value(&self, index: usize) -> [f32; 3] {
         let cells = self.cells_per_sample();
-        self.evaluate(index / cells, self.coordinates((index % cells) as u32))
-            .to_array()
+        let roots = self.corner_roots(index / cells, self.coordinates((index % cells) as u32));
+        square_of(roots[0]).to_array()
     }
 
-    /// The trilinear read of `weights` (the grid's eight cells around a point) is the
-    /// value at the weighted mean of their positions.
+    /// The weighted sum of the light of `weights`' cells (the grid's eight cells around
+    /// a point, which their roots give at once; others one at a time). Squaring each
+    /// cell's root before blending keeps the trilinear read of the decoded cells.
     #[inline]
     pub fn weighted_sum(&self, sample: usize, weights: &CellWeights) -> Vec3 {
-        let x = weights.iter().map(|(cell, w)| self.coordinates(cell) * w).sum();
-        self.evaluate(sample, x)
+        if weights.len == 0 {
+            return Vec3::ZERO;
+        }
+        let mut cells = [[0u32; 3]; 8];
+        for (c, &cell) in cells.iter_mut().zip(&weights.cells[..weights.len]) {
+            *c = self.coordinates(cell);
+        }
+        let cells = &cells[..weights.len];
+        let first = cells
+            .iter()
+            .fold([u32::MAX; 3], |low, c| [0, 1, 2].map(|axis| low[axis].min(c[axis])));
+        let roots = self.corner_roots(sample, first);
+        cells
+            .iter()
+            .zip(&weights.weights)
+            .map(|(c, w)| {
+                let offset = [0, 1, 2].map(|axis| c[axis] - first[axis]);
+                let root = if offset.iter().all(|&o| o <= 1) {
+                    roots[(offset[0] | (offset[1] << 1) | (offset[2] << 2)) as usize]
+                } else {
+                    self.corner_roots(sample, *c)[0]
+                };
+                square_of(root) * *w
+            })
+            .sum()
     }
 
     /// Appends the lattices to a volume file (see `volume.rs`): the tolerance, then per
@@ -769,19 +835,24 @@ mod tests {
         for tolerance in [0.0, 0.0003, 0.003, 0.03] {
             let sample = WaveletSample::from_dense(n, &values, tolerance, tolerance);
             let table = Wavelets::from_samples(n, tolerance, vec![sample]);
-            let worst = (0..values.len())
-                .map(|i| {
-                    let back = table.value(i);
-                    (0..3).map(|c| (back[c] - values[i][c]).abs()).fold(0.0f32, f32::max)
-                })
-                .fold(0.0f32, f32::max);
-            // 16-bit codes round to 1/65534 of a block's largest surpluses; the floats'
-            // rounding adds about 1e-6 of the peak.
-            let bound = (tolerance.max(1.0 / 65534.0) + 2e-6) * peak;
-            assert!(
-                worst <= bound,
-                "tolerance {tolerance}: worst error {worst}, bound {bound}"
-            );
+            // The roots are within the tolerance of the peak's root: 16-bit codes round
+            // to 1/65534 of a block's largest surpluses, the floats add about 1e-6.
+            // Squared, a root off by `t sqrt(peak)` puts light v off by at most
+            // `(2 sqrt(v / peak) t + t^2) peak`.
+            let t = tolerance.max(1.0 / 65534.0) + 2e-6;
+            for (i, value) in values.iter().enumerate() {
+                let back = table.value(i);
+                for c in 0..3 {
+                    let bound = (2.0 * (value[c].abs() / peak).sqrt() * t + t * t) * peak;
+                    let error = (back[c] - value[c]).abs();
+                    assert!(
+                        error <= bound,
+                        "tolerance {tolerance}, cell {i}: {} against {}, bound {bound}",
+                        back[c],
+                        value[c]
+                    );
+                }
+            }
             assert!(
                 table.memory_bytes() < values.len() * 12,
                 "{} bytes",
@@ -822,9 +893,11 @@ mod tests {
     #[test]
     fn smooth_light_keeps_few_blocks_and_dark_space_none() {
         let n = 65;
-        // Trilinear within the root's one cell (its nodes at 0 and 64): nothing finer
-        // is needed.
-        let ramp: Vec<[f32; 3]> = (0..n * n * n).map(|i| [(i % n) as f32 * 0.01 + 0.1; 3]).collect();
+        // Its root is trilinear within the root lattice's one cell (its nodes at 0 and
+        // 64): nothing finer is needed.
+        let ramp: Vec<[f32; 3]> = (0..n * n * n)
+            .map(|i| [((i % n) as f32 * 0.01 + 0.1).powi(2); 3])
+            .collect();
         let sample = WaveletSample::from_dense(n, &ramp, 0.0001, 0.0001);
         assert_eq!(sample.blocks.len(), 0, "a field the root interpolates needs no blocks");
         let dark = WaveletSample::from_dense(n, &vec![[0.0; 3]; (n * n * n) as usize], 0.0, 0.0);

@@ -19,7 +19,8 @@ pub enum Representation {
     EightBit,
     /// 8-bit multi-resolution bricks at this tolerance (grid volumes only).
     Bricks(f32),
-    /// Interpolating wavelets at this tolerance (grid volumes only).
+    /// Interpolating wavelets at this tolerance of the light's square root (grid
+    /// volumes only).
     Wavelets(f32),
     /// Spherical harmonics of this order over the light samples (geodesic sets only).
     Harmonics(u32),
@@ -35,7 +36,7 @@ impl Representation {
         Representation::AsBaked,
         Representation::EightBit,
         Representation::Bricks(0.001),
-        Representation::Wavelets(0.001),
+        Representation::Wavelets(0.01),
         Representation::Harmonics(5),
         Representation::Components(16),
         Representation::ShellHarmonics(11),
@@ -111,7 +112,7 @@ mod tests {
         assert!(eight_bit.memory_bytes() * 3 < baked.memory_bytes());
         let bricks = Representation::Bricks(0.001).apply(&baked).expect("a grid");
         assert!(bricks.is_multiresolution());
-        let wavelets = Representation::Wavelets(0.001).apply(&baked).expect("a grid");
+        let wavelets = Representation::Wavelets(0.01).apply(&baked).expect("a grid");
         assert!(wavelets.is_wavelets() && wavelets.memory_bytes() < baked.memory_bytes());
         let harmonics = Representation::Harmonics(5)
             .apply(&baked)
@@ -129,9 +130,7 @@ mod tests {
             Representation::Harmonics(5).apply(&harmonics).is_err(),
             "harmonics of harmonics"
         );
-        let error = Representation::Wavelets(0.001)
-            .apply(&harmonics)
-            .expect_err("harmonics");
+        let error = Representation::Wavelets(0.01).apply(&harmonics).expect_err("harmonics");
         assert!(error.contains("full table"), "{error}");
         let error = Representation::ShellHarmonics(11).apply(&baked).expect_err("a grid");
         assert!(error.contains("shell layout"), "{error}");
