@@ -101,6 +101,11 @@ fn root_of(v: [f32; 3]) -> [f32; 3] {
     v.map(|c| c.abs().sqrt().copysign(c))
 }
 
+/// The signed square roots of a table.
+fn roots_of(table: &[[f32; 3]]) -> Vec<[f32; 3]> {
+    table.par_iter().copied().map(root_of).collect()
+}
+
 /// The light whose signed square root is `root`.
 #[inline(always)]
 fn square_of(root: Vec3) -> Vec3 {
@@ -232,14 +237,14 @@ impl WaveletSample {
     /// keep every cell's root within `tolerance` times the peak's (see [`Self::build`]).
     #[cfg(test)]
     pub fn from_dense(resolution: u32, values: &[[f32; 3]], tolerance: f32, strict: f32) -> Self {
-        Self::build(resolution, &[values], tolerance, strict).remove(0)
+        Self::build(resolution, &[&roots_of(values)], tolerance, strict).remove(0)
     }
 
-    /// The lattices of one sample's dense grid tables (values and, for directional
-    /// storage, vectors; `resolution^3` each, x fastest) that keep every cell's signed
-    /// square root within `tolerance` times the root of its table's peak. The tables
-    /// keep the same blocks, so that a
-    /// point's light and its direction come from the same lattices. Blocks next to a
+    /// The lattices of the signed square roots of one sample's dense grid tables
+    /// (values and, for directional storage, vectors; `resolution^3` each, x fastest;
+    /// see [`roots_of`]) that keep every cell within `tolerance` times its table's
+    /// largest |root|. The tables keep the same blocks, so that a point's light and
+    /// its direction come from the same lattices. Blocks next to a
     /// block the tolerance keeps are kept unless within `strict` (at most `tolerance`:
     /// the tolerance asked for before a budget raised it), as they border a focus and
     /// their dropped surpluses, mostly of one sign there, would shift its light.
@@ -265,9 +270,8 @@ impl WaveletSample {
                 let peak = values
                     .par_iter()
                     .map(|v| v.iter().fold(0.0f32, |m, c| m.max(c.abs())))
-                    .reduce(|| 0.0, f32::max)
-                    .sqrt();
-                let at = |p: [u32; 3]| root_of(values[p[0] as usize + n * (p[1] as usize + n * p[2] as usize)]);
+                    .reduce(|| 0.0, f32::max);
+                let at = |p: [u32; 3]| values[p[0] as usize + n * (p[1] as usize + n * p[2] as usize)];
                 let sample = WaveletSample {
                     root: (0..root_axis.pow(3))
                         .map(|i| at(coordinates(i, root_axis).map(|c| c << ROOT_SHIFT)))
@@ -338,9 +342,9 @@ impl WaveletSample {
                     }
                     let p = node.map(|c| c << shift);
                     out.predicted[within] = predict(p);
-                    out.surplus[within] = Vec3::from(root_of(
-                        table.values[p[0] as usize + n * (p[1] as usize + n * p[2] as usize)],
-                    )) - out.predicted[within];
+                    out.surplus[within] =
+                        Vec3::from(table.values[p[0] as usize + n * (p[1] as usize + n * p[2] as usize)])
+                            - out.predicted[within];
                     out.largest = out.largest.max(out.surplus[within].abs().max_element());
                     out.new_nodes |= 1 << within;
                 }
@@ -486,8 +490,10 @@ impl WaveletSample {
         tolerance: f32,
         budget: Option<usize>,
     ) -> (Self, Option<Self>, f32) {
+        // The roots once, for every trial of the search.
+        let roots: Vec<Vec<[f32; 3]>> = std::iter::once(values).chain(vectors).map(roots_of).collect();
         let build = |trial: f32| {
-            let tables: Vec<&[[f32; 3]]> = std::iter::once(values).chain(vectors).collect();
+            let tables: Vec<&[[f32; 3]]> = roots.iter().map(Vec::as_slice).collect();
             let mut built = Self::build(resolution, &tables, trial, tolerance).into_iter();
             let values = built.next().unwrap_or_default();
             (values, built.next())
