@@ -1127,6 +1127,16 @@ mod tests {
     use super::*;
     use crate::caustics::geodesic::GeodesicSphere;
 
+    /// `bytes` (a volume file) with its body changed by `edit` under a valid checksum,
+    /// so that decoding gets past the checksum to the check under test.
+    fn forged(bytes: &[u8], edit: impl FnOnce(&mut Vec<u8>)) -> Vec<u8> {
+        let mut body = bytes[..bytes.len() - 32].to_vec();
+        edit(&mut body);
+        let checksum = blake3::hash(&body);
+        body.extend_from_slice(checksum.as_bytes());
+        body
+    }
+
     fn small_volume() -> CausticVolume {
         let header = VolumeHeader {
             centre: [0.0, 1.0, 0.0],
@@ -1264,12 +1274,11 @@ mod tests {
         let data = 16
             + (parts.regions.len() + parts.slots.len() + parts.nodes.len() + parts.peaks.len()) * 4
             + parts.full.len() * 12;
-        let mut forged = bytes[..bytes.len() - 32].to_vec();
-        let first_region = forged.len() - data + 16;
-        forged[first_region..first_region + 4].copy_from_slice(&7u32.to_le_bytes());
-        let checksum = blake3::hash(&forged);
-        forged.extend_from_slice(checksum.as_bytes());
-        let error = CausticVolume::decode(&forged).expect_err("a dangling region");
+        let dangling = forged(&bytes, |body| {
+            let first_region = body.len() - data + 16;
+            body[first_region..first_region + 4].copy_from_slice(&7u32.to_le_bytes());
+        });
+        let error = CausticVolume::decode(&dangling).expect_err("a dangling region");
         assert!(error.to_string().contains("names no stored block"), "{error}");
         // Bricks are blocks of grid cells: shells have none.
         let shells = VolumeHeader {
@@ -1322,17 +1331,13 @@ mod tests {
         let bytes = plain.to_wavelets(0.001).expect("a grid").encode(ValueEncoding::F32);
         let header_length = u32::from_le_bytes(bytes[12..16].try_into().expect("4 bytes")) as usize;
         let tolerance_at = 16 + header_length + 4 + 4 + 8;
-        let mut forged = bytes[..bytes.len() - 32].to_vec();
-        forged[tolerance_at..tolerance_at + 4].copy_from_slice(&0.75f32.to_le_bytes());
-        let checksum = blake3::hash(&forged);
-        forged.extend_from_slice(checksum.as_bytes());
-        let error = CausticVolume::decode(&forged).expect_err("a bad tolerance");
+        let loose = forged(&bytes, |body| {
+            body[tolerance_at..tolerance_at + 4].copy_from_slice(&0.75f32.to_le_bytes());
+        });
+        let error = CausticVolume::decode(&loose).expect_err("a bad tolerance");
         assert!(error.to_string().contains("tolerance"), "{error}");
         // The wavelets of the light itself (encoding 7, before the square root).
-        let mut stale = bytes[..bytes.len() - 32].to_vec();
-        stale[16 + header_length] = 7;
-        let checksum = blake3::hash(&stale);
-        stale.extend_from_slice(checksum.as_bytes());
+        let stale = forged(&bytes, |body| body[16 + header_length] = 7);
         let error = CausticVolume::decode(&stale).expect_err("stale wavelets");
         assert!(error.to_string().contains("earlier layout"), "{error}");
         let shells = VolumeHeader {
