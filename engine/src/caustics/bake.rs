@@ -9,10 +9,9 @@
 //! Once a photon has bounced, every segment it travels deposits into the cells it
 //! crosses with the track-length estimator `Phi l max(0, -w . N_fixed) / V`.
 //!
-//! Deposits are summed in 64-bit fixed point: each thread fills its own integer table
-//! and the tables are added up. Integer sums do not depend on the order or the
-//! grouping, so the bytes are identical for any thread count. (Atomic adds on one
-//! shared table were 20x slower: 18 contended read-modify-writes per shell step.)
+//! Deposits are summed in 64-bit fixed point (`fixed_point.rs`): integer sums do not
+//! depend on the order or the grouping, so the bytes are identical for any thread
+//! count.
 
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -20,6 +19,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use glam::{Vec3, Vec3A};
 use rayon::prelude::*;
 
+use super::fixed_point::{Deposits, PER_THREAD_LIMIT_BYTES, SharedTable, ThreadTable, sums_to_cells};
 use super::layout::{ShellLayout, VolumeLayout};
 use super::settings::{BakeSettings, DepositQuantity, LayoutSettings, SettingsError, ValueEncoding};
 use super::sparse_bricks::{SparseBricks, SparseSample};
@@ -119,13 +119,25 @@ fn channels(quantity: DepositQuantity) -> usize {
     }
 }
 
+/// Unit vectors from the centre to each cell's sample point, which facing-centre
+/// deposits weigh by; empty for the other quantities (at 512^3 they would be 2 GB).
+fn outward_directions(layout: &VolumeLayout, quantity: DepositQuantity) -> Vec<Vec3A> {
+    if quantity != DepositQuantity::FacingCentre {
+        return Vec::new();
+    }
+    (0..layout.cell_count())
+        .map(|c| layout.sample_position(c).normalize_or(Vec3A::Y))
+        .collect()
+}
+
 /// Everything one light sample's photons share.
 struct PhotonSource<'a> {
     bvh: &'a MeshBvh,
     material: Material,
     layout: &'a VolumeLayout,
     quantity: DepositQuantity,
-    /// Unit vectors from the centre to each cell's sample point.
+    /// Unit vectors from the centre to each cell's sample point (facing-centre
+    /// deposits only).
     outward: &'a [Vec3A],
     centre: Vec3A,
     radius: f32,
@@ -135,7 +147,7 @@ struct PhotonSource<'a> {
 }
 
 impl PhotonSource<'_> {
-    fn deposit(&self, start: Vec3A, end: Vec3A, direction: Vec3A, power: Vec3, table: &mut [u64]) {
+    fn deposit(&self, start: Vec3A, end: Vec3A, direction: Vec3A, power: Vec3, table: &mut impl Deposits) {
         let width = channels(self.quantity);
         self.layout
             .deposit_segment(start - self.centre, end - self.centre, |cell, weight| {
@@ -149,21 +161,27 @@ impl PhotonSource<'_> {
                 let scale = weight * cosine * self.inverse_quanta[cell];
                 let value = power * scale;
                 for (channel, v) in value.to_array().into_iter().enumerate() {
-                    table[cell * width + channel] = table[cell * width + channel].wrapping_add((v + 0.5) as u64);
+                    table.add(cell, channel, (v + 0.5) as u64);
                 }
                 if width == 6 {
                     // Signed components in two's complement: wrapping sums stay exact.
                     let towards_light = -direction * (power.element_sum() / 3.0 * scale);
                     for (k, v) in towards_light.to_array().into_iter().enumerate() {
-                        let slot = &mut table[cell * width + 3 + k];
-                        *slot = slot.wrapping_add(v.round() as i64 as u64);
+                        table.add(cell, 3 + k, v.round() as i64 as u64);
                     }
                 }
             });
     }
 
     /// Traces one photon and deposits its path after the first bounce.
-    fn trace(&self, mut origin: Vec3A, mut direction: Vec3A, mut power: Vec3, seed: (u32, u32), table: &mut [u64]) {
+    fn trace(
+        &self,
+        mut origin: Vec3A,
+        mut direction: Vec3A,
+        mut power: Vec3,
+        seed: (u32, u32),
+        table: &mut impl Deposits,
+    ) {
         let eps = 1e-4 * self.radius;
         let far = 4.0 * self.layout.radius() + (origin - self.centre).length();
         let mut bounced = false;
@@ -217,6 +235,8 @@ struct Baker<'a> {
     settings: &'a BakeSettings,
     /// Bounding sphere (centre, radius) in the object's frame.
     sphere: (Vec3A, f32),
+    /// Largest total size of per-thread deposit tables; beyond it the threads share one.
+    per_thread_limit_bytes: usize,
 }
 
 impl Baker<'_> {
@@ -235,6 +255,7 @@ impl Baker<'_> {
             material,
             settings,
             sphere: (centre, radius),
+            per_thread_limit_bytes,
         } = *self;
         let photons = u64::from(photons_per_axis).pow(2);
         let disk_radius = radius * settings.aperture;
@@ -263,60 +284,51 @@ impl Baker<'_> {
         let disk_centre = centre + to_light * (2.0 * radius);
         let chunks = photons.div_ceil(PHOTONS_PER_CHUNK);
         let width = channels(settings.quantity);
-        let entries = layout.cell_count() * width;
-        let trace_chunk = |mut table: Vec<u64>, chunk: u64| {
-            let first = chunk * PHOTONS_PER_CHUNK;
-            for photon in first..(first + PHOTONS_PER_CHUNK).min(photons) {
-                let (row, column) = (
-                    (photon / u64::from(photons_per_axis)) as u32,
-                    (photon % u64::from(photons_per_axis)) as u32,
-                );
-                let jitter = hash(sample_index, photon as u32, 0xFFFF_FFFF);
-                let u = (column as f32 + unit_float(jitter)) / photons_per_axis as f32;
-                let v = (row as f32 + unit_float(hash(jitter, 1, 2))) / photons_per_axis as f32;
-                let (x, y) = concentric_disk(u, v);
-                let origin = disk_centre + (tangent * x + bitangent * y) * disk_radius;
-                source.trace(
-                    origin,
-                    -to_light,
-                    Vec3::splat(photon_power),
-                    (sample_index, photon as u32),
-                    &mut table,
-                );
-            }
-            table
+        let cells = layout.cell_count();
+        let photon_origin = |photon: u64| {
+            let (row, column) = (
+                (photon / u64::from(photons_per_axis)) as u32,
+                (photon % u64::from(photons_per_axis)) as u32,
+            );
+            let jitter = hash(sample_index, photon as u32, 0xFFFF_FFFF);
+            let u = (column as f32 + unit_float(jitter)) / photons_per_axis as f32;
+            let v = (row as f32 + unit_float(hash(jitter, 1, 2))) / photons_per_axis as f32;
+            let (x, y) = concentric_disk(u, v);
+            disk_centre + (tangent * x + bitangent * y) * disk_radius
         };
-        // One table per thread, each taking every `threads`-th chunk (neighbouring
-        // chunks cost about the same): a fold per rayon split would allocate, zero and
-        // add a table per split, which dominated 256^3 bakes (400 MB per table).
+        let chunk_photons = |chunk: u64| chunk * PHOTONS_PER_CHUNK..((chunk + 1) * PHOTONS_PER_CHUNK).min(photons);
+        let power = Vec3::splat(photon_power);
         let threads = (rayon::current_num_threads() as u64).clamp(1, chunks.max(1));
-        let table = (0..threads)
-            .into_par_iter()
-            .map(|thread| {
-                (thread..chunks)
-                    .step_by(threads as usize)
-                    .fold(vec![0u64; entries], &trace_chunk)
-            })
-            .reduce_with(|mut sum, part| {
-                sum.iter_mut().zip(part).for_each(|(s, p)| *s = s.wrapping_add(p));
-                sum
-            })
-            .unwrap_or_else(|| vec![0u64; entries]);
-        let values = table
-            .chunks_exact(width)
-            .zip(&quanta)
-            .map(|(c, &quantum)| std::array::from_fn(|i| c[i] as f32 * quantum))
-            .collect();
-        let vectors = if width == 6 {
-            table
-                .chunks_exact(width)
-                .zip(&quanta)
-                .map(|(c, &quantum)| std::array::from_fn(|i| c[3 + i] as i64 as f32 * quantum))
-                .collect()
-        } else {
-            Vec::new()
-        };
-        (values, vectors)
+        let sums: Box<dyn Iterator<Item = u64>> =
+            if (threads as usize).saturating_mul(cells * width * 8) <= per_thread_limit_bytes {
+                // One table per thread, each taking every `threads`-th chunk (neighbouring
+                // chunks cost about the same): a fold per rayon split would allocate, zero
+                // and add a table per split, which dominated 256^3 bakes.
+                let table = (0..threads)
+                    .into_par_iter()
+                    .map(|thread| {
+                        let mut table = ThreadTable::new(cells, width);
+                        for photon in (thread..chunks).step_by(threads as usize).flat_map(chunk_photons) {
+                            let seed = (sample_index, photon as u32);
+                            source.trace(photon_origin(photon), -to_light, power, seed, &mut table);
+                        }
+                        table
+                    })
+                    .reduce_with(ThreadTable::absorb)
+                    .unwrap_or_else(|| ThreadTable::new(cells, width));
+                Box::new(table.into_sums())
+            } else {
+                let table = SharedTable::new(cells, width);
+                (0..chunks).into_par_iter().for_each(|chunk| {
+                    for photon in chunk_photons(chunk) {
+                        let seed = (sample_index, photon as u32);
+                        source.trace(photon_origin(photon), -to_light, power, seed, &mut &table);
+                    }
+                });
+                Box::new(table.into_sums())
+            };
+        drop(inverse_quanta);
+        sums_to_cells(sums, width, &quanta)
     }
 }
 
@@ -331,9 +343,7 @@ fn place_shell_radii(baker: &Baker, outer: f32, count: usize, first_light: Vec3A
         return probe_radii;
     };
     let probe = VolumeLayout::Shells(probe);
-    let outward: Vec<Vec3A> = (0..probe.cell_count())
-        .map(|c| probe.sample_position(c).normalize_or(Vec3A::Y))
-        .collect();
+    let outward = outward_directions(&probe, baker.settings.quantity);
     let photons_per_axis = ((baker.settings.photons_per_sample / 8).max(10_000) as f64)
         .sqrt()
         .ceil() as u32;
@@ -441,6 +451,7 @@ pub fn bake_caustic_volume_watched(
         material,
         settings,
         sphere: (centre, radius),
+        per_thread_limit_bytes: PER_THREAD_LIMIT_BYTES,
     };
     let outer = settings.radius_factor * radius;
     let lights = settings.light_samples.directions();
@@ -462,9 +473,7 @@ pub fn bake_caustic_volume_watched(
         },
     };
     let layout = layout_description.build().map_err(VolumeError::Malformed)?;
-    let outward: Vec<Vec3A> = (0..layout.cell_count())
-        .map(|c| layout.sample_position(c).normalize_or(Vec3A::Y))
-        .collect();
+    let outward = outward_directions(&layout, settings.quantity);
     let photons_per_axis = (settings.photons_per_sample as f64).sqrt().ceil() as u32;
     let photons = u64::from(photons_per_axis).pow(2);
     let header = VolumeHeader {
@@ -621,4 +630,54 @@ pub fn bake_caustic_volume_watched(
             }
         }
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::shapes::icosphere;
+
+    /// Per-thread tables and the shared table give the same light, on a grid and on
+    /// shells (whose cells near the centre are the contended ones).
+    #[test]
+    fn shared_and_per_thread_tables_bake_the_same_sample() {
+        let mesh = icosphere("ball", 1.0, 2);
+        let bvh = MeshBvh::build(Arc::new(mesh.clone()));
+        let settings = BakeSettings {
+            quantity: DepositQuantity::Directional,
+            ..BakeSettings::default()
+        };
+        let material = Material::Dielectric {
+            ior: 1.5,
+            absorption: Vec3::ZERO,
+        };
+        let layouts = [
+            LayoutDescription::Grid {
+                resolution: 20,
+                half_extent: 2.0,
+            },
+            LayoutDescription::Shells {
+                radii: vec![0.5, 1.0, 1.5, 2.0],
+                direction_level: 2,
+            },
+        ];
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(2).build().expect("pool");
+        for description in layouts {
+            let layout = description.build().expect("layout");
+            let outward = outward_directions(&layout, settings.quantity);
+            let bake = |per_thread_limit_bytes| {
+                let baker = Baker {
+                    bvh: &bvh,
+                    material,
+                    settings: &settings,
+                    sphere: (Vec3A::ZERO, 1.0),
+                    per_thread_limit_bytes,
+                };
+                pool.install(|| baker.bake_light_sample(&layout, &outward, 0, Vec3A::Y, 100))
+            };
+            let (per_thread, shared) = (bake(usize::MAX), bake(0));
+            assert_eq!(per_thread, shared, "{description:?}");
+            assert!(per_thread.0.iter().any(|v| v[0] > 0.0), "the sample holds light");
+        }
+    }
 }

@@ -10,6 +10,7 @@ mod cache;
 mod cell_table;
 pub mod components;
 mod emitter;
+mod fixed_point;
 pub mod geodesic;
 pub mod harmonics;
 pub mod layout;

@@ -1,0 +1,163 @@
+//! The bake's deposit tables (Wyman, Hansen and Shirley 2004, sec. 4.2 step 3): 64-bit
+//! fixed-point sums per cell and channel that the photons of one light sample add
+//! into. Integer sums do not depend on the order or the grouping of the additions, so
+//! every way of summing below gives the same bytes for any thread count.
+//!
+//! Small tables are summed per thread ([`ThreadTables`]): each thread fills its own
+//! table and the tables are added up. Atomic adds on one small shared table were 20x
+//! slower (the cells near a shell layout's centre are hot: 18 contended
+//! read-modify-writes per shell step). But per-thread tables grow with the thread
+//! count: a 512^3 directional grid is 6.4 GB of sums, and two of them made its bakes
+//! peak near 16 GB. Tables beyond [`PER_THREAD_LIMIT_BYTES`] together are therefore one
+//! [`SharedTable`] of atomic sums, where contention is rare, whose memory does not grow
+//! with the threads and whose blocks are freed one by one while they are read out.
+//! Both start as zero pages the system maps lazily: cells no photon reaches cost no
+//! memory.
+
+use std::sync::atomic::{AtomicU64, Ordering};
+
+/// Largest total size (bytes) of the per-thread tables; larger bakes share one table.
+pub(crate) const PER_THREAD_LIMIT_BYTES: usize = 1 << 30;
+
+/// Cells per block of a [`SharedTable`] (2^16: 3 MB of directional sums).
+const BLOCK_CELLS_LOG2: u32 = 16;
+
+/// Where a photon's deposits go: one fixed-point sum per (cell, channel).
+pub(crate) trait Deposits {
+    /// Adds `amount` (two's complement for signed channels) to the sum.
+    fn add(&mut self, cell: usize, channel: usize, amount: u64);
+}
+
+/// One thread's table: `width` sums per cell, cell-major.
+pub(crate) struct ThreadTable {
+    sums: Vec<u64>,
+    width: usize,
+}
+
+impl ThreadTable {
+    /// All sums zero.
+    pub fn new(cells: usize, width: usize) -> Self {
+        Self {
+            sums: vec![0; cells * width],
+            width,
+        }
+    }
+
+    /// Adds another thread's table to this one.
+    pub fn absorb(mut self, other: Self) -> Self {
+        self.sums
+            .iter_mut()
+            .zip(other.sums)
+            .for_each(|(sum, part)| *sum = sum.wrapping_add(part));
+        self
+    }
+
+    /// The sums, cell-major.
+    pub fn into_sums(self) -> impl Iterator<Item = u64> {
+        self.sums.into_iter()
+    }
+}
+
+impl Deposits for ThreadTable {
+    #[inline(always)]
+    fn add(&mut self, cell: usize, channel: usize, amount: u64) {
+        let sum = &mut self.sums[cell * self.width + channel];
+        *sum = sum.wrapping_add(amount);
+    }
+}
+
+/// One table all threads add into with atomic adds, in blocks of 2^16 cells.
+pub(crate) struct SharedTable {
+    blocks: Vec<Vec<AtomicU64>>,
+    width: usize,
+}
+
+impl SharedTable {
+    /// All sums zero (lazily mapped zero pages).
+    pub fn new(cells: usize, width: usize) -> Self {
+        let block_cells = 1usize << BLOCK_CELLS_LOG2;
+        let blocks = (0..cells.div_ceil(block_cells))
+            .map(|block| {
+                let in_block = (cells - block * block_cells).min(block_cells);
+                bytemuck::zeroed_vec::<AtomicU64>(in_block * width)
+            })
+            .collect();
+        Self { blocks, width }
+    }
+
+    /// The sums, cell-major; each block is freed once it has been read.
+    pub fn into_sums(self) -> impl Iterator<Item = u64> {
+        self.blocks
+            .into_iter()
+            .flat_map(|block| block.into_iter().map(AtomicU64::into_inner))
+    }
+}
+
+impl Deposits for &SharedTable {
+    #[inline(always)]
+    fn add(&mut self, cell: usize, channel: usize, amount: u64) {
+        let block = &self.blocks[cell >> BLOCK_CELLS_LOG2];
+        let offset = (cell & ((1 << BLOCK_CELLS_LOG2) - 1)) * self.width + channel;
+        // Relaxed: only the sums matter, and they are read after the threads join.
+        block[offset].fetch_add(amount, Ordering::Relaxed);
+    }
+}
+
+/// Turns cell-major sums of `width` (3 or 6) channels into values: the first three
+/// channels of each cell times its quantum, and (width 6) the next three read as
+/// signed, else no vectors.
+pub(crate) fn sums_to_cells(
+    sums: impl Iterator<Item = u64>,
+    width: usize,
+    quanta: &[f32],
+) -> (Vec<[f32; 3]>, Vec<[f32; 3]>) {
+    let mut sums = sums.fuse();
+    let mut values = Vec::with_capacity(quanta.len());
+    let mut vectors = Vec::with_capacity(if width == 6 { quanta.len() } else { 0 });
+    for &quantum in quanta {
+        let mut cell = [0u64; 6];
+        for sum in cell.iter_mut().take(width) {
+            *sum = sums.next().unwrap_or(0);
+        }
+        values.push([0, 1, 2].map(|i| cell[i] as f32 * quantum));
+        if width == 6 {
+            vectors.push([3, 4, 5].map(|i| cell[i] as i64 as f32 * quantum));
+        }
+    }
+    (values, vectors)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn shared_and_per_thread_sums_are_the_same() {
+        let (cells, width) = ((1 << BLOCK_CELLS_LOG2) + 77, 6);
+        let adds: Vec<(usize, usize, u64)> = (0..20_000u64)
+            .map(|i| {
+                let cell = (i * 2_654_435_761 % cells as u64) as usize;
+                let channel = (i % width as u64) as usize;
+                // Signed channels add negative amounts in two's complement.
+                let amount = if channel >= 3 { (-(i as i64)) as u64 } else { i * 3 };
+                (cell, channel, amount)
+            })
+            .collect();
+        let mut first = ThreadTable::new(cells, width);
+        let mut second = ThreadTable::new(cells, width);
+        let shared = SharedTable::new(cells, width);
+        for (k, &(cell, channel, amount)) in adds.iter().enumerate() {
+            if k % 2 == 0 { &mut first } else { &mut second }.add(cell, channel, amount);
+            (&shared).add(cell, channel, amount);
+        }
+        let quanta: Vec<f32> = (0..cells).map(|cell| 1.0 + cell as f32 * 1e-3).collect();
+        let per_thread = sums_to_cells(first.absorb(second).into_sums(), width, &quanta);
+        let one_table = sums_to_cells(shared.into_sums(), width, &quanta);
+        assert_eq!(per_thread, one_table);
+        assert!(per_thread.0.iter().any(|v| v[0] > 0.0));
+        assert!(
+            per_thread.1.iter().any(|v| v[0] < 0.0),
+            "signed channels read back negative"
+        );
+    }
+}
