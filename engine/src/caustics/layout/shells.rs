@@ -21,9 +21,15 @@ use super::CellWeights;
 
 use crate::caustics::geodesic::GeodesicSphere;
 
+/// Walk starts remembered per thread: one slot per layout address modulo this, so
+/// scenes with several emitters (whose lookups at one hit alternate) keep each
+/// layout's own previous face.
+const HINT_SLOTS: usize = 8;
+
 thread_local! {
-    /// The face the last lookup on this thread landed in (a walk start, nothing more).
-    static PREVIOUS_FACE: std::cell::Cell<u32> = const { std::cell::Cell::new(0) };
+    /// The face the last lookup on this thread landed in, per slot (a walk start,
+    /// nothing more).
+    static PREVIOUS_FACE: std::cell::Cell<[u32; HINT_SLOTS]> = const { std::cell::Cell::new([0; HINT_SLOTS]) };
 }
 
 /// Concentric shells of geodesic directions.
@@ -299,12 +305,14 @@ impl ShellLayout {
         // table. A direction strictly inside a face has one answer whatever the start;
         // on an edge or vertex (a zero weight) the table decides, so results never
         // depend on which thread rendered what before.
-        let hinted = PREVIOUS_FACE.get();
-        let mut triangle = self.directions.containing_triangle_from(hinted, direction);
+        let slot = (self as *const Self as usize / std::mem::size_of::<Self>()) % HINT_SLOTS;
+        let mut hints = PREVIOUS_FACE.get();
+        let mut triangle = self.directions.containing_triangle_from(hints[slot], direction);
         if triangle.weights.contains(&0.0) {
             triangle = self.directions.containing_triangle(direction);
         }
-        PREVIOUS_FACE.set(triangle.face);
+        hints[slot] = triangle.face;
+        PREVIOUS_FACE.set(hints);
         let m = self.solid_angles.len();
         let mut weights = CellWeights::default();
         for (shell, wr) in radial {
