@@ -121,6 +121,7 @@ fn channels(quantity: DepositQuantity) -> usize {
 
 /// Unit vectors from the centre to each cell's sample point, which facing-centre
 /// deposits weigh by; empty for the other quantities (at 512^3 they would be 2 GB).
+/// (Computing them per deposit from the cell index instead was 10-15% slower.)
 fn outward_directions(layout: &VolumeLayout, quantity: DepositQuantity) -> Vec<Vec3A> {
     if quantity != DepositQuantity::FacingCentre {
         return Vec::new();
@@ -130,20 +131,62 @@ fn outward_directions(layout: &VolumeLayout, quantity: DepositQuantity) -> Vec<V
         .collect()
 }
 
+/// Each cell's fixed-point quantum, 2^-24 of a typical deposit there, `Phi / V^(2/3)`
+/// (a track of one cell size), and its reciprocal: one pair for a grid's equal cells
+/// (a table per cell was 1 GB at 512^3, and its cache misses took a fifth of a 64^3
+/// bake), a table for the shells' few cells.
+enum Quanta {
+    Uniform { quantum: f32, inverse: f32 },
+    PerCell { quanta: Vec<f32>, inverses: Vec<f32> },
+}
+
+impl Quanta {
+    fn new(layout: &VolumeLayout, photon_power: f32) -> Self {
+        let quantum = |cell| photon_power / layout.cell_volume(cell).powf(2.0 / 3.0) * 2f32.powi(-24);
+        match layout {
+            VolumeLayout::Grid(_) => Quanta::Uniform {
+                quantum: quantum(0),
+                inverse: quantum(0).recip(),
+            },
+            VolumeLayout::Shells(_) => {
+                let quanta: Vec<f32> = (0..layout.cell_count()).map(quantum).collect();
+                let inverses = quanta.iter().map(|q| q.recip()).collect();
+                Quanta::PerCell { quanta, inverses }
+            }
+        }
+    }
+
+    #[inline(always)]
+    fn quantum(&self, cell: usize) -> f32 {
+        match self {
+            Quanta::Uniform { quantum, .. } => *quantum,
+            Quanta::PerCell { quanta, .. } => quanta[cell],
+        }
+    }
+
+    #[inline(always)]
+    fn inverse(&self, cell: usize) -> f32 {
+        match self {
+            Quanta::Uniform { inverse, .. } => *inverse,
+            Quanta::PerCell { inverses, .. } => inverses[cell],
+        }
+    }
+}
+
 /// Everything one light sample's photons share.
 struct PhotonSource<'a> {
     bvh: &'a MeshBvh,
     material: Material,
     layout: &'a VolumeLayout,
     quantity: DepositQuantity,
-    /// Unit vectors from the centre to each cell's sample point (facing-centre
-    /// deposits only).
-    outward: &'a [Vec3A],
     centre: Vec3A,
     radius: f32,
     max_bounces: u32,
-    /// Reciprocal of each cell's fixed-point quantum.
-    inverse_quanta: &'a [f32],
+    /// Each cell's fixed-point quantum.
+    quanta: &'a Quanta,
+    /// Unit vectors from the centre to each cell's sample point (facing-centre
+    /// deposits only).
+    outward: &'a [Vec3A],
 }
 
 impl PhotonSource<'_> {
@@ -158,7 +201,7 @@ impl PhotonSource<'_> {
                 if cosine <= 0.0 {
                     return;
                 }
-                let scale = weight * cosine * self.inverse_quanta[cell];
+                let scale = weight * cosine * self.quanta.inverse(cell);
                 let value = power * scale;
                 for (channel, v) in value.to_array().into_iter().enumerate() {
                     table.add(cell, channel, (v + 0.5) as u64);
@@ -265,20 +308,17 @@ impl Baker<'_> {
         // (a track of one cell size): a quantum shared by all cells would round the thin
         // slivers that shells cut at triangle edges to zero in large outer cells and lose
         // energy (11% measured). 10^9 photons of 64 bounces each stay far below 2^64.
-        let quanta: Vec<f32> = (0..layout.cell_count())
-            .map(|cell| photon_power / layout.cell_volume(cell).powf(2.0 / 3.0) * 2f32.powi(-24))
-            .collect();
-        let inverse_quanta: Vec<f32> = quanta.iter().map(|q| q.recip()).collect();
+        let quanta = Quanta::new(layout, photon_power);
         let source = PhotonSource {
             bvh,
             material,
             layout,
             quantity: settings.quantity,
-            outward,
             centre,
             radius,
             max_bounces: settings.max_bounces,
-            inverse_quanta: &inverse_quanta,
+            quanta: &quanta,
+            outward,
         };
         let (tangent, bitangent) = to_light.any_orthonormal_pair();
         let disk_centre = centre + to_light * (2.0 * radius);
@@ -327,8 +367,7 @@ impl Baker<'_> {
                 });
                 Box::new(table.into_sums())
             };
-        drop(inverse_quanta);
-        sums_to_cells(sums, width, &quanta)
+        sums_to_cells(sums, width, layout.cell_count(), |cell| quanta.quantum(cell))
     }
 }
 

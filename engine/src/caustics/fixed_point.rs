@@ -103,18 +103,19 @@ impl Deposits for &SharedTable {
     }
 }
 
-/// Turns cell-major sums of `width` (3 or 6) channels into values: the first three
-/// channels of each cell times its quantum, and (width 6) the next three read as
-/// signed, else no vectors.
+/// Turns the cell-major sums of `cells` cells of `width` (3 or 6) channels into values:
+/// the first three channels of each cell times its quantum, and (width 6) the next
+/// three read as signed, else no vectors.
 pub(crate) fn sums_to_cells(
     sums: impl Iterator<Item = u64>,
     width: usize,
-    quanta: &[f32],
+    cells: usize,
+    quantum: impl Fn(usize) -> f32,
 ) -> (Vec<[f32; 3]>, Vec<[f32; 3]>) {
     let mut sums = sums.fuse();
-    let mut values = Vec::with_capacity(quanta.len());
-    let mut vectors = Vec::with_capacity(if width == 6 { quanta.len() } else { 0 });
-    for &quantum in quanta {
+    let mut values = Vec::with_capacity(cells);
+    let mut vectors = Vec::with_capacity(if width == 6 { cells } else { 0 });
+    for quantum in (0..cells).map(quantum) {
         let mut cell = [0u64; 6];
         for sum in cell.iter_mut().take(width) {
             *sum = sums.next().unwrap_or(0);
@@ -150,9 +151,9 @@ mod tests {
             if k % 2 == 0 { &mut first } else { &mut second }.add(cell, channel, amount);
             (&shared).add(cell, channel, amount);
         }
-        let quanta: Vec<f32> = (0..cells).map(|cell| 1.0 + cell as f32 * 1e-3).collect();
-        let per_thread = sums_to_cells(first.absorb(second).into_sums(), width, &quanta);
-        let one_table = sums_to_cells(shared.into_sums(), width, &quanta);
+        let quantum = |cell: usize| 1.0 + cell as f32 * 1e-3;
+        let per_thread = sums_to_cells(first.absorb(second).into_sums(), width, cells, quantum);
+        let one_table = sums_to_cells(shared.into_sums(), width, cells, quantum);
         assert_eq!(per_thread, one_table);
         assert!(per_thread.0.iter().any(|v| v[0] > 0.0));
         assert!(
