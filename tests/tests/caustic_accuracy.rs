@@ -16,7 +16,7 @@ use engine::caustics::harmonics;
 use engine::caustics::{
     BakeSettings, CausticEmitter, CausticVolume, DepositQuantity, LayoutDescription, LayoutSettings,
     LightInterpolation, LightSampleSet, MultiresolutionSettings, SamplePlacement, ValueEncoding, VolumeHeader,
-    WaveletSettings, bake_caustic_volume,
+    WAVELET_FAINT_FRACTION, WaveletSettings, bake_caustic_volume,
 };
 use engine::geometry::shapes;
 use engine::prelude::*;
@@ -409,9 +409,14 @@ fn wavelets_keep_the_caustic_within_their_tolerance() {
                 );
             let (a, b) = (full.value_at(0, point), wavelets.value_at(0, point));
             let (a, b) = (a.expect("inside"), b.expect("inside"));
-            // Each cell's root is within `tolerance * sqrt(peak)`; blended (the square
-            // root is concave), the light is within this of the full table's.
-            let bound = ((a / peak).max(Vec3::ZERO).powf(0.5) * 2.0 * tolerance + tolerance * tolerance) * peak * 1.001
+            // Each cell's transform is within `tolerance R` of the full table's (R: the
+            // peak's transform); blended (`sqrt(v + c)` is concave), the light is within
+            // this of the full table's.
+            let faint = WAVELET_FAINT_FRACTION * peak;
+            let range = (peak + faint).sqrt() - faint.sqrt();
+            let bound = ((a.max(Vec3::ZERO) + faint).powf(0.5) * 2.0 * tolerance * range
+                + Vec3::splat((tolerance * range).powi(2)))
+                * 1.001
                 + 1e-6 * peak;
             assert!(
                 (a - b).abs().cmple(bound).all(),

@@ -39,3 +39,4 @@ pub use settings::{
     SettingsError, ValueEncoding, WaveletSettings,
 };
 pub use volume::{CausticVolume, ComponentCoordinates, FORMAT_VERSION, LayoutDescription, VolumeError, VolumeHeader};
+pub use wavelets::FAINT_FRACTION as WAVELET_FAINT_FRACTION;

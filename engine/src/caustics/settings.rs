@@ -86,15 +86,16 @@ pub struct MultiresolutionSettings {
 }
 
 /// Interpolating wavelets of a grid volume (`wavelets.rs`): per light sample, of the
-/// light's signed square root, a root lattice of nodes every 64 cells and, on the
+/// light's generalised Anscombe transform (a square root in bright light, linear in
+/// faint light), a root lattice of nodes every 64 cells and, on the
 /// lattices every 32 to 1 cells, blocks of 4^3 surpluses over the coarser lattices'
 /// interpolation where they exceed the tolerance.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct WaveletSettings {
-    /// Largest error of any cell's square root, as a fraction of the square root of
-    /// its light sample's brightest cell, 0 to 0.5 (light `v` is then within
-    /// `(2 sqrt(v / peak) tolerance + tolerance^2) peak`).
+    /// Largest error of any cell's transform, as a fraction of the transform R of its
+    /// light sample's brightest cell, 0 to 0.5 (light `v` is then within
+    /// `2 sqrt(|v| + c) tolerance R + (tolerance R)^2`, `c = 1e-4 peak`).
     pub tolerance: f32,
     /// A memory budget per light sample (kB, in memory): a sample whose lattices do
     /// not fit at `tolerance` gets the smallest larger tolerance that fits (up to 0.5;

@@ -10,7 +10,7 @@
 //!                       bounding radius in the object frame, layout, light samples and
 //!                       symmetry, deposited quantity, photons, bounces)
 //! encoding              u8 (0 = f32, 1 = f16, 2 = 8-bit, 5 and 6 = sparse bricks,
-//!                       8 = wavelets), 3 bytes zero
+//!                       9 = wavelets), 3 bytes zero
 //! scale                 f32: stored value = value / scale
 //! samples, cells        u32, u32
 //! data                  samples * cells * 3 values, sample-major (8-bit: after one
@@ -27,11 +27,12 @@
 //! were bricks with constant blocks (before the nodes) and are refused as stale.
 //! Directional volumes follow it with a second such section for the vectors.
 //!
-//! Wavelets (multi-resolution, grid only; encoding 8) replace the data with the
-//! tolerance f32 and, per light sample, its lattices of the light's square root: root
-//! values, table entries, blocks and codes (see `wavelets.rs`); directional volumes
-//! follow it with a second such section for the vectors. Encoding 7 was the wavelets
-//! of the light itself and is refused as stale.
+//! Wavelets (multi-resolution, grid only; encoding 9) replace the data with the
+//! tolerance f32 and, per light sample, its lattices of the light's generalised
+//! Anscombe transform: its offset, root values, table entries, blocks and codes (see
+//! `wavelets.rs`); directional volumes follow it with a second such section for the
+//! vectors. Encodings 7 and 8 were the wavelets of the light itself and of its square
+//! root and are refused as stale.
 //!
 //! Shell harmonics (header `shell_harmonics`, the paper's SH per shell per light
 //! sample) store in place of each table's cells its `shells * (order + 1)^2` RGB
@@ -927,7 +928,7 @@ impl CausticVolume {
             out.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
             out.extend_from_slice(&(header.len() as u32).to_le_bytes());
             out.extend_from_slice(&header);
-            out.extend_from_slice(&[8, 0, 0, 0]);
+            out.extend_from_slice(&[9, 0, 0, 0]);
             out.extend_from_slice(&1.0f32.to_le_bytes());
             out.extend_from_slice(&(self.table_count() as u32).to_le_bytes());
             out.extend_from_slice(&(self.layout.cell_count() as u32).to_le_bytes());
@@ -1028,12 +1029,14 @@ impl CausticVolume {
                 "multi-resolution bricks of an earlier layout (constant blocks, before nodes): re-bake".into(),
             ));
         }
-        if encoding == 7 {
+        if encoding == 7 || encoding == 8 {
             return Err(VolumeError::Malformed(
-                "wavelets of an earlier layout (the light, before its square root): re-bake".into(),
+                "wavelets of an earlier layout (the light or its square root, before the generalised Anscombe \
+                 transform): re-bake"
+                    .into(),
             ));
         }
-        if encoding == 8 {
+        if encoding == 9 {
             let LayoutDescription::Grid { resolution, .. } = header.layout else {
                 return Err(VolumeError::Malformed("wavelets in a shell volume".into()));
             };
@@ -1314,9 +1317,13 @@ mod tests {
             for s in 0..volume.sample_count() {
                 let original = volume.sample_values(s);
                 let peak = original.iter().flatten().fold(0.0f32, |m, &v| m.max(v.abs()));
-                // The wavelets keep the roots within the tolerance (see wavelets.rs).
+                // The wavelets keep the transforms within the tolerance of the peak's
+                // (see wavelets.rs).
+                let faint = super::super::wavelets::FAINT_FRACTION * peak;
+                let range = (peak + faint).sqrt() - faint.sqrt();
                 for (a, b) in back.sample_values(s).iter().flatten().zip(original.iter().flatten()) {
-                    let bound = (2.0 * (b.abs() / peak).sqrt() * 0.001 + 1e-6) * peak + 1e-5;
+                    let bound =
+                        2.0 * (b.abs() + faint).sqrt() * (0.001 + 1e-6) * range + (0.001 * range).powi(2) + 1e-5;
                     assert!((a - b).abs() <= bound, "{a} vs {b}");
                 }
             }
@@ -1336,10 +1343,12 @@ mod tests {
         });
         let error = CausticVolume::decode(&loose).expect_err("a bad tolerance");
         assert!(error.to_string().contains("tolerance"), "{error}");
-        // The wavelets of the light itself (encoding 7, before the square root).
-        let stale = forged(&bytes, |body| body[16 + header_length] = 7);
-        let error = CausticVolume::decode(&stale).expect_err("stale wavelets");
-        assert!(error.to_string().contains("earlier layout"), "{error}");
+        // The wavelets of the light itself (encoding 7) and of its square root (8).
+        for earlier in [7, 8] {
+            let stale = forged(&bytes, |body| body[16 + header_length] = earlier);
+            let error = CausticVolume::decode(&stale).expect_err("stale wavelets");
+            assert!(error.to_string().contains("earlier layout"), "{error}");
+        }
         let shells = VolumeHeader {
             layout: LayoutDescription::Shells {
                 radii: vec![1.0, 2.0],

@@ -1,8 +1,8 @@
 //! Interpolating wavelets of a grid volume (issue 5's representation beyond the paper,
-//! whose conclusion names wavelets as future work). Per light sample, the signed
-//! square root of the grid's values (which evens out photon noise, as Anscombe's
-//! transform does, and keeps faint light from drowning under a focus's tolerance) is
-//! written in the hierarchical basis of trilinear interpolation: the predict step
+//! whose conclusion names wavelets as future work). Per light sample, a generalised
+//! Anscombe transform of the grid's values, `sqrt(v + c) - sqrt(c)` signed, with `c` a
+//! fixed fraction of the sample's peak ([`FAINT_FRACTION`]), is written in the
+//! hierarchical basis of trilinear interpolation: the predict step
 //! of the lifting scheme with no update (Sweldens 1996; sparse grids call the
 //! coefficients hierarchical surpluses). A root lattice of nodes every 64 cells keeps
 //! its values; each finer lattice, every 32, 16, 8, 4, 2 and 1 cells, keeps at its new
@@ -10,14 +10,21 @@
 //! lattices' reconstruction. Past a lattice's last node the light is held constant,
 //! so grids of any size work.
 //!
+//! The transform is a square root in bright light, which evens out photon noise and
+//! keeps faint light from drowning under a focus's tolerance, and linear in light far
+//! below `c`: there a dropped surplus leaves a noisy cell at its coarser neighbours'
+//! interpolation, whose mean is the light's. Of a pure square root it would leave the
+//! mean root, whose square is below the mean light (a few photons per cell lost 30% of
+//! the faint light the ball scatters across the floor from above).
+//!
 //! The surpluses of a lattice are grouped in blocks of 4^3 nodes. A block whose
-//! surpluses are all within `tolerance * sqrt(peak)` (`peak`: the sample's largest
-//! |channel|) is dropped; a kept block holds linear codes against its largest surplus,
+//! surpluses are all within `tolerance * R` (`R`: the sample's largest |transformed
+//! channel|) is dropped; a kept block holds linear codes against its largest surplus,
 //! 8-bit when their rounding stays within the tolerance, else 16-bit. Each lattice is
 //! coded against the reconstruction of the coarser ones as it will be read (closed
 //! loop), so the errors do not add up: every cell's root reads back within the
 //! tolerance (for tolerances above 1/65534), so light `v` within
-//! `(2 sqrt(v / peak) tolerance + tolerance^2) peak`. A focal spot keeps blocks of the
+//! `2 sqrt(|v| + c) tolerance R + (tolerance R)^2`. A focal spot keeps blocks of the
 //! finest lattice around it only; a smooth fade keeps a few coarse blocks; dark space
 //! keeps nothing.
 //!
@@ -94,22 +101,30 @@ fn blocks_per_axis(n: u32, level: u32) -> u32 {
     (last_node(n, ROOT_SHIFT - level) + 1).div_ceil(4)
 }
 
-/// The signed square root of each channel, which the lattices code: it evens out
-/// the photon noise (Anscombe's transform) and spends the codes' precision on faint
-/// light as well as on the focus.
-fn root_of(v: [f32; 3]) -> [f32; 3] {
-    v.map(|c| c.abs().sqrt().copysign(c))
+/// The transform's `c` as a fraction of the sample's peak: light far below it is coded
+/// linearly, light far above it by its square root.
+pub const FAINT_FRACTION: f32 = 1e-4;
+
+/// Each channel's signed `sqrt(|v| + offset^2) - offset` (`offset`: `sqrt(c)`), which
+/// the lattices code.
+fn root_of(v: [f32; 3], offset: f32) -> [f32; 3] {
+    v.map(|c| ((c.abs() + offset * offset).sqrt() - offset).copysign(c))
 }
 
-/// The signed square roots of a table.
-fn roots_of(table: &[[f32; 3]]) -> Vec<[f32; 3]> {
-    table.par_iter().copied().map(root_of).collect()
+/// The transformed table and its offset `sqrt(FAINT_FRACTION * peak)`.
+fn roots_of(table: &[[f32; 3]]) -> (Vec<[f32; 3]>, f32) {
+    let peak = table
+        .par_iter()
+        .map(|v| v.iter().fold(0.0f32, |m, c| m.max(c.abs())))
+        .reduce(|| 0.0, f32::max);
+    let offset = (FAINT_FRACTION * peak).sqrt();
+    (table.par_iter().map(|&v| root_of(v, offset)).collect(), offset)
 }
 
-/// The light whose signed square root is `root`.
+/// The light whose transform is `root`: `sign(r) ((|r| + offset)^2 - offset^2)`.
 #[inline(always)]
-fn square_of(root: Vec3) -> Vec3 {
-    root * root.abs()
+fn square_of(root: Vec3, offset: f32) -> Vec3 {
+    root * root.abs() + 2.0 * offset * root
 }
 
 /// Along one axis, the lower node of the cell of the lattice every `2^shift` cells (of
@@ -151,6 +166,8 @@ pub(crate) struct WaveletSample {
     blocks: Vec<(f32, u32)>,
     /// Two's complement codes, 168 per block (56 stored nodes x RGB).
     codes: Vec<u8>,
+    /// The transform's `sqrt(c)` (see [`root_of`]).
+    offset: f32,
 }
 
 /// The surpluses of one block of a lattice, before they are kept or dropped.
@@ -237,18 +254,19 @@ impl WaveletSample {
     /// keep every cell's root within `tolerance` times the peak's (see [`Self::build`]).
     #[cfg(test)]
     pub fn from_dense(resolution: u32, values: &[[f32; 3]], tolerance: f32, strict: f32) -> Self {
-        Self::build(resolution, &[&roots_of(values)], tolerance, strict).remove(0)
+        let (roots, offset) = roots_of(values);
+        Self::build(resolution, &[(&roots, offset)], tolerance, strict).remove(0)
     }
 
-    /// The lattices of the signed square roots of one sample's dense grid tables
-    /// (values and, for directional storage, vectors; `resolution^3` each, x fastest;
-    /// see [`roots_of`]) that keep every cell within `tolerance` times its table's
-    /// largest |root|. The tables keep the same blocks, so that a point's light and
+    /// The lattices of the transforms of one sample's dense grid tables (values and,
+    /// for directional storage, vectors; `resolution^3` each, x fastest; with their
+    /// offsets; see [`roots_of`]) that keep every cell within `tolerance` times its
+    /// table's largest |root|. The tables keep the same blocks, so that a point's light and
     /// its direction come from the same lattices. Blocks next to a
     /// block the tolerance keeps are kept unless within `strict` (at most `tolerance`:
     /// the tolerance asked for before a budget raised it), as they border a focus and
     /// their dropped surpluses, mostly of one sign there, would shift its light.
-    fn build(resolution: u32, tables: &[&[[f32; 3]]], tolerance: f32, strict: f32) -> Vec<Self> {
+    fn build(resolution: u32, tables: &[(&[[f32; 3]], f32)], tolerance: f32, strict: f32) -> Vec<Self> {
         let n = resolution as usize;
         let root_axis = last_node(resolution, ROOT_SHIFT) + 1;
         let half_axis = last_node(resolution, 1) as usize + 1;
@@ -266,7 +284,7 @@ impl WaveletSample {
         }
         let mut states: Vec<Table> = tables
             .iter()
-            .map(|&values| {
+            .map(|&(values, offset)| {
                 let peak = values
                     .par_iter()
                     .map(|v| v.iter().fold(0.0f32, |m, c| m.max(c.abs())))
@@ -276,6 +294,7 @@ impl WaveletSample {
                     root: (0..root_axis.pow(3))
                         .map(|i| at(coordinates(i, root_axis).map(|c| c << ROOT_SHIFT)))
                         .collect(),
+                    offset,
                     ..WaveletSample::default()
                 };
                 let mut reconstruction = vec![Vec3::ZERO; half_axis.pow(3)];
@@ -491,9 +510,9 @@ impl WaveletSample {
         budget: Option<usize>,
     ) -> (Self, Option<Self>, f32) {
         // The roots once, for every trial of the search.
-        let roots: Vec<Vec<[f32; 3]>> = std::iter::once(values).chain(vectors).map(roots_of).collect();
+        let roots: Vec<(Vec<[f32; 3]>, f32)> = std::iter::once(values).chain(vectors).map(roots_of).collect();
         let build = |trial: f32| {
-            let tables: Vec<&[[f32; 3]]> = roots.iter().map(Vec::as_slice).collect();
+            let tables: Vec<(&[[f32; 3]], f32)> = roots.iter().map(|(r, o)| (r.as_slice(), *o)).collect();
             let mut built = Self::build(resolution, &tables, trial, tolerance).into_iter();
             let values = built.next().unwrap_or_default();
             (values, built.next())
@@ -671,7 +690,7 @@ impl Wavelets {
     pub fn value(&self, index: usize) -> [f32; 3] {
         let cells = self.cells_per_sample();
         let roots = self.corner_roots(index / cells, self.coordinates((index % cells) as u32));
-        square_of(roots[0]).to_array()
+        square_of(roots[0], self.samples[index / cells].offset).to_array()
     }
 
     /// The weighted sum of the light of `weights`' cells (the grid's eight cells around
@@ -691,6 +710,7 @@ impl Wavelets {
             .iter()
             .fold([u32::MAX; 3], |low, c| [0, 1, 2].map(|axis| low[axis].min(c[axis])));
         let roots = self.corner_roots(sample, first);
+        let transform_offset = self.samples[sample].offset;
         cells
             .iter()
             .zip(&weights.weights)
@@ -701,14 +721,14 @@ impl Wavelets {
                 } else {
                     self.corner_roots(sample, *c)[0]
                 };
-                square_of(root) * *w
+                square_of(root, transform_offset) * *w
             })
             .sum()
     }
 
     /// Appends the lattices to a volume file (see `volume.rs`): the tolerance, then per
-    /// sample its table entry count, block count and code bytes (u32 each), its root
-    /// values (f32), its `(key u32, entry u32)` pairs, its blocks `(step f32, offset
+    /// sample its table entry count, block count and code bytes (u32 each), its offset
+    /// (f32), its root values (f32), its `(key u32, entry u32)` pairs, its blocks `(step f32, offset
     /// u32)` and its codes.
     pub fn push(&self, out: &mut Vec<u8>) {
         out.extend_from_slice(&self.tolerance.to_le_bytes());
@@ -717,6 +737,7 @@ impl Wavelets {
             for count in [pairs.len(), sample.blocks.len(), sample.codes.len()] {
                 out.extend_from_slice(&(count as u32).to_le_bytes());
             }
+            out.extend_from_slice(&sample.offset.to_le_bytes());
             for v in sample.root.iter().flatten() {
                 out.extend_from_slice(&v.to_le_bytes());
             }
@@ -764,6 +785,10 @@ impl Wavelets {
                 word(&counts[4..8]) as usize,
                 word(&counts[8..12]) as usize,
             );
+            let offset = float(take(4)?);
+            if !(offset.is_finite() && offset >= 0.0) {
+                return Err(format!("wavelet offset {offset} is not finite and at least 0"));
+            }
             let root: Vec<[f32; 3]> = take(root_nodes * 12)?
                 .chunks_exact(12)
                 .map(|c| [float(&c[0..4]), float(&c[4..8]), float(&c[8..12])])
@@ -805,6 +830,7 @@ impl Wavelets {
                 root,
                 blocks,
                 codes,
+                offset,
                 ..WaveletSample::default()
             };
             let mut pairs = pairs;
@@ -841,15 +867,17 @@ mod tests {
         for tolerance in [0.0, 0.0003, 0.003, 0.03] {
             let sample = WaveletSample::from_dense(n, &values, tolerance, tolerance);
             let table = Wavelets::from_samples(n, tolerance, vec![sample]);
-            // The roots are within the tolerance of the peak's root: 16-bit codes round
-            // to 1/65534 of a block's largest surpluses, the floats add about 1e-6.
-            // Squared, a root off by `t sqrt(peak)` puts light v off by at most
-            // `(2 sqrt(v / peak) t + t^2) peak`.
+            // The transforms are within the tolerance of the peak's, R: 16-bit codes
+            // round to 1/65534 of a block's largest surpluses, the floats add about
+            // 1e-6. Transformed back, a root off by `t R` puts light v off by at most
+            // `2 sqrt(|v| + c) t R + (t R)^2`.
             let t = tolerance.max(1.0 / 65534.0) + 2e-6;
+            let faint = FAINT_FRACTION * peak;
+            let range = (peak + faint).sqrt() - faint.sqrt();
             for (i, value) in values.iter().enumerate() {
                 let back = table.value(i);
                 for c in 0..3 {
-                    let bound = (2.0 * (value[c].abs() / peak).sqrt() * t + t * t) * peak;
+                    let bound = 2.0 * (value[c].abs() + faint).sqrt() * t * range + (t * range).powi(2);
                     let error = (back[c] - value[c]).abs();
                     assert!(
                         error <= bound,
@@ -899,10 +927,13 @@ mod tests {
     #[test]
     fn smooth_light_keeps_few_blocks_and_dark_space_none() {
         let n = 65;
-        // Its root is trilinear within the root lattice's one cell (its nodes at 0 and
-        // 64): nothing finer is needed.
+        // Its transform r is trilinear within the root lattice's one cell (its nodes at
+        // 0 and 64): nothing finer is needed. The light of r is `(r + s)^2 - s^2`, with
+        // `s^2 = FAINT_FRACTION * peak` and the peak the light of the largest r.
+        let (largest, k) = (0.74f32, FAINT_FRACTION);
+        let offset = largest * (k + (k * k + k).sqrt());
         let ramp: Vec<[f32; 3]> = (0..n * n * n)
-            .map(|i| [((i % n) as f32 * 0.01 + 0.1).powi(2); 3])
+            .map(|i| [((i % n) as f32 * 0.01 + 0.1 + offset).powi(2) - offset * offset; 3])
             .collect();
         let sample = WaveletSample::from_dense(n, &ramp, 0.0001, 0.0001);
         assert_eq!(sample.blocks.len(), 0, "a field the root interpolates needs no blocks");
@@ -919,12 +950,14 @@ mod tests {
         let values = field(n);
         let vectors: Vec<[f32; 3]> = values.iter().map(|v| [v[1] - v[0], 0.3 * v[2], -v[0]]).collect();
         let keys = |sample: &WaveletSample| sample.pairs().into_iter().map(|(key, _)| key).collect::<Vec<_>>();
-        let shared = WaveletSample::build(n, &[&values, &vectors], 0.003, 0.003);
+        let ((values, offset), (vectors, vector_offset)) = (roots_of(&values), roots_of(&vectors));
+        let shared = WaveletSample::build(n, &[(&values, offset), (&vectors, vector_offset)], 0.003, 0.003);
         assert_eq!(
             keys(&shared[0]),
             keys(&shared[1]),
             "light and direction from the same lattices"
         );
+        let values = field(n);
         let loose = WaveletSample::from_dense(n, &values, 0.01, 0.01);
         let strict = WaveletSample::from_dense(n, &values, 0.01, 0.0003);
         assert!(strict.blocks.len() > loose.blocks.len());
@@ -968,8 +1001,10 @@ mod tests {
         );
         assert!(Wavelets::read(&bytes[..bytes.len() - 1], n, 2).is_err());
         assert!(Wavelets::read(&bytes, 1024, 2).is_err());
-        // A key with a level of 7, a block offset past the codes, a NaN tolerance.
-        let pairs_at = 4 + 12 + (last_node(n, ROOT_SHIFT) as usize + 1).pow(3) * 12;
+        // A key with a level of 7, a block offset past the codes, a NaN tolerance, a
+        // negative offset.
+        let offset_at = 4 + 12;
+        let pairs_at = offset_at + 4 + (last_node(n, ROOT_SHIFT) as usize + 1).pow(3) * 12;
         let mut bad = bytes.clone();
         bad[pairs_at + 2] |= 0xE0;
         assert!(Wavelets::read(&bad, n, 2).is_err());
@@ -978,8 +1013,11 @@ mod tests {
         assert!(Wavelets::read(&bad, n, 2).is_err());
         let pair_count = u32::from_le_bytes(bytes[4..8].try_into().expect("4 bytes")) as usize;
         let mut bad = bytes.clone();
-        let offset_at = pairs_at + pair_count * 8 + 4;
-        bad[offset_at..offset_at + 4].copy_from_slice(&0x7FFF_0000u32.to_le_bytes());
+        let code_offset_at = pairs_at + pair_count * 8 + 4;
+        bad[code_offset_at..code_offset_at + 4].copy_from_slice(&0x7FFF_0000u32.to_le_bytes());
+        assert!(Wavelets::read(&bad, n, 2).is_err());
+        let mut bad = bytes.clone();
+        bad[offset_at..offset_at + 4].copy_from_slice(&(-1.0f32).to_le_bytes());
         assert!(Wavelets::read(&bad, n, 2).is_err());
     }
 }
