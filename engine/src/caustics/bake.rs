@@ -131,10 +131,9 @@ fn outward_directions(layout: &VolumeLayout, quantity: DepositQuantity) -> Vec<V
         .collect()
 }
 
-/// Each cell's fixed-point quantum, 2^-24 of a typical deposit there, `Phi / V^(2/3)`
-/// (a track of one cell size), and its reciprocal: one pair for a grid's equal cells
-/// (a table per cell was 1 GB at 512^3, and its cache misses took a fifth of a 64^3
-/// bake), a table for the shells' few cells.
+/// Each cell's fixed-point quantum and its reciprocal (why they differ per cell: see
+/// `bake_light_sample`): one pair for a grid, whose cells all have one volume (two
+/// tables of them were 1.1 GB at 512^3), a table per cell for shells.
 enum Quanta {
     Uniform { quantum: f32, inverse: f32 },
     PerCell { quanta: Vec<f32>, inverses: Vec<f32> },
@@ -144,10 +143,13 @@ impl Quanta {
     fn new(layout: &VolumeLayout, photon_power: f32) -> Self {
         let quantum = |cell| photon_power / layout.cell_volume(cell).powf(2.0 / 3.0) * 2f32.powi(-24);
         match layout {
-            VolumeLayout::Grid(_) => Quanta::Uniform {
-                quantum: quantum(0),
-                inverse: quantum(0).recip(),
-            },
+            VolumeLayout::Grid(_) => {
+                let quantum = quantum(0);
+                Quanta::Uniform {
+                    quantum,
+                    inverse: quantum.recip(),
+                }
+            }
             VolumeLayout::Shells(_) => {
                 let quanta: Vec<f32> = (0..layout.cell_count()).map(quantum).collect();
                 let inverses = quanta.iter().map(|q| q.recip()).collect();
@@ -367,7 +369,7 @@ impl Baker<'_> {
                 });
                 Box::new(table.into_sums())
             };
-        sums_to_cells(sums, width, layout.cell_count(), |cell| quanta.quantum(cell))
+        sums_to_cells(sums, width, cells, |cell| quanta.quantum(cell))
     }
 }
 
