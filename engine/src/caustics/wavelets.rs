@@ -111,14 +111,27 @@ fn root_of(v: [f32; 3], offset: f32) -> [f32; 3] {
     v.map(|c| ((c.abs() + offset * offset).sqrt() - offset).copysign(c))
 }
 
-/// The transformed table and its offset `sqrt(FAINT_FRACTION * peak)`.
-fn roots_of(table: &[[f32; 3]]) -> (Vec<[f32; 3]>, f32) {
+/// A table's transforms, which the lattices code.
+struct Transformed {
+    roots: Vec<[f32; 3]>,
+    /// `sqrt(FAINT_FRACTION * peak)`.
+    offset: f32,
+    /// The largest |root|: the peak's, as the transform grows with |v|.
+    largest: f32,
+}
+
+/// The transforms of a table.
+fn roots_of(table: &[[f32; 3]]) -> Transformed {
     let peak = table
         .par_iter()
         .map(|v| v.iter().fold(0.0f32, |m, c| m.max(c.abs())))
         .reduce(|| 0.0, f32::max);
     let offset = (FAINT_FRACTION * peak).sqrt();
-    (table.par_iter().map(|&v| root_of(v, offset)).collect(), offset)
+    Transformed {
+        roots: table.par_iter().map(|&v| root_of(v, offset)).collect(),
+        offset,
+        largest: root_of([peak; 3], offset)[0].max(0.0),
+    }
 }
 
 /// The light whose transform is `root`: `sign(r) ((|r| + offset)^2 - offset^2)`.
@@ -254,19 +267,18 @@ impl WaveletSample {
     /// keep every cell's root within `tolerance` times the peak's (see [`Self::build`]).
     #[cfg(test)]
     pub fn from_dense(resolution: u32, values: &[[f32; 3]], tolerance: f32, strict: f32) -> Self {
-        let (roots, offset) = roots_of(values);
-        Self::build(resolution, &[(&roots, offset)], tolerance, strict).remove(0)
+        Self::build(resolution, &[&roots_of(values)], tolerance, strict).remove(0)
     }
 
     /// The lattices of the transforms of one sample's dense grid tables (values and,
-    /// for directional storage, vectors; `resolution^3` each, x fastest; with their
-    /// offsets; see [`roots_of`]) that keep every cell within `tolerance` times its
+    /// for directional storage, vectors; `resolution^3` each, x fastest; see
+    /// [`roots_of`]) that keep every cell within `tolerance` times its
     /// table's largest |root|. The tables keep the same blocks, so that a point's light and
     /// its direction come from the same lattices. Blocks next to a
     /// block the tolerance keeps are kept unless within `strict` (at most `tolerance`:
     /// the tolerance asked for before a budget raised it), as they border a focus and
     /// their dropped surpluses, mostly of one sign there, would shift its light.
-    fn build(resolution: u32, tables: &[(&[[f32; 3]], f32)], tolerance: f32, strict: f32) -> Vec<Self> {
+    fn build(resolution: u32, tables: &[&Transformed], tolerance: f32, strict: f32) -> Vec<Self> {
         let n = resolution as usize;
         let root_axis = last_node(resolution, ROOT_SHIFT) + 1;
         let half_axis = last_node(resolution, 1) as usize + 1;
@@ -284,11 +296,8 @@ impl WaveletSample {
         }
         let mut states: Vec<Table> = tables
             .iter()
-            .map(|&(values, offset)| {
-                let peak = values
-                    .par_iter()
-                    .map(|v| v.iter().fold(0.0f32, |m, c| m.max(c.abs())))
-                    .reduce(|| 0.0, f32::max);
+            .map(|&table| {
+                let (values, offset, peak) = (&table.roots[..], table.offset, table.largest);
                 let at = |p: [u32; 3]| values[p[0] as usize + n * (p[1] as usize + n * p[2] as usize)];
                 let sample = WaveletSample {
                     root: (0..root_axis.pow(3))
@@ -510,9 +519,9 @@ impl WaveletSample {
         budget: Option<usize>,
     ) -> (Self, Option<Self>, f32) {
         // The roots once, for every trial of the search.
-        let roots: Vec<(Vec<[f32; 3]>, f32)> = std::iter::once(values).chain(vectors).map(roots_of).collect();
+        let roots: Vec<Transformed> = std::iter::once(values).chain(vectors).map(roots_of).collect();
         let build = |trial: f32| {
-            let tables: Vec<(&[[f32; 3]], f32)> = roots.iter().map(|(r, o)| (r.as_slice(), *o)).collect();
+            let tables: Vec<&Transformed> = roots.iter().collect();
             let mut built = Self::build(resolution, &tables, trial, tolerance).into_iter();
             let values = built.next().unwrap_or_default();
             (values, built.next())
@@ -950,14 +959,12 @@ mod tests {
         let values = field(n);
         let vectors: Vec<[f32; 3]> = values.iter().map(|v| [v[1] - v[0], 0.3 * v[2], -v[0]]).collect();
         let keys = |sample: &WaveletSample| sample.pairs().into_iter().map(|(key, _)| key).collect::<Vec<_>>();
-        let ((values, offset), (vectors, vector_offset)) = (roots_of(&values), roots_of(&vectors));
-        let shared = WaveletSample::build(n, &[(&values, offset), (&vectors, vector_offset)], 0.003, 0.003);
+        let shared = WaveletSample::build(n, &[&roots_of(&values), &roots_of(&vectors)], 0.003, 0.003);
         assert_eq!(
             keys(&shared[0]),
             keys(&shared[1]),
             "light and direction from the same lattices"
         );
-        let values = field(n);
         let loose = WaveletSample::from_dense(n, &values, 0.01, 0.01);
         let strict = WaveletSample::from_dense(n, &values, 0.01, 0.0003);
         assert!(strict.blocks.len() > loose.blocks.len());
