@@ -396,7 +396,7 @@ fn wavelets_keep_the_caustic_within_their_tolerance() {
     let (rt, _) = scene(full.clone(), LightInterpolation::Blend, to_light);
     let e_ref = reference(&rt, &points);
     let full_error = relative_l1(&baked(&rt, &points, |_| Vec3A::Y), &e_ref);
-    for (tolerance, most_memory, most_loss) in [(0.01, 0.06, 0.005), (0.03, 0.015, 0.01)] {
+    for (tolerance, most_memory, most_loss) in [(0.01, 0.06, 0.005), (0.03, 0.025, 0.01)] {
         let wavelets = Arc::new(full.to_wavelets(tolerance).expect("a grid volume"));
         assert!(wavelets.is_wavelets());
         for k in 0..20_000 {

@@ -24,8 +24,8 @@ const BRICK_LAYOUT: &str =
     "bricks 3 (smooth regions and bricks as trilinear nodes; next to full bricks, the strict tolerance)";
 
 /// Identifies the wavelets' lattices and codes in the keys of wavelet bakes only.
-const WAVELET_LAYOUT: &str = "wavelets 3 (of the generalised Anscombe transform, c = 1e-4 peak; root every 64 cells, 4^3 blocks of surpluses, \
-     8/16-bit codes)";
+const WAVELET_LAYOUT: &str = "wavelets 4 (of the generalised Anscombe transform, c = 1e-4 peak; root every 64 cells, lattices of \
+     the light smoothed by full weighting, 4^3 blocks of corrections at every node, 8/16-bit codes)";
 
 /// Identifies the rounding of square-root codes in the keys of bakes that store them
 /// (8-bit tables and multi-resolution bricks, whose nodes are codes).

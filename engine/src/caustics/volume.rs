@@ -27,12 +27,13 @@
 //! were bricks with constant blocks (before the nodes) and are refused as stale.
 //! Directional volumes follow it with a second such section for the vectors.
 //!
-//! Wavelets (multi-resolution, grid only; encoding 9) replace the data with the
+//! Wavelets (multi-resolution, grid only; encoding 10) replace the data with the
 //! tolerance f32 and, per light sample, its lattices of the light's generalised
 //! Anscombe transform: its offset, root values, table entries, blocks and codes (see
 //! `wavelets.rs`); directional volumes follow it with a second such section for the
-//! vectors. Encodings 7 and 8 were the wavelets of the light itself and of its square
-//! root and are refused as stale.
+//! vectors. Encodings 7, 8 and 9 were the wavelets of the light itself, of its square
+//! root and of the transform's cells (56 surpluses per block) and are refused as
+//! stale.
 //!
 //! Shell harmonics (header `shell_harmonics`, the paper's SH per shell per light
 //! sample) store in place of each table's cells its `shells * (order + 1)^2` RGB
@@ -928,7 +929,7 @@ impl CausticVolume {
             out.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
             out.extend_from_slice(&(header.len() as u32).to_le_bytes());
             out.extend_from_slice(&header);
-            out.extend_from_slice(&[9, 0, 0, 0]);
+            out.extend_from_slice(&[10, 0, 0, 0]);
             out.extend_from_slice(&1.0f32.to_le_bytes());
             out.extend_from_slice(&(self.table_count() as u32).to_le_bytes());
             out.extend_from_slice(&(self.layout.cell_count() as u32).to_le_bytes());
@@ -1029,14 +1030,13 @@ impl CausticVolume {
                 "multi-resolution bricks of an earlier layout (constant blocks, before nodes): re-bake".into(),
             ));
         }
-        if encoding == 7 || encoding == 8 {
+        if (7..=9).contains(&encoding) {
             return Err(VolumeError::Malformed(
-                "wavelets of an earlier layout (the light or its square root, before the generalised Anscombe \
-                 transform): re-bake"
+                "wavelets of an earlier layout (before the coarser lattices coded the light's local average): re-bake"
                     .into(),
             ));
         }
-        if encoding == 9 {
+        if encoding == 10 {
             let LayoutDescription::Grid { resolution, .. } = header.layout else {
                 return Err(VolumeError::Malformed("wavelets in a shell volume".into()));
             };
@@ -1343,8 +1343,9 @@ mod tests {
         });
         let error = CausticVolume::decode(&loose).expect_err("a bad tolerance");
         assert!(error.to_string().contains("tolerance"), "{error}");
-        // The wavelets of the light itself (encoding 7) and of its square root (8).
-        for earlier in [7, 8] {
+        // The wavelets of the light itself (encoding 7), of its square root (8) and of
+        // the transform's cells (9).
+        for earlier in [7, 8, 9] {
             let stale = forged(&bytes, |body| body[16 + header_length] = earlier);
             let error = CausticVolume::decode(&stale).expect_err("stale wavelets");
             assert!(error.to_string().contains("earlier layout"), "{error}");

@@ -1,21 +1,31 @@
 //! Interpolating wavelets of a grid volume (issue 5's representation beyond the paper,
 //! whose conclusion names wavelets as future work). Per light sample, a generalised
-//! Anscombe transform of the grid's values, `sqrt(v + c) - sqrt(c)` signed, with `c` a
-//! fixed fraction of the sample's peak ([`FAINT_FRACTION`]), is written in the
-//! hierarchical basis of trilinear interpolation: the predict step
-//! of the lifting scheme with no update (Sweldens 1996; sparse grids call the
-//! coefficients hierarchical surpluses). A root lattice of nodes every 64 cells keeps
-//! its values; each finer lattice, every 32, 16, 8, 4, 2 and 1 cells, keeps at its new
-//! nodes the surplus of the value over the trilinear interpolation of the coarser
-//! lattices' reconstruction. Past a lattice's last node the light is held constant,
-//! so grids of any size work.
+//! Anscombe transform of the light, `sqrt(v + c) - sqrt(c)` signed, with `c` a fixed
+//! fraction of the sample's peak ([`FAINT_FRACTION`]), is written in the hierarchical
+//! basis of trilinear interpolation: the predict step of the lifting scheme with no
+//! update (Sweldens 1996; sparse grids call the coefficients hierarchical surpluses).
+//! A root lattice of nodes every 64 cells keeps its values; each finer lattice, every
+//! 32, 16, 8, 4, 2 and 1 cells, keeps at its nodes the surplus of its target over the
+//! trilinear interpolation of the coarser lattices' reconstruction. Past a lattice's
+//! last node the light is held constant, so grids of any size work.
+//!
+//! The targets of the lattices every 2 to 64 cells are the transforms of the light
+//! averaged over the 27 cells around each node ([`smoothed`], full weighting); only
+//! the finest lattice's are the cells' own. So where a budget drops a block of fine
+//! surpluses, the light left is a local average, whose photon noise is about a
+//! quarter of one cell's, instead of one noisy cell's light. The finest lattice
+//! corrects every node to its cell, those of the coarser lattices too, so a block
+//! stores 64 surpluses (plain interpolating wavelets store 56: a coarser node's
+//! surplus is zero); on the coarser lattices the surplus at a coarser node is only
+//! what that node's coding left. Averaging at every lattice's own scale, a Laplacian
+//! pyramid, leaked a focus's light into the faint light around it wherever the
+//! tolerance dropped the corrections (README, "Interpolating wavelets against the
+//! bricks").
 //!
 //! The transform is a square root in bright light, which evens out photon noise and
 //! keeps faint light from drowning under a focus's tolerance, and linear in light far
-//! below `c`: there a dropped surplus leaves a noisy cell at its coarser neighbours'
-//! interpolation, whose mean is the light's. Of a pure square root it would leave the
-//! mean root, whose square is below the mean light (a few photons per cell lost 30% of
-//! the faint light the ball scatters across the floor from above).
+//! below `c`: there a dropped surplus keeps the mean light, where of a pure square
+//! root it would keep the mean root, whose square is below the mean light.
 //!
 //! The surpluses of a lattice are grouped in blocks of 4^3 nodes. A block whose
 //! surpluses are all within `tolerance * R` (`R`: the sample's largest |transformed
@@ -48,27 +58,10 @@ use super::sparse_bricks::{Divisor, MAX_BRICK_RESOLUTION};
 const ROOT_SHIFT: u32 = 6;
 /// The root and the six finer lattices.
 const LEVELS: u32 = ROOT_SHIFT + 1;
-/// Nodes of a block (4^3, x fastest); 8 of them (even offsets along every axis) are
-/// nodes of the coarser lattice, whose surplus is zero and not stored.
+/// Nodes of a block (4^3, x fastest), each with a surplus (the 8 at even offsets along
+/// every axis are nodes of the coarser lattice too).
 const BLOCK_NODES: usize = 64;
-const STORED_NODES: usize = 56;
-const BLOCK_CODES: usize = STORED_NODES * 3;
-/// Per node of a block, where its codes are among the block's stored nodes
-/// (`COARSER` for a node of the coarser lattice).
-const COARSER: u8 = u8::MAX;
-const STORED_NODE: [u8; BLOCK_NODES] = {
-    let mut table = [COARSER; BLOCK_NODES];
-    let mut within = 0;
-    let mut next = 0;
-    while within < BLOCK_NODES {
-        if within & 0b010101 != 0 {
-            table[within] = next;
-            next += 1;
-        }
-        within += 1;
-    }
-    table
-};
+const BLOCK_CODES: usize = BLOCK_NODES * 3;
 /// A free place in a sample's table of blocks (its key half names no level).
 const EMPTY: u64 = u64::MAX;
 /// The entry of a block kept only because a finer block lies under it.
@@ -113,22 +106,74 @@ fn root_of(v: [f32; 3], offset: f32) -> [f32; 3] {
 
 /// A table's transforms, which the lattices code.
 struct Transformed {
-    roots: Vec<[f32; 3]>,
+    /// The cells' transforms, the finest lattice's targets (x fastest).
+    cells: Vec<[f32; 3]>,
+    /// On the lattice every other cell, the transforms of the light averaged by
+    /// [`smoothed`]: the targets of that lattice's nodes and of every coarser one's.
+    averaged: Vec<[f32; 3]>,
     /// `sqrt(FAINT_FRACTION * peak)`.
     offset: f32,
     /// The largest |root|: the peak's, as the transform grows with |v|.
     largest: f32,
 }
 
-/// The transforms of a table.
-fn roots_of(table: &[[f32; 3]]) -> Transformed {
+/// The light of the lattice every other cell of a table of `resolution^3` cells (x
+/// fastest): per axis the full weighting `(1/4, 1/2, 1/4)` of a cell and its two
+/// neighbours, the light's average under the tent of that lattice's trilinear
+/// interpolation (27 cells). Independent noise of the cells falls to `(3/8)^(3/2)`,
+/// about a quarter. Past the grid's faces the light is held constant (as the lookups
+/// hold it), so constant light is kept everywhere.
+fn smoothed(resolution: u32, cells: &[[f32; 3]]) -> Vec<[f32; 3]> {
+    let (mut light, mut nodes) = (Vec::new(), [resolution as usize; 3]);
+    for axis in 0..3 {
+        let mut halved = nodes;
+        halved[axis] = (nodes[axis] - 1) / 2 + 1;
+        let stride = [1, nodes[0], nodes[0] * nodes[1]][axis];
+        let last = nodes[axis] - 1;
+        let source = if axis == 0 { cells } else { &light[..] };
+        light = (0..halved.iter().product::<usize>())
+            .into_par_iter()
+            .with_min_len(4096)
+            .map(|i| {
+                let mut centre = [i % halved[0], i / halved[0] % halved[1], i / (halved[0] * halved[1])];
+                centre[axis] *= 2;
+                let index = centre[0] + nodes[0] * (centre[1] + nodes[1] * centre[2]);
+                let below = source[index - stride * usize::from(centre[axis] > 0)];
+                let above = source[index + stride * usize::from(centre[axis] < last)];
+                let middle = source[index];
+                [0, 1, 2].map(|c| 0.25 * below[c] + 0.5 * middle[c] + 0.25 * above[c])
+            })
+            .collect();
+        nodes = halved;
+    }
+    light
+}
+
+impl Transformed {
+    /// The target of node `node` of the lattice every `2^shift` cells of a grid of `n`.
+    #[inline(always)]
+    fn target(&self, n: u32, shift: u32, node: [u32; 3]) -> [f32; 3] {
+        if shift == 0 {
+            let n = n as usize;
+            return self.cells[node[0] as usize + n * (node[1] as usize + n * node[2] as usize)];
+        }
+        let axis = last_node(n, 1) as usize + 1;
+        let at = node.map(|c| (c << (shift - 1)) as usize);
+        self.averaged[at[0] + axis * (at[1] + axis * at[2])]
+    }
+}
+
+/// The transforms of a table of `resolution^3` cells and of its averaged light.
+fn roots_of(resolution: u32, table: &[[f32; 3]]) -> Transformed {
     let peak = table
         .par_iter()
         .map(|v| v.iter().fold(0.0f32, |m, c| m.max(c.abs())))
         .reduce(|| 0.0, f32::max);
     let offset = (FAINT_FRACTION * peak).sqrt();
+    let transform = |light: &[[f32; 3]]| light.par_iter().map(|&v| root_of(v, offset)).collect::<Vec<_>>();
     Transformed {
-        roots: table.par_iter().map(|&v| root_of(v, offset)).collect(),
+        cells: transform(table),
+        averaged: transform(&smoothed(resolution, table)),
         offset,
         largest: root_of([peak; 3], offset)[0].max(0.0),
     }
@@ -177,7 +222,7 @@ pub(crate) struct WaveletSample {
     /// Per kept block: the step its codes count, and where they start in `codes`
     /// (`WIDE` set: 16-bit little-endian codes).
     blocks: Vec<(f32, u32)>,
-    /// Two's complement codes, 168 per block (56 stored nodes x RGB).
+    /// Two's complement codes, 192 per block (64 nodes x RGB).
     codes: Vec<u8>,
     /// The transform's `sqrt(c)` (see [`root_of`]).
     offset: f32,
@@ -185,11 +230,11 @@ pub(crate) struct WaveletSample {
 
 /// The surpluses of one block of a lattice, before they are kept or dropped.
 struct BlockSurpluses {
-    /// Per node, the coarser lattices' interpolation and the value's surplus over it.
+    /// Per node, the coarser lattices' interpolation and the target's surplus over it.
     predicted: [Vec3; BLOCK_NODES],
     surplus: [Vec3; BLOCK_NODES],
-    /// Bit per node of the lattice (inside the grid, not of the coarser lattice).
-    new_nodes: u64,
+    /// Bit per node inside the grid.
+    inside: u64,
     /// The largest |channel| of a surplus.
     largest: f32,
 }
@@ -215,7 +260,7 @@ impl WaveletSample {
         }
     }
 
-    /// The surplus of stored node `node` (0 to 55) of block `block`.
+    /// The surplus of node `node` (0 to 63) of block `block`.
     #[inline(always)]
     fn surplus(&self, block: u32, node: usize) -> Vec3 {
         let (step, at) = self.blocks[block as usize];
@@ -267,7 +312,7 @@ impl WaveletSample {
     /// keep every cell's root within `tolerance` times the peak's (see [`Self::build`]).
     #[cfg(test)]
     pub fn from_dense(resolution: u32, values: &[[f32; 3]], tolerance: f32, strict: f32) -> Self {
-        Self::build(resolution, &[&roots_of(values)], tolerance, strict).remove(0)
+        Self::build(resolution, &[&roots_of(resolution, values)], tolerance, strict).remove(0)
     }
 
     /// The lattices of the transforms of one sample's dense grid tables (values and,
@@ -279,7 +324,6 @@ impl WaveletSample {
     /// the tolerance asked for before a budget raised it), as they border a focus and
     /// their dropped surpluses, mostly of one sign there, would shift its light.
     fn build(resolution: u32, tables: &[&Transformed], tolerance: f32, strict: f32) -> Vec<Self> {
-        let n = resolution as usize;
         let root_axis = last_node(resolution, ROOT_SHIFT) + 1;
         let half_axis = last_node(resolution, 1) as usize + 1;
         // The reconstruction on the lattice every other cell (all the coarser lattices
@@ -287,7 +331,7 @@ impl WaveletSample {
         let half_index =
             |p: [u32; 3]| (p[0] / 2) as usize + half_axis * ((p[1] / 2) as usize + half_axis * (p[2] / 2) as usize);
         struct Table<'a> {
-            values: &'a [[f32; 3]],
+            transformed: &'a Transformed,
             limit: f32,
             strict_limit: f32,
             reconstruction: Vec<Vec3>,
@@ -297,11 +341,10 @@ impl WaveletSample {
         let mut states: Vec<Table> = tables
             .iter()
             .map(|&table| {
-                let (values, offset, peak) = (&table.roots[..], table.offset, table.largest);
-                let at = |p: [u32; 3]| values[p[0] as usize + n * (p[1] as usize + n * p[2] as usize)];
+                let (offset, peak) = (table.offset, table.largest);
                 let sample = WaveletSample {
                     root: (0..root_axis.pow(3))
-                        .map(|i| at(coordinates(i, root_axis).map(|c| c << ROOT_SHIFT)))
+                        .map(|i| table.target(resolution, ROOT_SHIFT, coordinates(i, root_axis)))
                         .collect(),
                     offset,
                     ..WaveletSample::default()
@@ -312,7 +355,7 @@ impl WaveletSample {
                     reconstruction[half_index(node)] = Vec3::from(*v);
                 }
                 Table {
-                    values,
+                    transformed: table,
                     limit: tolerance * peak,
                     strict_limit: strict.min(tolerance) * peak,
                     reconstruction,
@@ -360,21 +403,19 @@ impl WaveletSample {
                 let mut out = BlockSurpluses {
                     predicted: [Vec3::ZERO; BLOCK_NODES],
                     surplus: [Vec3::ZERO; BLOCK_NODES],
-                    new_nodes: 0,
+                    inside: 0,
                     largest: 0.0,
                 };
-                for (within, &stored) in STORED_NODE.iter().enumerate() {
+                for within in 0..BLOCK_NODES {
                     let node = [0, 1, 2].map(|axis| block[axis] * 4 + ((within >> (2 * axis)) & 3) as u32);
-                    if stored == COARSER || node.iter().any(|&c| c > last) {
+                    if node.iter().any(|&c| c > last) {
                         continue;
                     }
-                    let p = node.map(|c| c << shift);
-                    out.predicted[within] = predict(p);
+                    out.predicted[within] = predict(node.map(|c| c << shift));
                     out.surplus[within] =
-                        Vec3::from(table.values[p[0] as usize + n * (p[1] as usize + n * p[2] as usize)])
-                            - out.predicted[within];
+                        Vec3::from(table.transformed.target(resolution, shift, node)) - out.predicted[within];
                     out.largest = out.largest.max(out.surplus[within].abs().max_element());
-                    out.new_nodes |= 1 << within;
+                    out.inside |= 1 << within;
                 }
                 out
             };
@@ -437,10 +478,7 @@ impl WaveletSample {
                                 let step = largest / levels;
                                 let mut codes =
                                     Vec::with_capacity(if keep { BLOCK_CODES * (1 + wide as usize) } else { 0 });
-                                for (within, &stored) in STORED_NODE.iter().enumerate() {
-                                    if stored == COARSER {
-                                        continue;
-                                    }
+                                for within in 0..BLOCK_NODES {
                                     let mut back = Vec3::ZERO;
                                     if keep {
                                         let code = if step > 0.0 {
@@ -459,7 +497,7 @@ impl WaveletSample {
                                             }
                                         }
                                     }
-                                    if !finest && block_surpluses.new_nodes & (1 << within) != 0 {
+                                    if !finest && block_surpluses.inside & (1 << within) != 0 {
                                         let p = [0, 1, 2].map(|axis| {
                                             (block[axis] * 4 + ((within >> (2 * axis)) & 3) as u32) << shift
                                         });
@@ -519,7 +557,10 @@ impl WaveletSample {
         budget: Option<usize>,
     ) -> (Self, Option<Self>, f32) {
         // The roots once, for every trial of the search.
-        let roots: Vec<Transformed> = std::iter::once(values).chain(vectors).map(roots_of).collect();
+        let roots: Vec<Transformed> = std::iter::once(values)
+            .chain(vectors)
+            .map(|table| roots_of(resolution, table))
+            .collect();
         let build = |trial: f32| {
             let tables: Vec<&Transformed> = roots.iter().collect();
             let mut built = Self::build(resolution, &tables, trial, tolerance).into_iter();
@@ -655,10 +696,7 @@ impl Wavelets {
                         Some(block) if block != ANCESTOR => {
                             let [x, y, z] = node(corner);
                             let within = (x & 3) | ((y & 3) << 2) | ((z & 3) << 4);
-                            let stored = STORED_NODE[within as usize];
-                            if stored != COARSER {
-                                *value = lattices.surplus(block, stored as usize);
-                            }
+                            *value = lattices.surplus(block, within as usize);
                         }
                         _ => {}
                     }
@@ -936,16 +974,30 @@ mod tests {
     #[test]
     fn smooth_light_keeps_few_blocks_and_dark_space_none() {
         let n = 65;
-        // Its transform r is trilinear within the root lattice's one cell (its nodes at
-        // 0 and 64): nothing finer is needed. The light of r is `(r + s)^2 - s^2`, with
-        // `s^2 = FAINT_FRACTION * peak` and the peak the light of the largest r.
+        // Constant light needs no blocks (at a tolerance above the last bit, which the
+        // averaging may round).
+        let constant = WaveletSample::from_dense(n, &vec![[0.3, 0.2, 0.0]; (n * n * n) as usize], 1e-6, 1e-6);
+        assert_eq!(constant.blocks.len(), 0, "constant light needs no blocks");
+        // A fade whose transform r is trilinear within the root lattice's one cell (its
+        // nodes at 0 and 64). The light of r is `(r + s)^2 - s^2`, with `s^2 =
+        // FAINT_FRACTION * peak` and the peak the light of the largest r. Averaging the
+        // light, quadratic in x, raises it by a constant, within this tolerance, and at
+        // the faces across the ramp, past which it is held constant, by more.
         let (largest, k) = (0.74f32, FAINT_FRACTION);
         let offset = largest * (k + (k * k + k).sqrt());
         let ramp: Vec<[f32; 3]> = (0..n * n * n)
             .map(|i| [((i % n) as f32 * 0.01 + 0.1 + offset).powi(2) - offset * offset; 3])
             .collect();
-        let sample = WaveletSample::from_dense(n, &ramp, 0.0001, 0.0001);
-        assert_eq!(sample.blocks.len(), 0, "a field the root interpolates needs no blocks");
+        let sample = WaveletSample::from_dense(n, &ramp, 0.001, 0.001);
+        for (key, entry) in sample.pairs() {
+            let (level, x) = (key >> 21, key & 0x7F);
+            let last = blocks_per_axis(n, level) - 1;
+            let faces = [0, 1, last.saturating_sub(1), last];
+            assert!(
+                entry == ANCESTOR || faces.contains(&x),
+                "a block away from the faces: {key:#x}"
+            );
+        }
         let dark = WaveletSample::from_dense(n, &vec![[0.0; 3]; (n * n * n) as usize], 0.0, 0.0);
         assert_eq!(dark.blocks.len(), 0);
         let spot = WaveletSample::from_dense(n, &field(n), 0.001, 0.001);
@@ -954,12 +1006,54 @@ mod tests {
     }
 
     #[test]
+    fn smoothing_keeps_constant_light_and_the_sum_of_the_light() {
+        let n = 9;
+        let constant = vec![[0.7, 0.0, -2.0]; 9 * 9 * 9];
+        let light = smoothed(n, &constant);
+        assert_eq!(light.len(), 5 * 5 * 5);
+        assert!(light.iter().all(|v| *v == [0.7, 0.0, -2.0]));
+        // One unit of light in an inner cell: the nodes every other cell share 1/8 of it
+        // by the full weighting, and each of them stands for 8 cells.
+        let mut spot = vec![[0.0; 3]; 9 * 9 * 9];
+        spot[3 + 9 * (2 + 9 * 5)] = [1.0; 3];
+        let light = smoothed(n, &spot);
+        let sum: f32 = light.iter().map(|v| v[0]).sum();
+        assert!((sum * 8.0 - 1.0).abs() < 1e-6, "{sum}");
+    }
+
+    #[test]
+    fn dropped_corrections_leave_the_average_light_not_one_noisy_cell() {
+        // Photon noise of 20% about a constant, the cell at the middle root node 20%
+        // bright. No block's surplus passes the largest tolerance: all are dropped.
+        let n = 129;
+        let base = 0.3f32;
+        let mut noisy: Vec<[f32; 3]> = (0..n * n * n)
+            .map(|i| [base * (1.0 + ((i as f32 * 0.618_034).fract() - 0.5) * 0.4); 3])
+            .collect();
+        let middle = (64 + n * (64 + n * 64)) as usize;
+        noisy[middle] = [base * 1.2; 3];
+        let sample = WaveletSample::from_dense(n, &noisy, MAX_TOLERANCE, MAX_TOLERANCE);
+        assert_eq!(sample.blocks.len(), 0);
+        let table = Wavelets::from_samples(n, MAX_TOLERANCE, vec![sample]);
+        let rms = |light: &dyn Fn(usize) -> f32| {
+            let squares: f32 = (0..table.cell_count()).map(|i| (light(i) / base - 1.0).powi(2)).sum();
+            (squares / table.cell_count() as f32).sqrt()
+        };
+        let (read, cells) = (rms(&|i| table.value(i)[0]), rms(&|i| noisy[i][0]));
+        // Interpolating wavelets would read the middle node's own cell, 20% off, and
+        // blend it over the 128^3 cells around.
+        let middle_off = table.value(middle)[0] / base - 1.0;
+        assert!(middle_off.abs() < 0.05, "the middle node {middle_off} off");
+        assert!(read < cells / 3.0, "{read} off in the mean square, the cells {cells}");
+    }
+
+    #[test]
     fn tables_share_their_blocks_and_a_focus_keeps_the_strict_tolerance_around_it() {
         let n = 48;
         let values = field(n);
         let vectors: Vec<[f32; 3]> = values.iter().map(|v| [v[1] - v[0], 0.3 * v[2], -v[0]]).collect();
         let keys = |sample: &WaveletSample| sample.pairs().into_iter().map(|(key, _)| key).collect::<Vec<_>>();
-        let shared = WaveletSample::build(n, &[&roots_of(&values), &roots_of(&vectors)], 0.003, 0.003);
+        let shared = WaveletSample::build(n, &[&roots_of(n, &values), &roots_of(n, &vectors)], 0.003, 0.003);
         assert_eq!(
             keys(&shared[0]),
             keys(&shared[1]),
