@@ -19,7 +19,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use glam::{Vec3, Vec3A};
 use rayon::prelude::*;
 
-use super::fixed_point::{Deposits, PER_THREAD_LIMIT_BYTES, SharedTable, ThreadTable, sums_to_cells};
+use super::fixed_point::{Deposits, PER_THREAD_LIMIT_BYTES, SharedTable, ThreadTable, rounded, sums_to_cells};
 use super::layout::{ShellLayout, VolumeLayout};
 use super::settings::{BakeSettings, DepositQuantity, LayoutSettings, SettingsError, ValueEncoding};
 use super::sparse_bricks::{SparseBricks, SparseSample};
@@ -212,7 +212,7 @@ impl PhotonSource<'_> {
                     // Signed components in two's complement: wrapping sums stay exact.
                     let towards_light = -direction * (power.element_sum() / 3.0 * scale);
                     for (k, v) in towards_light.to_array().into_iter().enumerate() {
-                        table.add(cell, 3 + k, v.round() as i64 as u64);
+                        table.add(cell, 3 + k, rounded(v) as u64);
                     }
                 }
             });

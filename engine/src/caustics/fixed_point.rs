@@ -22,6 +22,17 @@ pub(crate) const PER_THREAD_LIMIT_BYTES: usize = 1 << 30;
 /// Cells per block of a [`SharedTable`] (2^16: 3 MB of directional sums).
 const BLOCK_CELLS_LOG2: u32 = 16;
 
+/// `v.round() as i64` (half away from zero, saturating, NaN to 0) without the call
+/// into libm's `roundf` that `round` makes on the x86-64 baseline, which has no
+/// rounding instruction before SSE4.1 (8% of a directional 256^3 wavelet bake). In
+/// f64, `v + 0.5 sign(v)` is exact for every f32 below 2^52 (larger ones are even
+/// integers, which a tie rounds back to), and `as` truncates it in one instruction.
+#[inline(always)]
+pub(crate) fn rounded(v: f32) -> i64 {
+    let v = f64::from(v);
+    (v + 0.5f64.copysign(v)) as i64
+}
+
 /// Where a photon's deposits go: one fixed-point sum per (cell, channel).
 pub(crate) trait Deposits {
     /// Adds `amount` (two's complement for signed channels) to the sum.
@@ -131,6 +142,37 @@ pub(crate) fn sums_to_cells(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn rounded_is_round() {
+        let mut specials = vec![
+            0.0f32,
+            -0.0,
+            0.5,
+            -0.5,
+            1.5,
+            2.5,
+            -2.5,
+            0.499_999_97,
+            -0.499_999_97,
+            8_388_609.0,
+            -8_388_609.0,
+            16_777_217.0,
+            1e30,
+            -1e30,
+            f32::MAX,
+            f32::MIN,
+            f32::MIN_POSITIVE,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+        ];
+        // Every 9973rd bit pattern: normals, subnormals, both signs.
+        specials.extend((0..u32::MAX / 9973).map(|i| f32::from_bits(i * 9973)));
+        specials.push(f32::NAN);
+        for v in specials {
+            assert_eq!(rounded(v), v.round() as i64, "{v:e}");
+        }
+    }
 
     #[test]
     fn shared_and_per_thread_sums_are_the_same() {

@@ -51,6 +51,7 @@ use glam::Vec3;
 use rayon::prelude::*;
 
 use super::budget::{MAX_TOLERANCE, smallest_fitting};
+use super::fixed_point::rounded;
 use super::layout::CellWeights;
 use super::sparse_bricks::{Divisor, MAX_BRICK_RESOLUTION};
 
@@ -481,10 +482,12 @@ impl WaveletSample {
                                 for within in 0..BLOCK_NODES {
                                     let mut back = Vec3::ZERO;
                                     if keep {
+                                        // Clamped, then rounded: the same codes as rounded, then
+                                        // clamped, for integer bounds.
                                         let code = if step > 0.0 {
-                                            (block_surpluses.surplus[within] / step)
-                                                .round()
-                                                .clamp(Vec3::splat(-levels), Vec3::splat(levels))
+                                            let scaled = (block_surpluses.surplus[within] / step)
+                                                .clamp(Vec3::splat(-levels), Vec3::splat(levels));
+                                            Vec3::from_array(scaled.to_array().map(|c| rounded(c) as f32))
                                         } else {
                                             Vec3::ZERO
                                         };
