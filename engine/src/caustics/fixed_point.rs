@@ -24,9 +24,10 @@ const BLOCK_CELLS_LOG2: u32 = 16;
 
 /// `v.round() as i64` (half away from zero, saturating, NaN to 0) without the call
 /// into libm's `roundf` that `round` makes on the x86-64 baseline, which has no
-/// rounding instruction before SSE4.1 (8% of a directional 256^3 wavelet bake). In
-/// f64, `v + 0.5 sign(v)` is exact for every f32 below 2^52 (larger ones are even
-/// integers, which a tie rounds back to), and `as` truncates it in one instruction.
+/// rounding instruction before SSE4.1 (7.7% of a directional 256^3 wavelet bake's
+/// profile; the wavelet codes round with it too). In f64, `v + 0.5 sign(v)` is exact
+/// for every f32 below 2^52 (larger ones are even integers, which a tie rounds back
+/// to), and `as` truncates it in one instruction.
 #[inline(always)]
 pub(crate) fn rounded(v: f32) -> i64 {
     let v = f64::from(v);
