@@ -185,16 +185,24 @@ pub fn inspect(path: &Path) -> Result<()> {
     Ok(())
 }
 
-/// Camera rays of every pixel centre, row-major.
-fn primary_rays(scene: &RenderScene, width: u32, height: u32) -> Result<Vec<(Vec3A, Vec3A)>> {
+/// Camera rays of every pixel centre in blocks of 4x4 pixels (the pixel loop's
+/// packets), the blocks row-major.
+fn primary_ray_blocks(scene: &RenderScene, width: u32, height: u32) -> Result<Vec<Vec<(Vec3A, Vec3A)>>> {
+    const BLOCK: u32 = 4;
     let camera = scene.camera.context("the scene has no valid camera")?;
     let aspect = width as f32 / height as f32;
-    Ok((0..height)
-        .flat_map(|y| (0..width).map(move |x| (x, y)))
-        .map(|(x, y)| {
-            let u = (x as f32 + 0.5) / width as f32;
-            let v = (y as f32 + 0.5) / height as f32;
-            (camera.origin, camera.direction(u, v, aspect))
+    let ray = |x: u32, y: u32| {
+        let u = (x as f32 + 0.5) / width as f32;
+        let v = (y as f32 + 0.5) / height as f32;
+        (camera.origin, camera.direction(u, v, aspect))
+    };
+    Ok((0..height.div_ceil(BLOCK))
+        .flat_map(|by| (0..width.div_ceil(BLOCK)).map(move |bx| (bx * BLOCK, by * BLOCK)))
+        .map(|(x0, y0)| {
+            (y0..(y0 + BLOCK).min(height))
+                .flat_map(|y| (x0..(x0 + BLOCK).min(width)).map(move |x| (x, y)))
+                .map(|(x, y)| ray(x, y))
+                .collect()
         })
         .collect())
 }
@@ -247,8 +255,10 @@ pub fn bench_rays(args: &BenchArgs) -> Result<()> {
         args.runs,
         rayon::current_num_threads()
     );
-    println!("| scene | triangles | primary hit % | primary Mrays/s | shadow rays | shadow Mrays/s |");
-    println!("|---|---|---|---|---|---|");
+    println!(
+        "| scene | triangles | primary hit % | primary Mrays/s, 4x4 packets | primary Mrays/s, one by one | shadow rays | shadow Mrays/s |"
+    );
+    println!("|---|---|---|---|---|---|---|");
     for path in &args.scenes {
         let settings = RenderSettings {
             width: args.width,
@@ -261,7 +271,8 @@ pub fn bench_rays(args: &BenchArgs) -> Result<()> {
         runtime.run_frame();
         runtime.run_frame();
         let scene = runtime.world.resource::<RenderScene>();
-        let rays = primary_rays(scene, args.width, args.height)?;
+        let blocks = primary_ray_blocks(scene, args.width, args.height)?;
+        let rays: Vec<(Vec3A, Vec3A)> = blocks.iter().flatten().copied().collect();
         let to_light = scene
             .lights
             .first()
@@ -269,6 +280,26 @@ pub fn bench_rays(args: &BenchArgs) -> Result<()> {
             .context("the scene has no light")?;
         // Timed runs only count hits, so the timing is the rays' and not the
         // allocation of a result per ray (as Embree's side measures it).
+        let mut packet_times = Vec::new();
+        for _ in 0..args.runs {
+            let start = Instant::now();
+            let hit_count = blocks
+                .par_chunks(16)
+                .map(|chunk| {
+                    let mut hits = [None; 16];
+                    chunk
+                        .iter()
+                        .map(|block| {
+                            let hits = &mut hits[..block.len()];
+                            scene.intersect_packet(block, hits);
+                            hits.iter().flatten().count()
+                        })
+                        .sum::<usize>()
+                })
+                .sum::<usize>();
+            std::hint::black_box(hit_count);
+            packet_times.push(start.elapsed().as_secs_f64());
+        }
         let mut primary_times = Vec::new();
         for _ in 0..args.runs {
             let start = Instant::now();
@@ -320,10 +351,11 @@ pub fn bench_rays(args: &BenchArgs) -> Result<()> {
         }
         let hit_count = hits.iter().flatten().count();
         println!(
-            "| {} | {} | {:.1} | {:.2} | {} | {:.2} |",
+            "| {} | {} | {:.1} | {:.2} | {:.2} | {} | {:.2} |",
             path.display(),
             description.instanced_triangle_count(),
             100.0 * hit_count as f64 / rays.len() as f64,
+            rays.len() as f64 / median(packet_times) / 1e6,
             rays.len() as f64 / median(primary_times) / 1e6,
             shadow_rays.len(),
             shadow_rays.len() as f64 / median(shadow_times) / 1e6,

@@ -228,3 +228,74 @@ fn flattening_overlapping_static_objects_changes_no_hit() {
         assert!(struck.contains(&entity), "{entity:?} was never hit");
     }
 }
+
+/// Rays traced as a packet (`RenderScene::intersect_packet`, the pixel loop's 4x4
+/// blocks of camera rays) hit what each ray hits alone: the same distance to the bit
+/// and the same object, in a scene with moving, instanced and merged objects. Besides
+/// camera blocks, packets of 1 to 16 rays in unrelated directions, from inside and
+/// outside the objects, check that a ray is never dropped from a packet it diverges
+/// from.
+#[test]
+fn packets_of_rays_hit_what_lone_rays_hit() {
+    let mut rt = runtime(64, 48);
+    rt.load_gltf(&assets_dir().join("showcase.glb"))
+        .expect("asset scene imports");
+    // The second frame flattens what did not move; the showcase's emitters move.
+    rt.run_frame();
+    rt.run_frame();
+    let scene = rt.world.resource::<RenderScene>();
+    assert!(scene.merged_instance_count() > 0, "the showcase has merged objects");
+    let camera = scene.camera.expect("the showcase has a camera");
+    let mut packets: Vec<Vec<(glam::Vec3A, glam::Vec3A)>> = Vec::new();
+    let (width, height) = (64, 48);
+    for by in (0..height).step_by(4) {
+        for bx in (0..width).step_by(4) {
+            packets.push(
+                (0..16)
+                    .map(|i| {
+                        let (u, v) = ((bx + i % 4) as f32 + 0.5, (by + i / 4) as f32 + 0.5);
+                        let aspect = width as f32 / height as f32;
+                        (
+                            camera.origin,
+                            camera.direction(u / width as f32, v / height as f32, aspect),
+                        )
+                    })
+                    .collect(),
+            );
+        }
+    }
+    for k in 0..400u32 {
+        let f = |m: u32| ((k * m + 17) % 1009) as f32 / 504.5 - 1.0;
+        packets.push(
+            (0..=(k % 16))
+                .map(|i| {
+                    let origin = glam::Vec3A::new(f(3 + i), f(7 + i) * 0.5 + 0.5, f(11 + i)) * 3.0;
+                    let direction = glam::Vec3A::new(f(13 * (i + 1)), f(17 + 5 * i), f(19 + 3 * i));
+                    (origin, direction.normalize_or(glam::Vec3A::Y))
+                })
+                .collect(),
+        );
+    }
+    let (mut rays, mut hit_count) = (0, 0);
+    for packet in &packets {
+        let mut hits = vec![None; packet.len()];
+        scene.intersect_packet(packet, &mut hits);
+        for (&(origin, direction), packed) in packet.iter().zip(&hits) {
+            rays += 1;
+            let alone = scene.intersect(origin, direction, f32::INFINITY);
+            match (alone, packed) {
+                (None, None) => {}
+                (Some(a), Some(b)) => {
+                    hit_count += 1;
+                    assert_eq!(a.t.to_bits(), b.t.to_bits(), "ray {origin} {direction}: t differs");
+                    assert_eq!(a.instance, b.instance, "ray {origin} {direction}: another object");
+                }
+                _ => panic!("ray {origin} {direction}: alone {alone:?}, in a packet {packed:?}"),
+            }
+        }
+    }
+    assert!(
+        hit_count > rays / 2 && hit_count < rays,
+        "{hit_count} of {rays} rays hit: both hits and misses are checked"
+    );
+}

@@ -122,6 +122,41 @@ impl MeshBvh {
         })
     }
 
+    /// Closest hits of local-space rays traced as one packet (see
+    /// [`WideBvh::closest_hit_packet`]): for each ray in `active` that hits closer than
+    /// its entry of `t_max`, lowers that entry and calls `on_hit(ray, hit)`, each time a
+    /// closer hit is found.
+    #[inline]
+    pub(crate) fn intersect_packet(
+        &self,
+        rays: &[TraceRay],
+        active: u32,
+        t_max: &mut [f32],
+        mut on_hit: impl FnMut(usize, LocalHit),
+    ) {
+        self.bvh
+            .closest_hit_packet(rays, active, t_max, |first, count, mask, t_max| {
+                for packet in &self.packets[first as usize..(first + count) as usize] {
+                    let mut rest = mask;
+                    while rest != 0 {
+                        let ray = rest.trailing_zeros() as usize;
+                        rest &= rest - 1;
+                        if let Some(hit) = packet.intersect(&rays[ray], t_max[ray]) {
+                            t_max[ray] = hit.t;
+                            on_hit(
+                                ray,
+                                LocalHit {
+                                    t: hit.t,
+                                    triangle: hit.triangle,
+                                    barycentric: hit.barycentric,
+                                },
+                            );
+                        }
+                    }
+                }
+            });
+    }
+
     /// True when a local-space ray hits anything within `[ray.t_min, ray.t_max]`.
     #[inline]
     pub(crate) fn occluded(&self, ray: TraceRay) -> bool {

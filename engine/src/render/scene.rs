@@ -5,6 +5,7 @@
 
 use std::sync::Arc;
 
+use arrayvec::ArrayVec;
 use bevy_ecs::prelude::*;
 use glam::{Affine3A, Mat3A, Vec3, Vec3A};
 use obvhs::aabb::Aabb;
@@ -12,7 +13,7 @@ use obvhs::aabb::Aabb;
 use super::accel::{LocalHit, MeshBvh, traversal_ray};
 use super::camera::PreparedCamera;
 use super::merged_objects::MergedObjects;
-use super::wide_bvh::WideBvh;
+use super::wide_bvh::{MAX_PACKET_RAYS, TraceRay, WideBvh};
 use crate::scene::Material;
 
 /// One placed object.
@@ -147,6 +148,74 @@ impl RenderScene {
             }
         });
         let (entry, local) = best?;
+        Some(self.surface_hit(origin, direction, entry, local))
+    }
+
+    /// Closest hits of up to [`MAX_PACKET_RAYS`] rays `(origin, direction)` traced
+    /// together, as camera rays through a block of neighbouring pixels are: `hits[i]`
+    /// is what [`Self::intersect`] gives ray `i` (with no `t_max`), but for which of two
+    /// surfaces at exactly the same distance is reported.
+    pub fn intersect_packet(&self, rays: &[(Vec3A, Vec3A)], hits: &mut [Option<SurfaceHit>]) {
+        assert!(
+            rays.len() <= MAX_PACKET_RAYS && hits.len() == rays.len(),
+            "a packet holds at most {MAX_PACKET_RAYS} rays and one hit slot per ray"
+        );
+        hits.fill(None);
+        let Some(tlas) = self.tlas.as_ref() else {
+            return;
+        };
+        let world: ArrayVec<TraceRay, MAX_PACKET_RAYS> = rays
+            .iter()
+            .map(|&(origin, direction)| traversal_ray(origin, direction, 0.0, f32::INFINITY))
+            .collect();
+        let mut closest = [f32::INFINITY; MAX_PACKET_RAYS];
+        let mut best: [Option<(u32, LocalHit)>; MAX_PACKET_RAYS] = [None; MAX_PACKET_RAYS];
+        let all = (1u32 << rays.len()) - 1;
+        tlas.bvh.closest_hit_packet(
+            &world,
+            all,
+            &mut closest[..rays.len()],
+            |first, count, mask, closest| {
+                for &entry in tlas.leaf(first, count) {
+                    let on_hit = |ray: usize, hit: LocalHit| best[ray] = Some((entry, hit));
+                    if entry & TopLevel::MERGED != 0 {
+                        // Merged objects are in world space.
+                        self.merged[(entry & !TopLevel::MERGED) as usize]
+                            .objects
+                            .bvh
+                            .intersect_packet(&world, mask, closest, on_hit);
+                    } else {
+                        let instance = &self.instances[entry as usize];
+                        // Only the rays in `mask` are traced; the others keep their world ray.
+                        let local: ArrayVec<TraceRay, MAX_PACKET_RAYS> = rays
+                            .iter()
+                            .zip(&world)
+                            .enumerate()
+                            .map(|(ray, (&(origin, direction), world_ray))| {
+                                if mask & (1 << ray) == 0 {
+                                    return *world_ray;
+                                }
+                                traversal_ray(
+                                    instance.local_from_world.transform_point3a(origin),
+                                    instance.local_from_world.transform_vector3a(direction),
+                                    0.0,
+                                    f32::INFINITY,
+                                )
+                            })
+                            .collect();
+                        instance.blas.intersect_packet(&local, mask, closest, on_hit);
+                    }
+                }
+            },
+        );
+        for ((hit, &(origin, direction)), best) in hits.iter_mut().zip(rays).zip(best) {
+            *hit = best.map(|(entry, local)| self.surface_hit(origin, direction, entry, local));
+        }
+    }
+
+    /// The world-space hit of a ray at `local`, a hit on top-level entry `entry`.
+    #[inline]
+    fn surface_hit(&self, origin: Vec3A, direction: Vec3A, entry: u32, local: LocalHit) -> SurfaceHit {
         let (index, geometric_normal, shading) = if entry & TopLevel::MERGED != 0 {
             let group = &self.merged[(entry & !TopLevel::MERGED) as usize];
             let (geometric, shading) = group.objects.bvh.normals(&local);
@@ -162,13 +231,13 @@ impl RenderScene {
         if shading_normal.dot(geometric_normal) <= 0.0 {
             shading_normal = geometric_normal;
         }
-        Some(SurfaceHit {
+        SurfaceHit {
             t: local.t,
             position: origin + direction * local.t,
             geometric_normal,
             shading_normal,
             instance: index,
-        })
+        }
     }
 
     /// True when anything lies along `origin + t * direction` for `t` in `[0, t_max]`.

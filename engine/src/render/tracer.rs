@@ -1,8 +1,11 @@
 //! The pixel loop: tiles of 16x16 pixels traced in parallel with rayon, each pixel a
 //! pure function of (pixel, sample) so the image is identical for any thread count.
+//! Within a tile, the camera rays of each 4x4 block of pixels (one sample position
+//! each) find their first hits as one packet; the integrator takes it from there.
 
+use arrayvec::ArrayVec;
 use bevy_ecs::prelude::*;
-use glam::Vec3;
+use glam::{Vec3, Vec3A};
 use rayon::prelude::*;
 
 use super::integrators::{Integrator, IntegratorKind, NormalsIntegrator, WhittedIntegrator};
@@ -11,6 +14,8 @@ use crate::scene::{FrameClock, Framebuffer, RenderSettings};
 
 /// Tile edge in pixels: 256 rays that start together and stay coherent in the BVH.
 const TILE: u32 = 16;
+/// Edge of the pixel blocks whose camera rays are traced as one packet (16 rays).
+const BLOCK: u32 = 4;
 
 /// Traces a `width x height` image with `samples_per_axis^2` stratified samples per
 /// pixel at fixed positions; returns radiance row-major from the top-left. The image is
@@ -36,19 +41,40 @@ pub fn render_image<I: Integrator>(
         .par_iter()
         .map(|&(x0, y0)| {
             let (x1, y1) = ((x0 + TILE).min(width), (y0 + TILE).min(height));
-            let mut tile = Vec::with_capacity(((x1 - x0) * (y1 - y0)) as usize);
-            for y in y0..y1 {
-                for x in x0..x1 {
-                    let mut sum = Vec3::ZERO;
-                    for sy in 0..n {
-                        for sx in 0..n {
-                            let u = (x as f32 + (sx as f32 + 0.5) / n as f32) / width as f32;
-                            let v = (y as f32 + (sy as f32 + 0.5) / n as f32) / height as f32;
-                            sum += integrator.radiance(scene, camera.origin, camera.direction(u, v, aspect));
+            let tile_width = x1 - x0;
+            let mut tile = vec![Vec3::ZERO; (tile_width * (y1 - y0)) as usize];
+            let mut pixels = ArrayVec::<(u32, u32), { BLOCK as usize * BLOCK as usize }>::new();
+            let mut rays = ArrayVec::<(Vec3A, Vec3A), { BLOCK as usize * BLOCK as usize }>::new();
+            let mut hits = [None; (BLOCK * BLOCK) as usize];
+            for by in (y0..y1).step_by(BLOCK as usize) {
+                for bx in (x0..x1).step_by(BLOCK as usize) {
+                    pixels.clear();
+                    for y in by..(by + BLOCK).min(y1) {
+                        for x in bx..(bx + BLOCK).min(x1) {
+                            pixels.push((x, y));
                         }
                     }
-                    tile.push(sum / (n * n) as f32);
+                    // Each pixel adds its samples in the same order as a lone ray would.
+                    for sy in 0..n {
+                        for sx in 0..n {
+                            rays.clear();
+                            rays.extend(pixels.iter().map(|&(x, y)| {
+                                let u = (x as f32 + (sx as f32 + 0.5) / n as f32) / width as f32;
+                                let v = (y as f32 + (sy as f32 + 0.5) / n as f32) / height as f32;
+                                (camera.origin, camera.direction(u, v, aspect))
+                            }));
+                            let hits = &mut hits[..rays.len()];
+                            scene.intersect_packet(&rays, hits);
+                            for ((&(x, y), &(_, direction)), &hit) in pixels.iter().zip(&rays).zip(hits.iter()) {
+                                tile[((y - y0) * tile_width + (x - x0)) as usize] +=
+                                    integrator.radiance_from_hit(scene, direction, hit);
+                            }
+                        }
+                    }
                 }
+            }
+            for value in &mut tile {
+                *value /= (n * n) as f32;
             }
             tile
         })

@@ -10,7 +10,7 @@
 //! level's leaves are instances.
 
 use arrayvec::ArrayVec;
-use glam::{Vec3A, Vec4};
+use glam::{BVec4A, Vec3A, Vec4};
 use obvhs::bvh2::Bvh2;
 
 /// A child reference: a node index, or (with [`LEAF`] set) a leaf's first item in
@@ -28,6 +28,9 @@ const MAX_LEAF_FIRST: u32 = (1 << 28) - 1;
 /// Stack entries kept on the call stack (enough for 15 levels of 4-wide nodes, a tree
 /// of ~4^15 leaves when balanced); deeper trees get a heap stack.
 const INLINE_STACK: usize = 46;
+/// Most rays one packet traversal carries (a 4x4 block of pixels), one bit each of a
+/// `u32` mask.
+pub(crate) const MAX_PACKET_RAYS: usize = 16;
 
 /// A traversal stack: an [`ArrayVec`] on the call stack for trees that fit it (its
 /// storage is not zeroed per traversal, as an array's was, and pushes copy single
@@ -131,6 +134,13 @@ impl WideNode {
     /// of the boxes it crosses within `[ray.t_min, t_max]`.
     #[inline(always)]
     fn intersect(&self, ray: &TraceRay, t_max: f32) -> (Vec4, u32) {
+        let (near, crossed) = self.crossings(ray, t_max);
+        (near, crossed.bitmask())
+    }
+
+    /// [`Self::intersect`] with the boxes crossed as a lane mask.
+    #[inline(always)]
+    fn crossings(&self, ray: &TraceRay, t_max: f32) -> (Vec4, BVec4A) {
         let [nx, ny, nz] = ray.near;
         // Axis a's planes are rows a and a + 3: the far one is the other.
         let (fx, fy, fz) = (3 - nx, 5 - ny, 7 - nz);
@@ -139,7 +149,7 @@ impl WideNode {
             .max(slab(ny, 1))
             .max(slab(nz, 2).max(Vec4::splat(ray.t_min)));
         let far = slab(fx, 0).min(slab(fy, 1)).min(slab(fz, 2).min(Vec4::splat(t_max)));
-        (near, near.cmple(far).bitmask())
+        (near, near.cmple(far))
     }
 }
 
@@ -279,6 +289,118 @@ impl WideBvh {
                 };
                 if near <= *t_max {
                     current = reference;
+                    break;
+                }
+            }
+        }
+    }
+
+    /// [`Self::closest_hit`] for several rays at once (at most [`MAX_PACKET_RAYS`]):
+    /// the rays whose bits are set in `active` walk the tree together, each node is
+    /// fetched once for all of them, and each ray tests its four boxes as it does
+    /// alone. A child is visited with the mask of the rays that cross its box, nearest
+    /// entry (over those rays) first. `leaf(first, count, mask, t_max)` tests the
+    /// leaf's items against the rays in `mask` and lowers their entries of `t_max`.
+    ///
+    /// Camera rays through neighbouring pixels cross the same boxes: the per-ray tests
+    /// of one node are independent, so they overlap in the pipeline where a lone ray
+    /// waits for each node before it can fetch the next (Wald et al. 2001, "Interactive
+    /// Rendering with Coherent Ray Tracing", with the wide nodes of Dammertz et al.).
+    #[inline(always)]
+    pub fn closest_hit_packet(
+        &self,
+        rays: &[TraceRay],
+        active: u32,
+        t_max: &mut [f32],
+        mut leaf: impl FnMut(u32, u32, u32, &mut [f32]),
+    ) {
+        debug_assert!(rays.len() <= MAX_PACKET_RAYS && t_max.len() >= rays.len());
+        debug_assert!(active.checked_shr(rays.len() as u32).unwrap_or(0) == 0);
+        if self.stack_needed <= INLINE_STACK {
+            let mut stack = ArrayVec::<_, INLINE_STACK>::new();
+            self.closest_hit_packet_with(&mut stack, rays, active, t_max, &mut leaf);
+        } else {
+            let mut stack = Vec::with_capacity(self.stack_needed);
+            self.closest_hit_packet_with(&mut stack, rays, active, t_max, &mut leaf);
+        }
+    }
+
+    #[inline(always)]
+    fn closest_hit_packet_with(
+        &self,
+        stack: &mut impl TraversalStack<(ChildRef, u32, f32)>,
+        rays: &[TraceRay],
+        active: u32,
+        t_max: &mut [f32],
+        leaf: &mut impl FnMut(u32, u32, u32, &mut [f32]),
+    ) {
+        if self.root == EMPTY || active == 0 {
+            return;
+        }
+        let (mut current, mut mask) = (self.root, active);
+        loop {
+            while current & LEAF == 0 {
+                let node = &self.nodes[current as usize];
+                // Per child: the rays crossing its box and the nearest of their entries.
+                let mut crossing = [0u32; 4];
+                let mut nearest = Vec4::INFINITY;
+                let mut rest = mask;
+                while rest != 0 {
+                    let ray = rest.trailing_zeros();
+                    rest &= rest - 1;
+                    let (near, crossed) = node.crossings(&rays[ray as usize], t_max[ray as usize]);
+                    nearest = nearest.min(Vec4::select(crossed, near, Vec4::INFINITY));
+                    let bits = crossed.bitmask();
+                    for (slot, rays_crossing) in crossing.iter_mut().enumerate() {
+                        *rays_crossing |= ((bits >> slot) & 1) << ray;
+                    }
+                }
+                let nearest = nearest.to_array();
+                let mut hits = [(0u32, 0u32, 0f32); 4];
+                let mut count = 0;
+                for slot in 0..4 {
+                    if crossing[slot] == 0 {
+                        continue;
+                    }
+                    // Insertion sort, farthest first.
+                    let entry = (node.children[slot], crossing[slot], nearest[slot]);
+                    let mut at = count;
+                    while at > 0 && hits[at - 1].2 < entry.2 {
+                        hits[at] = hits[at - 1];
+                        at -= 1;
+                    }
+                    hits[at] = entry;
+                    count += 1;
+                }
+                if count == 0 {
+                    current = EMPTY;
+                    break;
+                }
+                for &entry in &hits[..count - 1] {
+                    stack.push(entry);
+                }
+                (current, mask, _) = hits[count - 1];
+            }
+            if current != EMPTY {
+                leaf(current & MAX_LEAF_FIRST, ((current >> 28) & 7) + 1, mask, t_max);
+            }
+            // The next box some ray may still reach before its closest hit: a ray whose
+            // hit is nearer than every ray's entry into the box cannot.
+            loop {
+                let Some((reference, rays_crossing, near)) = stack.pop() else {
+                    return;
+                };
+                let mut still = 0;
+                let mut rest = rays_crossing;
+                while rest != 0 {
+                    let ray = rest.trailing_zeros();
+                    rest &= rest - 1;
+                    if near <= t_max[ray as usize] {
+                        still |= 1 << ray;
+                    }
+                }
+                if still != 0 {
+                    (current, mask) = (reference, still);
                     break;
                 }
             }
@@ -428,5 +550,73 @@ mod tests {
             });
             assert_eq!(any, expected.is_finite(), "ray {i}");
         }
+    }
+
+    /// Packets of 1 to 16 rays, from one origin (as camera rays) or from scattered
+    /// origins, find for every ray the box brute force finds; rays left out of the
+    /// active mask are not touched.
+    #[test]
+    fn packet_traversal_finds_the_same_boxes_as_brute_force() {
+        let boxes = lattice();
+        let bvh2 = build_bvh2(&boxes, BvhBuildParams::medium_build(), &mut Duration::default());
+        let mut items = Vec::new();
+        let bvh = WideBvh::from_bvh2(&bvh2, |primitives| {
+            let first = items.len() as u32;
+            items.extend_from_slice(primitives);
+            (first, primitives.len() as u32)
+        });
+        let mut checked = 0;
+        for packet in 0..300u32 {
+            let size = 1 + (packet % MAX_PACKET_RAYS as u32) as usize;
+            let shared_origin = packet % 2 == 0;
+            let rays: Vec<TraceRay> = (0..size as u32)
+                .map(|r| {
+                    let i = packet * 17 + r;
+                    let f = |k: u32| ((i * k) % 997) as f32 / 498.5 - 1.0;
+                    let origin = if shared_origin {
+                        Vec3A::new(-3.0, 4.5 + f(3), 4.5)
+                    } else {
+                        Vec3A::new(4.5, 4.5, 4.5) + Vec3A::new(f(3), f(5), f(11)) * 6.0
+                    };
+                    let direction = if shared_origin {
+                        Vec3A::new(1.0, 0.3 * f(7), 0.3 * f(13))
+                    } else {
+                        Vec3A::new(f(7), f(13), f(29))
+                    };
+                    TraceRay::new(origin, direction.normalize_or(Vec3A::X), 0.0, f32::INFINITY)
+                })
+                .collect();
+            // Every third packet leaves its first ray out.
+            let all = (1u32 << size) - 1;
+            let active = if packet % 3 == 0 { all & !1 } else { all };
+            let mut closest = vec![f32::INFINITY; size];
+            bvh.closest_hit_packet(&rays, active, &mut closest, |first, count, mask, t_max| {
+                assert_eq!(mask & !active, 0, "a leaf was visited for an inactive ray");
+                for (r, ray) in rays.iter().enumerate().filter(|(r, _)| mask & (1 << r) != 0) {
+                    for &index in &items[first as usize..(first + count) as usize] {
+                        if let Some(t) = ray_box(ray, &boxes[index as usize]) {
+                            t_max[r] = t_max[r].min(t);
+                        }
+                    }
+                }
+            });
+            for (r, ray) in rays.iter().enumerate() {
+                let expected = if active & (1 << r) == 0 {
+                    f32::INFINITY
+                } else {
+                    boxes
+                        .iter()
+                        .filter_map(|b| ray_box(ray, b))
+                        .fold(f32::INFINITY, f32::min)
+                };
+                checked += usize::from(expected.is_finite());
+                assert!(
+                    closest[r] == expected || (closest[r] - expected).abs() < 1e-4,
+                    "packet {packet} ray {r}: {} against {expected}",
+                    closest[r]
+                );
+            }
+        }
+        assert!(checked > 1000, "most rays hit a box ({checked})");
     }
 }

@@ -35,7 +35,18 @@ pub struct WhittedIntegrator<'a> {
 
 impl WhittedIntegrator<'_> {
     fn trace(&self, scene: &RenderScene, origin: Vec3A, direction: Vec3A, depth: u32, weight: f32) -> Vec3 {
-        let Some(hit) = scene.intersect(origin, direction, f32::INFINITY) else {
+        self.shade(
+            scene,
+            direction,
+            scene.intersect(origin, direction, f32::INFINITY),
+            depth,
+            weight,
+        )
+    }
+
+    /// The radiance along a ray arriving from `direction` at its first hit `hit`.
+    fn shade(&self, scene: &RenderScene, direction: Vec3A, hit: Option<SurfaceHit>, depth: u32, weight: f32) -> Vec3 {
+        let Some(hit) = hit else {
             return self.background;
         };
         let eps = scene.ray_epsilon;
@@ -134,7 +145,7 @@ fn caustic_irradiance(scene: &RenderScene, hit: &SurfaceHit, shading: Vec3A) -> 
 }
 
 impl Integrator for WhittedIntegrator<'_> {
-    fn radiance(&self, scene: &RenderScene, origin: Vec3A, direction: Vec3A) -> Vec3 {
-        self.trace(scene, origin, direction, 0, 1.0)
+    fn radiance_from_hit(&self, scene: &RenderScene, direction: Vec3A, hit: Option<SurfaceHit>) -> Vec3 {
+        self.shade(scene, direction, hit, 0, 1.0)
     }
 }
