@@ -256,9 +256,9 @@ pub fn bench_rays(args: &BenchArgs) -> Result<()> {
         rayon::current_num_threads()
     );
     println!(
-        "| scene | triangles | primary hit % | primary Mrays/s, 4x4 packets | primary Mrays/s, one by one | shadow rays | shadow Mrays/s |"
+        "| scene | triangles | primary hit % | primary Mrays/s, 4x4 packets | primary Mrays/s, one by one | shadow rays | shadow Mrays/s, packets of 16 | shadow Mrays/s, one by one |"
     );
-    println!("|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|");
     for path in &args.scenes {
         let settings = RenderSettings {
             width: args.width,
@@ -331,6 +331,22 @@ pub fn bench_rays(args: &BenchArgs) -> Result<()> {
                 (hit.position + n * scene.ray_epsilon, to_light)
             })
             .collect();
+        // In packets of 16 in the rays' order (the hits of one block of pixels, mostly).
+        let mut shadow_packet_times = Vec::new();
+        for _ in 0..args.runs {
+            let start = Instant::now();
+            let blocked = shadow_rays
+                .par_chunks(256)
+                .map(|chunk| {
+                    chunk
+                        .chunks(engine::render::MAX_PACKET_RAYS)
+                        .map(|packet| scene.occluded_packet(packet, f32::INFINITY).count_ones() as usize)
+                        .sum::<usize>()
+                })
+                .sum::<usize>();
+            std::hint::black_box(blocked);
+            shadow_packet_times.push(start.elapsed().as_secs_f64());
+        }
         let mut shadow_times = Vec::new();
         for _ in 0..args.runs {
             let start = Instant::now();
@@ -351,13 +367,14 @@ pub fn bench_rays(args: &BenchArgs) -> Result<()> {
         }
         let hit_count = hits.iter().flatten().count();
         println!(
-            "| {} | {} | {:.1} | {:.2} | {:.2} | {} | {:.2} |",
+            "| {} | {} | {:.1} | {:.2} | {:.2} | {} | {:.2} | {:.2} |",
             path.display(),
             description.instanced_triangle_count(),
             100.0 * hit_count as f64 / rays.len() as f64,
             rays.len() as f64 / median(packet_times) / 1e6,
             rays.len() as f64 / median(primary_times) / 1e6,
             shadow_rays.len(),
+            shadow_rays.len() as f64 / median(shadow_packet_times) / 1e6,
             shadow_rays.len() as f64 / median(shadow_times) / 1e6,
         );
     }

@@ -231,7 +231,8 @@ fn flattening_overlapping_static_objects_changes_no_hit() {
 
 /// Rays traced as a packet (`RenderScene::intersect_packet`, the pixel loop's 4x4
 /// blocks of camera rays) hit what each ray hits alone: the same distance to the bit
-/// and the same object, in a scene with moving, instanced and merged objects. Besides
+/// and the same object, in a scene with moving, instanced and merged objects; as
+/// shadow rays (`occluded_packet`) they are blocked where each alone is. Besides
 /// camera blocks, packets of 1 to 16 rays in unrelated directions, from inside and
 /// outside the objects, check that a ray is never dropped from a packet it diverges
 /// from.
@@ -276,10 +277,19 @@ fn packets_of_rays_hit_what_lone_rays_hit() {
                 .collect(),
         );
     }
-    let (mut rays, mut hit_count) = (0, 0);
+    let (mut rays, mut hit_count, mut blocked_count) = (0, 0, 0);
     for packet in &packets {
         let mut hits = vec![None; packet.len()];
         scene.intersect_packet(packet, &mut hits);
+        for t_max in [2.5, f32::INFINITY] {
+            let blocked = scene.occluded_packet(packet, t_max);
+            assert_eq!(blocked >> packet.len(), 0, "only the packet's rays are reported");
+            for (i, &(origin, direction)) in packet.iter().enumerate() {
+                let alone = scene.occluded(origin, direction, t_max);
+                assert_eq!(blocked & (1 << i) != 0, alone, "ray {origin} {direction} to {t_max}");
+                blocked_count += usize::from(alone && t_max < 3.0);
+            }
+        }
         for (&(origin, direction), packed) in packet.iter().zip(&hits) {
             rays += 1;
             let alone = scene.intersect(origin, direction, f32::INFINITY);
@@ -297,5 +307,9 @@ fn packets_of_rays_hit_what_lone_rays_hit() {
     assert!(
         hit_count > rays / 2 && hit_count < rays,
         "{hit_count} of {rays} rays hit: both hits and misses are checked"
+    );
+    assert!(
+        blocked_count > rays / 10 && blocked_count < hit_count,
+        "{blocked_count} of {rays} rays are blocked within 2.5 m: both outcomes are checked"
     );
 }

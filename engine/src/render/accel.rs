@@ -157,6 +157,26 @@ impl MeshBvh {
             });
     }
 
+    /// The rays of `active` that hit anything within `[ray.t_min, ray.t_max]`, traced
+    /// as one packet (see [`WideBvh::any_hit_packet`]).
+    #[inline]
+    pub(crate) fn occluded_packet(&self, rays: &[TraceRay], active: u32) -> u32 {
+        self.bvh.any_hit_packet(rays, active, |first, count, mask| {
+            let mut blocked = 0;
+            for packet in &self.packets[first as usize..(first + count) as usize] {
+                let mut rest = mask & !blocked;
+                while rest != 0 {
+                    let ray = rest.trailing_zeros();
+                    rest &= rest - 1;
+                    if packet.occludes(&rays[ray as usize]) {
+                        blocked |= 1 << ray;
+                    }
+                }
+            }
+            blocked
+        })
+    }
+
     /// True when a local-space ray hits anything within `[ray.t_min, ray.t_max]`.
     #[inline]
     pub(crate) fn occluded(&self, ray: TraceRay) -> bool {

@@ -22,3 +22,4 @@ pub use photon_map::{CausticPhotonMap, PhotonMapSettings};
 pub use scene::{Instance, PreparedLight, RenderScene, SurfaceHit};
 pub use specular_path::{PathVertex, follow_specular_path};
 pub use tracer::{render_image, trace_frame};
+pub use wide_bvh::MAX_PACKET_RAYS;

@@ -265,6 +265,59 @@ impl RenderScene {
         })
     }
 
+    /// [`Self::occluded`] for up to [`MAX_PACKET_RAYS`] rays `(origin, direction)`
+    /// traced together, each within `[0, t_max]`: bit `i` of the result is set when
+    /// something lies along ray `i`.
+    pub fn occluded_packet(&self, rays: &[(Vec3A, Vec3A)], t_max: f32) -> u32 {
+        assert!(
+            rays.len() <= MAX_PACKET_RAYS,
+            "a packet holds at most {MAX_PACKET_RAYS} rays"
+        );
+        let Some(tlas) = self.tlas.as_ref() else {
+            return 0;
+        };
+        let world: ArrayVec<TraceRay, MAX_PACKET_RAYS> = rays
+            .iter()
+            .map(|&(origin, direction)| traversal_ray(origin, direction, 0.0, t_max))
+            .collect();
+        let all = (1u32 << rays.len()) - 1;
+        tlas.bvh.any_hit_packet(&world, all, |first, count, mask| {
+            let mut blocked = 0;
+            for &entry in tlas.leaf(first, count) {
+                let open = mask & !blocked;
+                if open == 0 {
+                    break;
+                }
+                blocked |= if entry & TopLevel::MERGED != 0 {
+                    self.merged[(entry & !TopLevel::MERGED) as usize]
+                        .objects
+                        .bvh
+                        .occluded_packet(&world, open)
+                } else {
+                    let instance = &self.instances[entry as usize];
+                    let local: ArrayVec<TraceRay, MAX_PACKET_RAYS> = rays
+                        .iter()
+                        .zip(&world)
+                        .enumerate()
+                        .map(|(ray, (&(origin, direction), world_ray))| {
+                            if open & (1 << ray) == 0 {
+                                return *world_ray;
+                            }
+                            traversal_ray(
+                                instance.local_from_world.transform_point3a(origin),
+                                instance.local_from_world.transform_vector3a(direction),
+                                0.0,
+                                t_max,
+                            )
+                        })
+                        .collect();
+                    instance.blas.occluded_packet(&local, open)
+                };
+            }
+            blocked
+        })
+    }
+
     /// How many instances this frame stand in merged groups (static objects whose
     /// bounds overlap, flattened into one BVH; see `merged_objects.rs`).
     pub fn merged_instance_count(&self) -> usize {

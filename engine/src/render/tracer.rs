@@ -1,7 +1,7 @@
 //! The pixel loop: tiles of 16x16 pixels traced in parallel with rayon, each pixel a
 //! pure function of (pixel, sample) so the image is identical for any thread count.
 //! Within a tile, the camera rays of each 4x4 block of pixels (one sample position
-//! each) find their first hits as one packet; the integrator takes it from there.
+//! each) go to the integrator as one packet, which it traces together.
 
 use arrayvec::ArrayVec;
 use bevy_ecs::prelude::*;
@@ -9,13 +9,14 @@ use glam::{Vec3, Vec3A};
 use rayon::prelude::*;
 
 use super::integrators::{Integrator, IntegratorKind, NormalsIntegrator, WhittedIntegrator};
-use super::{CausticPhotonMap, RenderScene};
+use super::{CausticPhotonMap, MAX_PACKET_RAYS, RenderScene};
 use crate::scene::{FrameClock, Framebuffer, RenderSettings};
 
 /// Tile edge in pixels: 256 rays that start together and stay coherent in the BVH.
 const TILE: u32 = 16;
 /// Edge of the pixel blocks whose camera rays are traced as one packet (16 rays).
 const BLOCK: u32 = 4;
+const _: () = assert!((BLOCK * BLOCK) as usize <= MAX_PACKET_RAYS);
 
 /// Traces a `width x height` image with `samples_per_axis^2` stratified samples per
 /// pixel at fixed positions; returns radiance row-major from the top-left. The image is
@@ -45,7 +46,7 @@ pub fn render_image<I: Integrator>(
             let mut tile = vec![Vec3::ZERO; (tile_width * (y1 - y0)) as usize];
             let mut pixels = ArrayVec::<(u32, u32), { BLOCK as usize * BLOCK as usize }>::new();
             let mut rays = ArrayVec::<(Vec3A, Vec3A), { BLOCK as usize * BLOCK as usize }>::new();
-            let mut hits = [None; (BLOCK * BLOCK) as usize];
+            let mut radiance = [Vec3::ZERO; (BLOCK * BLOCK) as usize];
             for by in (y0..y1).step_by(BLOCK as usize) {
                 for bx in (x0..x1).step_by(BLOCK as usize) {
                     pixels.clear();
@@ -63,11 +64,10 @@ pub fn render_image<I: Integrator>(
                                 let v = (y as f32 + (sy as f32 + 0.5) / n as f32) / height as f32;
                                 (camera.origin, camera.direction(u, v, aspect))
                             }));
-                            let hits = &mut hits[..rays.len()];
-                            scene.intersect_packet(&rays, hits);
-                            for ((&(x, y), &(_, direction)), &hit) in pixels.iter().zip(&rays).zip(hits.iter()) {
-                                tile[((y - y0) * tile_width + (x - x0)) as usize] +=
-                                    integrator.radiance_from_hit(scene, direction, hit);
+                            let radiance = &mut radiance[..rays.len()];
+                            integrator.radiance_packet(scene, &rays, radiance);
+                            for (&(x, y), value) in pixels.iter().zip(radiance.iter()) {
+                                tile[((y - y0) * tile_width + (x - x0)) as usize] += *value;
                             }
                         }
                     }

@@ -30,7 +30,7 @@ const MAX_LEAF_FIRST: u32 = (1 << 28) - 1;
 const INLINE_STACK: usize = 46;
 /// Most rays one packet traversal carries (a 4x4 block of pixels), one bit each of a
 /// `u32` mask.
-pub(crate) const MAX_PACKET_RAYS: usize = 16;
+pub const MAX_PACKET_RAYS: usize = 16;
 
 /// A traversal stack: an [`ArrayVec`] on the call stack for trees that fit it (its
 /// storage is not zeroed per traversal, as an array's was, and pushes copy single
@@ -447,6 +447,67 @@ impl WideBvh {
             }
         }
         false
+    }
+
+    /// [`Self::any_hit`] for several rays at once (at most [`MAX_PACKET_RAYS`], those
+    /// whose bits are set in `active`), as [`Self::closest_hit_packet`] walks them:
+    /// `leaf(first, count, mask)` returns the rays of `mask` the leaf's items block.
+    /// Returns the mask of the rays found blocked; each ray stops at its first block.
+    #[inline(always)]
+    pub fn any_hit_packet(&self, rays: &[TraceRay], active: u32, mut leaf: impl FnMut(u32, u32, u32) -> u32) -> u32 {
+        debug_assert!(rays.len() <= MAX_PACKET_RAYS);
+        if self.stack_needed <= INLINE_STACK {
+            let mut stack = ArrayVec::<_, INLINE_STACK>::new();
+            self.any_hit_packet_with(&mut stack, rays, active, &mut leaf)
+        } else {
+            let mut stack = Vec::with_capacity(self.stack_needed);
+            self.any_hit_packet_with(&mut stack, rays, active, &mut leaf)
+        }
+    }
+
+    #[inline(always)]
+    fn any_hit_packet_with(
+        &self,
+        stack: &mut impl TraversalStack<(ChildRef, u32)>,
+        rays: &[TraceRay],
+        active: u32,
+        leaf: &mut impl FnMut(u32, u32, u32) -> u32,
+    ) -> u32 {
+        let mut blocked = 0;
+        if self.root == EMPTY || active == 0 {
+            return blocked;
+        }
+        stack.push((self.root, active));
+        while let Some((current, rays_crossing)) = stack.pop() {
+            let mask = rays_crossing & !blocked;
+            if mask == 0 {
+                continue;
+            }
+            if current & LEAF != 0 {
+                blocked |= leaf(current & MAX_LEAF_FIRST, ((current >> 28) & 7) + 1, mask) & mask;
+                if blocked == active {
+                    return blocked;
+                }
+                continue;
+            }
+            let node = &self.nodes[current as usize];
+            let mut crossing = [0u32; 4];
+            let mut rest = mask;
+            while rest != 0 {
+                let ray = rest.trailing_zeros();
+                rest &= rest - 1;
+                let bits = node.intersect(&rays[ray as usize], rays[ray as usize].t_max).1;
+                for (slot, rays_crossing) in crossing.iter_mut().enumerate() {
+                    *rays_crossing |= ((bits >> slot) & 1) << ray;
+                }
+            }
+            for (slot, &rays_crossing) in crossing.iter().enumerate() {
+                if rays_crossing != 0 {
+                    stack.push((node.children[slot], rays_crossing));
+                }
+            }
+        }
+        blocked
     }
 
     /// Number of 4-wide nodes.

@@ -1,6 +1,6 @@
 //! Light transport behind one interface, separate from the pixel loop (as in pbrt-v4):
-//! the pixel loop finds the first hits of its camera rays (in packets) and asks an
-//! [`Integrator`] for the radiance along each.
+//! the pixel loop asks an [`Integrator`] for the radiance along a packet of camera
+//! rays, which it traces together.
 
 mod normals;
 mod whitted;
@@ -10,17 +10,21 @@ pub use whitted::WhittedIntegrator;
 
 use glam::{Vec3, Vec3A};
 
-use super::{RenderScene, SurfaceHit};
+use super::RenderScene;
 
-/// Computes the radiance arriving along a ray.
+/// Computes the radiance arriving along rays.
 pub trait Integrator: Sync {
-    /// Radiance (W/m^2/sr, linear RGB) arriving at the ray's origin from `direction`
-    /// (unit), given the ray's first hit (`None`: it leaves the scene).
-    fn radiance_from_hit(&self, scene: &RenderScene, direction: Vec3A, hit: Option<SurfaceHit>) -> Vec3;
+    /// Radiance (W/m^2/sr, linear RGB) arriving along each ray `(origin, direction)`
+    /// (unit directions) of a packet of at most
+    /// [`MAX_PACKET_RAYS`](crate::render::MAX_PACKET_RAYS), as the pixel loop's
+    /// neighbouring camera rays; written to `radiance`, one entry per ray.
+    fn radiance_packet(&self, scene: &RenderScene, rays: &[(Vec3A, Vec3A)], radiance: &mut [Vec3]);
 
     /// Radiance (W/m^2/sr, linear RGB) arriving at `origin` from `direction` (unit).
     fn radiance(&self, scene: &RenderScene, origin: Vec3A, direction: Vec3A) -> Vec3 {
-        self.radiance_from_hit(scene, direction, scene.intersect(origin, direction, f32::INFINITY))
+        let mut radiance = [Vec3::ZERO];
+        self.radiance_packet(scene, &[(origin, direction)], &mut radiance);
+        radiance[0]
     }
 }
 

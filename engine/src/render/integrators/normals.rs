@@ -3,14 +3,19 @@
 use glam::{Vec3, Vec3A};
 
 use super::Integrator;
-use crate::render::{RenderScene, SurfaceHit};
+use crate::render::{MAX_PACKET_RAYS, RenderScene};
 
 /// Shows the world-space shading normal of the first hit.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct NormalsIntegrator;
 
 impl Integrator for NormalsIntegrator {
-    fn radiance_from_hit(&self, _: &RenderScene, _: Vec3A, hit: Option<SurfaceHit>) -> Vec3 {
-        hit.map_or(Vec3::ZERO, |hit| Vec3::from(hit.shading_normal) * 0.5 + 0.5)
+    fn radiance_packet(&self, scene: &RenderScene, rays: &[(Vec3A, Vec3A)], radiance: &mut [Vec3]) {
+        let mut hits = [None; MAX_PACKET_RAYS];
+        let hits = &mut hits[..rays.len()];
+        scene.intersect_packet(rays, hits);
+        for (value, hit) in radiance.iter_mut().zip(hits.iter()) {
+            *value = hit.map_or(Vec3::ZERO, |hit| Vec3::from(hit.shading_normal) * 0.5 + 0.5);
+        }
     }
 }

@@ -6,14 +6,20 @@
 //! sec. 5: shadows of specular objects come from the shadow rays (every object is
 //! opaque to them); the light those objects focus, the caustic, comes from the baked
 //! caustic volumes looked up at diffuse hits.
+//!
+//! The Fresnel tree of a block of camera rays is followed breadth first, one
+//! generation of rays at a time, and every generation's rays and shadow rays are
+//! traced in packets: the rays of neighbouring pixels stay together through the same
+//! glass, as the camera rays do.
 
 use std::f32::consts::FRAC_1_PI;
 
+use arrayvec::ArrayVec;
 use glam::{Vec3, Vec3A};
 
 use super::Integrator;
 use crate::optics::{beer_transmittance, fresnel_dielectric, orient_normals, reflect, refract};
-use crate::render::{CausticPhotonMap, RenderScene, SurfaceHit};
+use crate::render::{CausticPhotonMap, MAX_PACKET_RAYS, RenderScene, SurfaceHit};
 use crate::scene::Material;
 
 /// Branches whose weight falls below this are not traced: deterministic pruning of
@@ -33,97 +39,211 @@ pub struct WhittedIntegrator<'a> {
     pub photon_map: Option<&'a CausticPhotonMap>,
 }
 
+/// A ray of a wavefront: where it goes, the pixel it adds to, and the factor its
+/// radiance is added with (the Fresnel, mirror and Beer factors of the specular
+/// bounces before it).
+#[derive(Clone, Copy, Debug)]
+struct PathRay {
+    origin: Vec3A,
+    direction: Vec3A,
+    /// Factor (per channel) of this ray's radiance in its pixel's.
+    throughput: Vec3,
+    /// The scalar the Fresnel tree is pruned by.
+    weight: f32,
+    /// Specular bounces before this ray.
+    depth: u32,
+    /// Index of the camera ray (in the packet) it descends from.
+    pixel: u32,
+}
+
+/// A diffuse hit waiting for its shadow rays.
+#[derive(Clone, Copy, Debug)]
+struct DiffuseHit {
+    /// Where its shadow rays start (off the surface).
+    origin: Vec3A,
+    /// Normals facing the side the ray arrived from.
+    geometric: Vec3A,
+    shading: Vec3A,
+    /// Factor of the irradiance in the pixel's radiance: `albedo / pi` times the
+    /// path's throughput.
+    factor: Vec3,
+    pixel: u32,
+}
+
+/// A thread's wavefront buffers, kept between calls.
+#[derive(Default)]
+struct Wavefront {
+    rays: Vec<PathRay>,
+    reflected: Vec<PathRay>,
+    refracted: Vec<PathRay>,
+    diffuse: Vec<DiffuseHit>,
+}
+
+thread_local! {
+    static WAVEFRONT: std::cell::RefCell<Wavefront> = std::cell::RefCell::default();
+}
+
 impl WhittedIntegrator<'_> {
-    fn trace(&self, scene: &RenderScene, origin: Vec3A, direction: Vec3A, depth: u32, weight: f32) -> Vec3 {
-        self.shade(
-            scene,
-            direction,
-            scene.intersect(origin, direction, f32::INFINITY),
-            depth,
-            weight,
-        )
+    /// Follows the Fresnel tree of a packet of camera rays breadth first: every
+    /// generation of rays is traced in packets of up to [`MAX_PACKET_RAYS`], the
+    /// reflected rays of the generation before together and then the refracted ones,
+    /// so rays that left neighbouring pixels through the same surface travel together.
+    fn trace_wavefront(
+        &self,
+        scene: &RenderScene,
+        rays: &[(Vec3A, Vec3A)],
+        radiance: &mut [Vec3],
+        wave: &mut Wavefront,
+    ) {
+        radiance.fill(Vec3::ZERO);
+        wave.rays.clear();
+        wave.rays
+            .extend(rays.iter().enumerate().map(|(pixel, &(origin, direction))| PathRay {
+                origin,
+                direction,
+                throughput: Vec3::ONE,
+                weight: 1.0,
+                depth: 0,
+                pixel: pixel as u32,
+            }));
+        let mut hits = [None; MAX_PACKET_RAYS];
+        while !wave.rays.is_empty() {
+            // This generation's rays; `shade` fills the next one's.
+            let generation = std::mem::take(&mut wave.rays);
+            for packet in generation.chunks(MAX_PACKET_RAYS) {
+                let segments: ArrayVec<(Vec3A, Vec3A), MAX_PACKET_RAYS> =
+                    packet.iter().map(|ray| (ray.origin, ray.direction)).collect();
+                let hits = &mut hits[..packet.len()];
+                scene.intersect_packet(&segments, hits);
+                for (ray, hit) in packet.iter().zip(hits.iter()) {
+                    radiance[ray.pixel as usize] += ray.throughput * self.shade(scene, ray, *hit, wave);
+                }
+            }
+            add_direct_light(scene, &wave.diffuse, radiance);
+            wave.diffuse.clear();
+            // Keep the buffer (and its capacity) for the next generation.
+            wave.rays = generation;
+            wave.rays.clear();
+            wave.rays.append(&mut wave.reflected);
+            wave.rays.append(&mut wave.refracted);
+        }
     }
 
-    /// The radiance along a ray arriving from `direction` at its first hit `hit`.
-    fn shade(&self, scene: &RenderScene, direction: Vec3A, hit: Option<SurfaceHit>, depth: u32, weight: f32) -> Vec3 {
+    /// The radiance a ray finds at its first hit `hit` without following it further:
+    /// the background, or the caustic a diffuse surface reflects. The hit's direct
+    /// light waits in `wave.diffuse` for its shadow rays; the specular rays it spawns
+    /// go to `wave.reflected` and `wave.refracted`.
+    fn shade(&self, scene: &RenderScene, ray: &PathRay, hit: Option<SurfaceHit>, wave: &mut Wavefront) -> Vec3 {
         let Some(hit) = hit else {
             return self.background;
         };
         let eps = scene.ray_epsilon;
+        let direction = ray.direction;
         // Normals facing the side the ray arrives from.
         let (front, geometric, shading) = orient_normals(direction, hit.geometric_normal, hit.shading_normal);
+        let spawn = |origin: Vec3A, direction: Vec3A, factor: Vec3, weight: f32| PathRay {
+            origin,
+            direction,
+            throughput: ray.throughput * factor,
+            weight,
+            depth: ray.depth + 1,
+            pixel: ray.pixel,
+        };
         match scene.material(&hit) {
             Material::Diffuse { albedo } => {
                 let caustic = match self.photon_map {
                     Some(map) => map.irradiance(hit.position, shading),
                     None => caustic_irradiance(scene, &hit, shading),
                 };
-                let irradiance = direct_irradiance(scene, &hit, geometric, shading) + caustic;
-                albedo * FRAC_1_PI * irradiance
+                let reflected = albedo * FRAC_1_PI;
+                wave.diffuse.push(DiffuseHit {
+                    origin: hit.position + geometric * eps,
+                    geometric,
+                    shading,
+                    factor: ray.throughput * reflected,
+                    pixel: ray.pixel,
+                });
+                reflected * caustic
             }
             Material::Metal { reflectance } => {
-                if depth >= self.max_depth || weight < MIN_PATH_WEIGHT {
-                    return Vec3::ZERO;
+                if ray.depth < self.max_depth && ray.weight >= MIN_PATH_WEIGHT {
+                    let mirrored = reflect(direction, shading);
+                    let mirrored = if mirrored.dot(geometric) > 0.0 {
+                        mirrored
+                    } else {
+                        reflect(direction, geometric)
+                    };
+                    let weight = ray.weight * reflectance.max_element();
+                    wave.reflected
+                        .push(spawn(hit.position + geometric * eps, mirrored, reflectance, weight));
                 }
-                let reflected = reflect(direction, shading);
-                let reflected = if reflected.dot(geometric) > 0.0 {
-                    reflected
-                } else {
-                    reflect(direction, geometric)
-                };
-                let weight = weight * reflectance.max_element();
-                reflectance * self.trace(scene, hit.position + geometric * eps, reflected, depth + 1, weight)
+                Vec3::ZERO
             }
             Material::Dielectric { ior, absorption } => {
-                if depth >= self.max_depth || weight < MIN_PATH_WEIGHT {
+                if ray.depth >= self.max_depth || ray.weight < MIN_PATH_WEIGHT {
                     return Vec3::ZERO;
                 }
                 let eta = if front { 1.0 / ior } else { ior };
                 let cos_i = (-direction).dot(shading).max(0.0);
                 let fresnel = fresnel_dielectric(cos_i, eta);
-                let mut radiance = Vec3::ZERO;
-                if fresnel * weight >= MIN_PATH_WEIGHT {
-                    let reflected = reflect(direction, shading);
-                    radiance += fresnel
-                        * self.trace(
-                            scene,
-                            hit.position + geometric * eps,
-                            reflected,
-                            depth + 1,
-                            weight * fresnel,
-                        );
+                // A ray arriving at the back of a surface travelled inside the medium.
+                let medium = if front {
+                    Vec3::ONE
+                } else {
+                    beer_transmittance(absorption, hit.t)
+                };
+                if fresnel * ray.weight >= MIN_PATH_WEIGHT {
+                    let mirrored = reflect(direction, shading);
+                    let origin = hit.position + geometric * eps;
+                    wave.reflected
+                        .push(spawn(origin, mirrored, medium * fresnel, ray.weight * fresnel));
                 }
                 let transmitted = 1.0 - fresnel;
-                if transmitted * weight >= MIN_PATH_WEIGHT
-                    && let Some(refracted) = refract(direction, shading, eta)
+                if transmitted * ray.weight >= MIN_PATH_WEIGHT
+                    && let Some(bent) = refract(direction, shading, eta)
                 {
                     let origin = hit.position - geometric * eps;
-                    radiance += transmitted * self.trace(scene, origin, refracted, depth + 1, weight * transmitted);
+                    wave.refracted
+                        .push(spawn(origin, bent, medium * transmitted, ray.weight * transmitted));
                 }
-                // A ray arriving at the back of a surface travelled inside the medium.
-                if front {
-                    radiance
-                } else {
-                    radiance * beer_transmittance(absorption, hit.t)
-                }
+                Vec3::ZERO
             }
         }
     }
 }
 
-/// Irradiance (W/m^2) from all directional lights at a diffuse hit, with shadow rays.
-fn direct_irradiance(scene: &RenderScene, hit: &SurfaceHit, geometric: Vec3A, shading: Vec3A) -> Vec3 {
-    let origin = hit.position + geometric * scene.ray_epsilon;
-    scene
-        .lights
-        .iter()
-        .filter_map(|light| {
-            let to_light = light.direction_to_light;
-            let cos = shading.dot(to_light);
-            let lit_side = geometric.dot(to_light) > 0.0;
-            (cos > 0.0 && lit_side && !scene.occluded(origin, to_light, f32::INFINITY)).then(|| light.irradiance * cos)
-        })
-        .sum()
+/// Adds the direct light of every directional light to the pixels of `hits`: the
+/// Lambertian irradiance where the light reaches the surface, with shadow rays traced
+/// in packets of up to [`MAX_PACKET_RAYS`] hits.
+fn add_direct_light(scene: &RenderScene, hits: &[DiffuseHit], radiance: &mut [Vec3]) {
+    for light in &scene.lights {
+        let to_light = light.direction_to_light;
+        let facing = hits.iter().filter_map(|hit| {
+            let cos = hit.shading.dot(to_light);
+            let lit_side = hit.geometric.dot(to_light) > 0.0;
+            (cos > 0.0 && lit_side).then_some((hit, cos))
+        });
+        let mut packet = ArrayVec::<(&DiffuseHit, f32), MAX_PACKET_RAYS>::new();
+        let mut flush = |packet: &mut ArrayVec<(&DiffuseHit, f32), MAX_PACKET_RAYS>| {
+            let rays: ArrayVec<(Vec3A, Vec3A), MAX_PACKET_RAYS> =
+                packet.iter().map(|(hit, _)| (hit.origin, to_light)).collect();
+            let blocked = scene.occluded_packet(&rays, f32::INFINITY);
+            for (index, (hit, cos)) in packet.drain(..).enumerate() {
+                if blocked & (1 << index) == 0 {
+                    radiance[hit.pixel as usize] += hit.factor * (light.irradiance * cos);
+                }
+            }
+        };
+        for entry in facing {
+            packet.push(entry);
+            if packet.is_full() {
+                flush(&mut packet);
+            }
+        }
+        if !packet.is_empty() {
+            flush(&mut packet);
+        }
+    }
 }
 
 /// Irradiance (W/m^2) the baked caustics of every emitter add at a diffuse hit, from
@@ -145,7 +265,7 @@ fn caustic_irradiance(scene: &RenderScene, hit: &SurfaceHit, shading: Vec3A) -> 
 }
 
 impl Integrator for WhittedIntegrator<'_> {
-    fn radiance_from_hit(&self, scene: &RenderScene, direction: Vec3A, hit: Option<SurfaceHit>) -> Vec3 {
-        self.shade(scene, direction, hit, 0, 1.0)
+    fn radiance_packet(&self, scene: &RenderScene, rays: &[(Vec3A, Vec3A)], radiance: &mut [Vec3]) {
+        WAVEFRONT.with_borrow_mut(|wave| self.trace_wavefront(scene, rays, radiance, wave));
     }
 }
