@@ -6,15 +6,15 @@ use std::time::Instant;
 use anyhow::{Context, Result};
 use engine::import::ObjectKind;
 use engine::prelude::*;
-use engine::render::RenderScene;
 use engine::render::film::{write_hdr, write_png};
+use engine::render::{MAX_PACKET_RAYS, RenderScene};
 use glam::Vec3A;
 use rayon::prelude::*;
 
 use crate::cli::{BenchArgs, CompareArgs, IntegratorArg, InterpolationArg, OutsideArg, RenderArgs, Switch};
 use crate::metrics::{ErrorMetrics, metrics};
 use crate::overrides::{set_camera, set_light, set_light_size};
-use crate::timing::{median, median_frame_seconds};
+use crate::timing::{median_frame_seconds, median_run_seconds};
 
 /// Imports `path` into a fresh runtime with `settings` and, when `caustics` is on,
 /// gives every glass and metal object its baked volume (baking through the cache first
@@ -280,13 +280,11 @@ pub fn bench_rays(args: &BenchArgs) -> Result<()> {
             .context("the scene has no light")?;
         // Timed runs only count hits, so the timing is the rays' and not the
         // allocation of a result per ray (as Embree's side measures it).
-        let mut packet_times = Vec::new();
-        for _ in 0..args.runs {
-            let start = Instant::now();
-            let hit_count = blocks
+        let packet_seconds = median_run_seconds(args.runs, || {
+            blocks
                 .par_chunks(16)
                 .map(|chunk| {
-                    let mut hits = [None; 16];
+                    let mut hits = [None; MAX_PACKET_RAYS];
                     chunk
                         .iter()
                         .map(|block| {
@@ -296,25 +294,18 @@ pub fn bench_rays(args: &BenchArgs) -> Result<()> {
                         })
                         .sum::<usize>()
                 })
-                .sum::<usize>();
-            std::hint::black_box(hit_count);
-            packet_times.push(start.elapsed().as_secs_f64());
-        }
-        let mut primary_times = Vec::new();
-        for _ in 0..args.runs {
-            let start = Instant::now();
-            let hit_count = rays
-                .par_chunks(256)
+                .sum::<usize>()
+        });
+        let single_seconds = median_run_seconds(args.runs, || {
+            rays.par_chunks(256)
                 .map(|chunk| {
                     chunk
                         .iter()
                         .filter(|&&(o, d)| scene.intersect(o, d, f32::INFINITY).is_some())
                         .count()
                 })
-                .sum::<usize>();
-            std::hint::black_box(hit_count);
-            primary_times.push(start.elapsed().as_secs_f64());
-        }
+                .sum::<usize>()
+        });
         let hits: Vec<_> = rays
             .iter()
             .map(|&(o, d)| scene.intersect(o, d, f32::INFINITY))
@@ -332,25 +323,19 @@ pub fn bench_rays(args: &BenchArgs) -> Result<()> {
             })
             .collect();
         // In packets of 16 in the rays' order (the hits of one block of pixels, mostly).
-        let mut shadow_packet_times = Vec::new();
-        for _ in 0..args.runs {
-            let start = Instant::now();
-            let blocked = shadow_rays
+        let shadow_packet_seconds = median_run_seconds(args.runs, || {
+            shadow_rays
                 .par_chunks(256)
                 .map(|chunk| {
                     chunk
-                        .chunks(engine::render::MAX_PACKET_RAYS)
+                        .chunks(MAX_PACKET_RAYS)
                         .map(|packet| scene.occluded_packet(packet, f32::INFINITY).count_ones() as usize)
                         .sum::<usize>()
                 })
-                .sum::<usize>();
-            std::hint::black_box(blocked);
-            shadow_packet_times.push(start.elapsed().as_secs_f64());
-        }
-        let mut shadow_times = Vec::new();
-        for _ in 0..args.runs {
-            let start = Instant::now();
-            let blocked = shadow_rays
+                .sum::<usize>()
+        });
+        let shadow_single_seconds = median_run_seconds(args.runs, || {
+            shadow_rays
                 .par_chunks(256)
                 .map(|chunk| {
                     chunk
@@ -358,10 +343,8 @@ pub fn bench_rays(args: &BenchArgs) -> Result<()> {
                         .filter(|&&(o, d)| scene.occluded(o, d, f32::INFINITY))
                         .count()
                 })
-                .sum::<usize>();
-            std::hint::black_box(blocked);
-            shadow_times.push(start.elapsed().as_secs_f64());
-        }
+                .sum::<usize>()
+        });
         if let Some(dir) = &args.dump {
             dump_rays(dir, path, &description, &rays, &shadow_rays)?;
         }
@@ -371,11 +354,11 @@ pub fn bench_rays(args: &BenchArgs) -> Result<()> {
             path.display(),
             description.instanced_triangle_count(),
             100.0 * hit_count as f64 / rays.len() as f64,
-            rays.len() as f64 / median(packet_times) / 1e6,
-            rays.len() as f64 / median(primary_times) / 1e6,
+            rays.len() as f64 / packet_seconds / 1e6,
+            rays.len() as f64 / single_seconds / 1e6,
             shadow_rays.len(),
-            shadow_rays.len() as f64 / median(shadow_packet_times) / 1e6,
-            shadow_rays.len() as f64 / median(shadow_times) / 1e6,
+            shadow_rays.len() as f64 / shadow_packet_seconds / 1e6,
+            shadow_rays.len() as f64 / shadow_single_seconds / 1e6,
         );
     }
     Ok(())

@@ -35,6 +35,36 @@ pub struct Instance {
     pub material: Material,
 }
 
+impl Instance {
+    /// A packet's rays `(origin, direction)` in the object's frame, within `[0, t_max]`,
+    /// for the rays in `mask`; the others keep their world ray (`world`), which is not
+    /// traced. The local direction is not renormalised, so `t` means the same in both
+    /// frames.
+    fn local_rays(
+        &self,
+        rays: &[(Vec3A, Vec3A)],
+        world: &[TraceRay],
+        mask: u32,
+        t_max: f32,
+    ) -> ArrayVec<TraceRay, MAX_PACKET_RAYS> {
+        rays.iter()
+            .zip(world)
+            .enumerate()
+            .map(|(ray, (&(origin, direction), world_ray))| {
+                if mask & (1 << ray) == 0 {
+                    return *world_ray;
+                }
+                traversal_ray(
+                    self.local_from_world.transform_point3a(origin),
+                    self.local_from_world.transform_vector3a(direction),
+                    0.0,
+                    t_max,
+                )
+            })
+            .collect()
+    }
+}
+
 /// A directional light as the integrators see it.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct PreparedLight {
@@ -186,23 +216,7 @@ impl RenderScene {
                             .intersect_packet(&world, mask, closest, on_hit);
                     } else {
                         let instance = &self.instances[entry as usize];
-                        // Only the rays in `mask` are traced; the others keep their world ray.
-                        let local: ArrayVec<TraceRay, MAX_PACKET_RAYS> = rays
-                            .iter()
-                            .zip(&world)
-                            .enumerate()
-                            .map(|(ray, (&(origin, direction), world_ray))| {
-                                if mask & (1 << ray) == 0 {
-                                    return *world_ray;
-                                }
-                                traversal_ray(
-                                    instance.local_from_world.transform_point3a(origin),
-                                    instance.local_from_world.transform_vector3a(direction),
-                                    0.0,
-                                    f32::INFINITY,
-                                )
-                            })
-                            .collect();
+                        let local = instance.local_rays(rays, &world, mask, f32::INFINITY);
                         instance.blas.intersect_packet(&local, mask, closest, on_hit);
                     }
                 }
@@ -295,22 +309,7 @@ impl RenderScene {
                         .occluded_packet(&world, open)
                 } else {
                     let instance = &self.instances[entry as usize];
-                    let local: ArrayVec<TraceRay, MAX_PACKET_RAYS> = rays
-                        .iter()
-                        .zip(&world)
-                        .enumerate()
-                        .map(|(ray, (&(origin, direction), world_ray))| {
-                            if open & (1 << ray) == 0 {
-                                return *world_ray;
-                            }
-                            traversal_ray(
-                                instance.local_from_world.transform_point3a(origin),
-                                instance.local_from_world.transform_vector3a(direction),
-                                0.0,
-                                t_max,
-                            )
-                        })
-                        .collect();
+                    let local = instance.local_rays(rays, &world, open, t_max);
                     instance.blas.occluded_packet(&local, open)
                 };
             }

@@ -559,6 +559,19 @@ mod tests {
         boxes
     }
 
+    /// The lattice's boxes, the box index of each leaf item, and their 4-wide BVH.
+    fn lattice_bvh() -> (Vec<Aabb>, Vec<u32>, WideBvh) {
+        let boxes = lattice();
+        let bvh2 = build_bvh2(&boxes, BvhBuildParams::medium_build(), &mut Duration::default());
+        let mut items = Vec::new();
+        let bvh = WideBvh::from_bvh2(&bvh2, |primitives| {
+            let first = items.len() as u32;
+            items.extend_from_slice(primitives);
+            (first, primitives.len() as u32)
+        });
+        (boxes, items, bvh)
+    }
+
     fn ray_box(ray: &TraceRay, aabb: &Aabb) -> Option<f32> {
         let t0 = (aabb.min - ray.origin) / ray.direction;
         let t1 = (aabb.max - ray.origin) / ray.direction;
@@ -569,14 +582,7 @@ mod tests {
 
     #[test]
     fn traversal_finds_the_same_boxes_as_brute_force() {
-        let boxes = lattice();
-        let bvh2 = build_bvh2(&boxes, BvhBuildParams::medium_build(), &mut Duration::default());
-        let mut items = Vec::new();
-        let bvh = WideBvh::from_bvh2(&bvh2, |primitives| {
-            let first = items.len() as u32;
-            items.extend_from_slice(primitives);
-            (first, primitives.len() as u32)
-        });
+        let (boxes, items, bvh) = lattice_bvh();
         assert!(bvh.node_count() > 1);
         for i in 0..2000u32 {
             // Directions from a fixed low-discrepancy sequence, some with zero components.
@@ -614,18 +620,11 @@ mod tests {
     }
 
     /// Packets of 1 to 16 rays, from one origin (as camera rays) or from scattered
-    /// origins, find for every ray the box brute force finds; rays left out of the
-    /// active mask are not touched.
+    /// origins, find for every ray the box brute force finds, closest and any; rays
+    /// left out of the active mask are not touched.
     #[test]
     fn packet_traversal_finds_the_same_boxes_as_brute_force() {
-        let boxes = lattice();
-        let bvh2 = build_bvh2(&boxes, BvhBuildParams::medium_build(), &mut Duration::default());
-        let mut items = Vec::new();
-        let bvh = WideBvh::from_bvh2(&bvh2, |primitives| {
-            let first = items.len() as u32;
-            items.extend_from_slice(primitives);
-            (first, primitives.len() as u32)
-        });
+        let (boxes, items, bvh) = lattice_bvh();
         let mut checked = 0;
         for packet in 0..300u32 {
             let size = 1 + (packet % MAX_PACKET_RAYS as u32) as usize;
@@ -661,6 +660,17 @@ mod tests {
                     }
                 }
             });
+            let blocked = bvh.any_hit_packet(&rays, active, |first, count, mask| {
+                assert_eq!(mask & !active, 0, "a leaf was visited for an inactive ray");
+                (0..rays.len() as u32)
+                    .filter(|&r| mask & (1 << r) != 0)
+                    .filter(|&r| {
+                        items[first as usize..(first + count) as usize]
+                            .iter()
+                            .any(|&index| ray_box(&rays[r as usize], &boxes[index as usize]).is_some())
+                    })
+                    .fold(0, |blocked, r| blocked | (1 << r))
+            });
             for (r, ray) in rays.iter().enumerate() {
                 let expected = if active & (1 << r) == 0 {
                     f32::INFINITY
@@ -671,6 +681,7 @@ mod tests {
                         .fold(f32::INFINITY, f32::min)
                 };
                 checked += usize::from(expected.is_finite());
+                assert_eq!(blocked & (1 << r) != 0, expected.is_finite(), "packet {packet} ray {r}");
                 assert!(
                     closest[r] == expected || (closest[r] - expected).abs() < 1e-4,
                     "packet {packet} ray {r}: {} against {expected}",
