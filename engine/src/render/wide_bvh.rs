@@ -264,15 +264,7 @@ impl WideBvh {
                 while mask != 0 {
                     let slot = mask.trailing_zeros() as usize;
                     mask &= mask - 1;
-                    // Insertion sort, farthest first.
-                    let entry = (node.children[slot], near[slot]);
-                    let mut at = count;
-                    while at > 0 && hits[at - 1].1 < entry.1 {
-                        hits[at] = hits[at - 1];
-                        at -= 1;
-                    }
-                    hits[at] = entry;
-                    count += 1;
+                    insert_farthest_first(&mut hits, &mut count, (node.children[slot], near[slot]), |e| e.1);
                 }
                 for &entry in &hits[..count - 1] {
                     stack.push(entry);
@@ -359,18 +351,10 @@ impl WideBvh {
                 let mut hits = [(0u32, 0u32, 0f32); 4];
                 let mut count = 0;
                 for slot in 0..4 {
-                    if crossing[slot] == 0 {
-                        continue;
+                    if crossing[slot] != 0 {
+                        let entry = (node.children[slot], crossing[slot], nearest[slot]);
+                        insert_farthest_first(&mut hits, &mut count, entry, |e| e.2);
                     }
-                    // Insertion sort, farthest first.
-                    let entry = (node.children[slot], crossing[slot], nearest[slot]);
-                    let mut at = count;
-                    while at > 0 && hits[at - 1].2 < entry.2 {
-                        hits[at] = hits[at - 1];
-                        at -= 1;
-                    }
-                    hits[at] = entry;
-                    count += 1;
                 }
                 if count == 0 {
                     current = EMPTY;
@@ -514,6 +498,20 @@ impl WideBvh {
     pub fn node_count(&self) -> usize {
         self.nodes.len()
     }
+}
+
+/// Inserts `entry` into the first `count` entries of `sorted`, which are ordered by
+/// `distance`, farthest first (an insertion sort of a node's crossed children, so the
+/// nearest is last and is visited next).
+#[inline(always)]
+fn insert_farthest_first<T: Copy>(sorted: &mut [T; 4], count: &mut usize, entry: T, distance: impl Fn(&T) -> f32) {
+    let mut at = *count;
+    while at > 0 && distance(&sorted[at - 1]) < distance(&entry) {
+        sorted[at] = sorted[at - 1];
+        at -= 1;
+    }
+    sorted[at] = entry;
+    *count += 1;
 }
 
 /// Up to four binary nodes that replace `binary`'s two children: the inner child with
