@@ -11,7 +11,7 @@
 //! walk across edges from a nearby face (the previous answer along a path) is cheaper
 //! when it is short; a greedy climb over neighbours finds the nearest sample.
 
-use glam::Vec3A;
+use glam::{Vec3A, Vec4};
 
 use crate::geometry::shapes::icosahedron;
 
@@ -52,8 +52,9 @@ pub struct GeodesicSphere {
     faces: Vec<[u32; 3]>,
     /// Edge planes of every level's faces, coarsest first (the last is this level's).
     level_planes: Vec<Vec<EdgePlanes>>,
-    /// Unit centres of the 20 icosahedron faces.
-    top_centres: Vec<Vec3A>,
+    /// Unit centres of the 20 icosahedron faces, four at a time: `x`, `y`, `z` of
+    /// faces `4 g..4 g + 4` in group `g`.
+    top_centres: Box<[[Vec4; 3]; 5]>,
     /// For each face, the face across each edge (edge i runs from vertex i to i+1).
     face_neighbours: Vec<[u32; 3]>,
     /// For each vertex, its neighbouring vertices.
@@ -70,13 +71,17 @@ impl GeodesicSphere {
         let level = level.min(MAX_GEODESIC_LEVEL);
         let (positions, mut faces) = icosahedron();
         let mut vertices: Vec<Vec3A> = positions.into_iter().map(Vec3A::from).collect();
-        let top_centres = faces
+        let centres: Vec<Vec3A> = faces
             .iter()
             .map(|face| {
                 let [a, b, c] = face.map(|v| vertices[v as usize]);
                 (a + b + c).normalize()
             })
             .collect();
+        let top_centres = Box::new(std::array::from_fn(|group| {
+            let four = &centres[4 * group..4 * group + 4];
+            std::array::from_fn(|axis| Vec4::from_array(std::array::from_fn(|k| four[k][axis])))
+        }));
         let planes_of = |faces: &[[u32; 3]], vertices: &[Vec3A]| -> Vec<EdgePlanes> {
             faces
                 .iter()
@@ -225,13 +230,7 @@ impl GeodesicSphere {
     /// The face containing `direction` by descent from the icosahedron: the same answer
     /// for the same direction whatever came before, in `3 * level` plane tests.
     fn descend(&self, direction: Vec3A) -> u32 {
-        let mut face = (0..self.top_centres.len())
-            .max_by(|&a, &b| {
-                self.top_centres[a]
-                    .dot(direction)
-                    .total_cmp(&self.top_centres[b].dot(direction))
-            })
-            .unwrap_or(0) as u32;
+        let mut face = self.nearest_top_face(direction);
         for planes in &self.level_planes[1..] {
             // The middle child [ab, bc, ca]: beyond its edge ab-bc lies corner b's
             // child, beyond bc-ca corner c's, beyond ca-ab corner a's.
@@ -248,6 +247,27 @@ impl GeodesicSphere {
             face = 4 * face + child;
         }
         face
+    }
+
+    /// The icosahedron face whose centre is nearest `direction` (largest dot product;
+    /// the last of equals), which is the face containing it: four dot products at a
+    /// time, as this runs for every lookup whose walk is too long.
+    fn nearest_top_face(&self, direction: Vec3A) -> u32 {
+        let (x, y, z) = (
+            Vec4::splat(direction.x),
+            Vec4::splat(direction.y),
+            Vec4::splat(direction.z),
+        );
+        let mut best = (f32::NEG_INFINITY, 0);
+        for (group, [cx, cy, cz]) in self.top_centres.iter().enumerate() {
+            let dots = *cx * x + *cy * y + *cz * z;
+            for (k, dot) in dots.to_array().into_iter().enumerate() {
+                if dot >= best.0 {
+                    best = (dot, 4 * group + k);
+                }
+            }
+        }
+        best.1 as u32
     }
 
     /// The face containing `direction` (unit), with the blend weights of its vertices.

@@ -29,12 +29,19 @@ pub struct PreparedEmitter {
 
 /// Moves a point outside the region onto its boundary; returns it and how far outside
 /// it was (0 inside), in the layout's own norm (max norm for the grid cube).
+#[inline]
 fn clamp_into(layout: &VolumeLayout, d: Vec3A) -> (Vec3A, f32) {
-    let limit = layout.radius() * 0.999;
     let size = match layout {
         VolumeLayout::Grid(_) => d.abs().max_element(),
         VolumeLayout::Shells(_) => d.length(),
     };
+    clamp_sized(layout, d, size)
+}
+
+/// [`clamp_into`] for a point whose size in the layout's norm is known.
+#[inline]
+fn clamp_sized(layout: &VolumeLayout, d: Vec3A, size: f32) -> (Vec3A, f32) {
+    let limit = layout.radius() * 0.999;
     if size <= limit {
         (d, 0.0)
     } else {
@@ -93,20 +100,33 @@ impl PreparedEmitter {
         };
         let centre = self.volume.centre();
         let d = self.local_from_world.transform_point3a(p) - centre;
-        let distance = d.length();
-        if distance <= 0.0 {
+        let distance_squared = d.length_squared();
+        if distance_squared.is_nan() || distance_squared <= 0.0 {
             return Vec3::ZERO;
         }
-        let local_normal = (self.normal_to_local * normal).normalize_or_zero();
+        // Square roots and divisions are most of a lookup's arithmetic: one each for
+        // the point's distance and for the normal's length.
+        let inverse_distance = distance_squared.sqrt().recip();
+        let local_normal = self.normal_to_local * normal;
+        let normal_squared = local_normal.length_squared();
+        let local_normal = if normal_squared > 0.0 && normal_squared.is_finite() {
+            local_normal * normal_squared.sqrt().recip()
+        } else {
+            Vec3A::ZERO
+        };
         // The paper's correction: the stored light is taken to come from the centre.
         // Directional volumes know where it comes from and need no such guess.
         let directional = self.volume.is_directional();
-        let cosine = local_normal.dot(-d / distance);
+        let cosine = -local_normal.dot(d) * inverse_distance;
         if cosine <= 0.0 && !directional {
             return Vec3::ZERO;
         }
         let layout = self.volume.layout();
-        let (inside, excess) = clamp_into(layout, d);
+        let size = match layout {
+            VolumeLayout::Grid(_) => d.abs().max_element(),
+            VolumeLayout::Shells(_) => distance_squared * inverse_distance,
+        };
+        let (inside, excess) = clamp_sized(layout, d, size);
         let fade = match self.outside {
             OutsidePolicy::Clamp => 1.0,
             OutsidePolicy::Fade { margin } => (1.0 - excess / (margin * layout.radius()).max(1e-6)).max(0.0),
@@ -120,23 +140,19 @@ impl PreparedEmitter {
         let mut value = Vec3::ZERO;
         let mut towards_light = Vec3::ZERO;
         for s in &selection.samples {
-            let weights = match cells {
-                Some((rotation, weights)) if rotation == s.rotation => weights,
-                _ => {
-                    let rotated = if s.rotation == glam::Quat::IDENTITY {
-                        inside
-                    } else {
-                        clamp_into(layout, Vec3A::from(s.rotation * Vec3::from(inside))).0
-                    };
-                    let Some(weights) = layout.interpolation(rotated) else {
-                        continue;
-                    };
-                    cells = Some((s.rotation, weights));
-                    weights
-                }
+            if cells.as_ref().is_none_or(|(rotation, _)| *rotation != s.rotation) {
+                let rotated = if s.rotation == glam::Quat::IDENTITY {
+                    inside
+                } else {
+                    clamp_into(layout, Vec3A::from(s.rotation * Vec3::from(inside))).0
+                };
+                cells = layout.interpolation(rotated).map(|weights| (s.rotation, weights));
+            }
+            let Some((_, weights)) = &cells else {
+                continue;
             };
-            value += self.volume.weighted_sum(s.sample as usize, &weights) * s.weight;
-            if let Some(vector) = self.volume.weighted_vector_sum(s.sample as usize, &weights) {
+            value += self.volume.weighted_sum(s.sample as usize, weights) * s.weight;
+            if directional && let Some(vector) = self.volume.weighted_vector_sum(s.sample as usize, weights) {
                 // Stored in the sample's frame: back to the object's.
                 towards_light += (s.rotation.inverse() * vector) * s.weight;
             }

@@ -103,6 +103,7 @@ impl GridLayout {
 
     /// Trilinear weights of the eight cell centres around `point` (clamped at the
     /// faces), or `None` outside the cube.
+    #[inline]
     pub fn interpolation(&self, point: Vec3A) -> Option<CellWeights> {
         if point.abs().max_element() > self.half_extent || !point.is_finite() {
             return None;

@@ -94,6 +94,7 @@ impl VolumeLayout {
 
     /// The cells a point blends (trilinear on the grid; radial-linear and barycentric
     /// on shells), or `None` outside the region.
+    #[inline]
     pub fn interpolation(&self, point: Vec3A) -> Option<CellWeights> {
         match self {
             VolumeLayout::Grid(g) => g.interpolation(point),

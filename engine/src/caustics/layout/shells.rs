@@ -21,10 +21,13 @@ use super::CellWeights;
 
 use crate::caustics::geodesic::GeodesicSphere;
 
-/// Walk starts remembered per thread: one slot per layout address modulo this, so
-/// scenes with several emitters (whose lookups at one hit alternate) keep each
-/// layout's own previous face.
+/// Walk starts remembered per thread: one slot per layout (the order layouts were
+/// made in, modulo this), so scenes with several emitters (whose lookups at one hit
+/// alternate) keep each layout's own previous face.
 const HINT_SLOTS: usize = 8;
+
+/// Layouts made so far, which numbers their hint slots.
+static LAYOUTS_MADE: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
 
 thread_local! {
     /// The face the last lookup on this thread landed in, per slot (a walk start,
@@ -41,6 +44,9 @@ pub struct ShellLayout {
     solid_angles: Vec<f32>,
     /// Radial kernel volume of each shell, `integral w_k(rho) rho^2 drho` (m^3/sr).
     radial_volumes: Vec<f32>,
+    /// This layout's slot in [`PREVIOUS_FACE`] (a speed hint: it never changes a
+    /// lookup's answer).
+    hint_slot: usize,
 }
 
 /// `integral_a^b w(rho) rho^2 drho` for the ramp rising from 0 at a to 1 at b.
@@ -90,6 +96,7 @@ impl ShellLayout {
             directions,
             solid_angles,
             radial_volumes,
+            hint_slot: LAYOUTS_MADE.fetch_add(1, std::sync::atomic::Ordering::Relaxed) % HINT_SLOTS,
         })
     }
 
@@ -297,15 +304,18 @@ impl ShellLayout {
 
     /// Radial-linear, barycentric-angular weights of the six cells around `point`, or
     /// `None` outside the outer shell.
+    #[inline]
     pub fn interpolation(&self, point: Vec3A) -> Option<CellWeights> {
-        let (radial, _) = self.radial_weights(point.length())?;
-        let direction = point.normalize_or(Vec3A::Y);
+        let rho = point.length();
+        let (radial, _) = self.radial_weights(rho)?;
+        // `rho` is finite here: NaN and beyond the outer shell have returned.
+        let direction = if rho > 0.0 { point / rho } else { Vec3A::Y };
         // Neighbouring pixels look up neighbouring directions: walking from this
         // thread's previous face takes ~18 ns against ~60 ns through the lat-long
         // table. A direction strictly inside a face has one answer whatever the start;
         // on an edge or vertex (a zero weight) the table decides, so results never
         // depend on which thread rendered what before.
-        let slot = (self as *const Self as usize / std::mem::size_of::<Self>()) % HINT_SLOTS;
+        let slot = self.hint_slot;
         let mut hints = PREVIOUS_FACE.get();
         let mut triangle = self.directions.containing_triangle_from(hints[slot], direction);
         if triangle.weights.contains(&0.0) {
