@@ -188,9 +188,19 @@ impl MeshBvh {
     }
 
     /// Local geometric normal (unit, outward for counter-clockwise winding) and
-    /// interpolated shading normal of a hit.
+    /// interpolated shading normal (unit) of a hit.
     #[inline]
     pub(crate) fn normals(&self, hit: &LocalHit) -> (Vec3A, Vec3A) {
+        let (geometric, shading) = self.unnormalised_normals(hit);
+        let geometric = geometric.normalize_or(Vec3A::Z);
+        (geometric, shading.normalize_or(geometric))
+    }
+
+    /// [`Self::normals`] before they are made unit: the edges' cross product and the
+    /// barycentric blend of the vertex normals. A hit on a moved instance normalises
+    /// them once, after they are turned into the world.
+    #[inline]
+    pub(crate) fn unnormalised_normals(&self, hit: &LocalHit) -> (Vec3A, Vec3A) {
         let [a, b, c] = self.mesh.triangles[hit.triangle as usize];
         let positions = &self.mesh.positions;
         let (pa, pb, pc) = (
@@ -198,12 +208,11 @@ impl MeshBvh {
             Vec3A::from(positions[b as usize]),
             Vec3A::from(positions[c as usize]),
         );
-        let geometric = (pb - pa).cross(pc - pa).normalize_or(Vec3A::Z);
         let normals = &self.mesh.normals;
         let Vec2 { x: u, y: v } = hit.barycentric;
         let shading =
             Vec3A::from(normals[a as usize] * (1.0 - u - v) + normals[b as usize] * u + normals[c as usize] * v);
-        (geometric, shading.normalize_or(geometric))
+        ((pb - pa).cross(pc - pa), shading)
     }
 
     /// The mesh the BVH was built for.

@@ -237,7 +237,7 @@ impl RenderScene {
             (group.part_instance[part as usize], geometric, shading)
         } else {
             let instance = &self.instances[entry as usize];
-            let (geometric, shading) = instance.blas.normals(&local);
+            let (geometric, shading) = instance.blas.unnormalised_normals(&local);
             let geometric_normal = (instance.normal_to_world * geometric).normalize_or(Vec3A::Y);
             (entry, geometric_normal, instance.normal_to_world * shading)
         };
