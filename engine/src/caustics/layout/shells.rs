@@ -310,10 +310,10 @@ impl ShellLayout {
         let (radial, _) = self.radial_weights(rho)?;
         // `rho` is finite here: NaN and beyond the outer shell have returned.
         let direction = if rho > 0.0 { point / rho } else { Vec3A::Y };
-        // Neighbouring pixels look up neighbouring directions: walking from this
-        // thread's previous face takes ~18 ns against ~60 ns through the lat-long
-        // table. A direction strictly inside a face has one answer whatever the start;
-        // on an edge or vertex (a zero weight) the table decides, so results never
+        // Neighbouring pixels look up neighbouring directions: a short walk from this
+        // thread's previous face is cheaper than the descent from the icosahedron.
+        // A direction strictly inside a face has one answer whatever the start;
+        // on an edge or vertex (a zero weight) the descent decides, so results never
         // depend on which thread rendered what before.
         let slot = self.hint_slot;
         let mut hints = PREVIOUS_FACE.get();
