@@ -138,6 +138,35 @@ impl CellStorage for CellTable {
 }
 
 impl CellTable {
+    /// Whether [`Self::add_weighted`] reads this form: the dense tables of 32-bit floats
+    /// and of 8-bit codes. Multi-resolution and harmonic forms decode a cell at a time
+    /// and are summed at the hits instead.
+    pub fn is_dense(&self) -> bool {
+        matches!(self, Self::F32(_) | Self::Companded { .. })
+    }
+
+    /// Adds `weight` times the cells of light sample `sample` (of `cells` cells), from
+    /// its cell `first_cell` on, to `out` (one entry per cell). Forms that are not
+    /// [dense](Self::is_dense) add nothing.
+    pub fn add_weighted(&self, sample: usize, cells: usize, first_cell: usize, weight: f32, out: &mut [[f32; 3]]) {
+        let start = sample * cells + first_cell;
+        let end = start + out.len();
+        match self {
+            Self::F32(values) => {
+                for (sum, value) in out.iter_mut().zip(&values[start..end]) {
+                    *sum = (Vec3::from(*sum) + Vec3::from(*value) * weight).to_array();
+                }
+            }
+            Self::Companded { codes, peaks, .. } => {
+                let scale = weight * peaks[sample] * INVERSE_FULL_SQUARE;
+                for (sum, code) in out.iter_mut().zip(&codes[start..end]) {
+                    *sum = (Vec3::from(*sum) + squared(*code) * scale).to_array();
+                }
+            }
+            Self::Bricks(_) | Self::Wavelets(_) | Self::ShellHarmonics(_) => {}
+        }
+    }
+
     /// The values of `count` cells from `first`, as floats (borrowed when they are).
     pub fn range(&self, first: usize, count: usize) -> Cow<'_, [[f32; 3]]> {
         match self {

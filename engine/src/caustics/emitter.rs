@@ -11,6 +11,7 @@ use super::geodesic::GeodesicSphere;
 use super::harmonics;
 use super::light_samples::{LightSampleSet, SamplePlacement};
 use super::lookup::PreparedEmitter;
+use super::pre_blend::BlendedSamples;
 use super::volume::{CausticVolume, ComponentCoordinates};
 use crate::render::RenderScene;
 use crate::scene::{FrameClock, GlobalTransform};
@@ -340,17 +341,21 @@ fn onto_components(selection: &SelectedSamples, components: &ComponentCoordinate
 /// direction goes into the emitter's frame (objects turn, so the light direction is
 /// relative to them), then to the nearest sample, the surrounding triangle, or the
 /// aligned triangle. Writes the selection component and the prepared emitters the
-/// trace reads; emitters with a non-finite or singular transform are left out.
+/// trace reads; emitters with a non-finite or singular transform are left out. Each
+/// selection's samples are summed into one table where that pays
+/// ([`super::pre_blend`]), and the sums are kept while selection and volume stay.
 pub fn select_light_samples(
     clock: Res<FrameClock>,
     settings: Res<crate::scene::RenderSettings>,
     mut scene: ResMut<RenderScene>,
     mut emitters: Query<(Entity, &GlobalTransform, &CausticEmitter, &mut LightSampleSelection)>,
+    mut previous_blends: Local<std::collections::HashMap<Entity, Vec<Option<Arc<BlendedSamples>>>>>,
 ) {
     let mut prepared = Vec::new();
+    let mut blends_made = std::collections::HashMap::new();
     let mut sorted: Vec<_> = emitters.iter_mut().collect();
     sorted.sort_by_key(|(entity, ..)| *entity);
-    for (_, global, emitter, mut selection) in sorted {
+    for (entity, global, emitter, mut selection) in sorted {
         let world_from_local = global.0;
         if !world_from_local.is_finite() || world_from_local.matrix3.determinant().abs() < 1e-12 {
             continue;
@@ -375,7 +380,25 @@ pub fn select_light_samples(
             })
             .collect();
         if emitter.enabled && settings.caustics {
-            prepared.push(PreparedEmitter::new(emitter, world_from_local, per_light.clone()));
+            let previous = previous_blends.get(&entity);
+            let blends: Vec<Option<Arc<BlendedSamples>>> = per_light
+                .iter()
+                .enumerate()
+                .map(|(light, selection)| {
+                    let kept = previous
+                        .and_then(|blends| blends.get(light)?.as_ref())
+                        .filter(|blend| blend.is_for(&emitter.volume, selection));
+                    kept.cloned()
+                        .or_else(|| BlendedSamples::new(&emitter.volume, selection).map(Arc::new))
+                })
+                .collect();
+            prepared.push(PreparedEmitter::new(
+                emitter,
+                world_from_local,
+                per_light.clone(),
+                blends.clone(),
+            ));
+            blends_made.insert(entity, blends);
         }
         selection.per_light = per_light;
         selection.frame = clock.frame;
@@ -384,4 +407,5 @@ pub fn select_light_samples(
     let regions: Vec<_> = prepared.iter().map(PreparedEmitter::region).collect();
     scene.caustic_regions = super::region_index::EmitterRegions::build(&regions);
     scene.caustics = prepared;
+    *previous_blends = blends_made;
 }

@@ -2,14 +2,16 @@
 //! 5.2): at a diffuse point `p`, `D_p = p - c` in the emitter's frame, the selected
 //! samples are read (each at its rotated `D_p`) and blended, and the cosine correction
 //! `max(0, N_p . -D_p / |D_p|)` turns the stored centre-facing irradiance into the
-//! receiver's.
+//! receiver's. Selections whose samples were summed for the frame
+//! ([`super::pre_blend`]) read one table per rotation instead of every sample.
 
 use std::sync::Arc;
 
-use glam::{Affine3A, Mat3A, Vec3, Vec3A};
+use glam::{Affine3A, Mat3A, Quat, Vec3, Vec3A};
 
 use super::emitter::{CausticEmitter, OutsidePolicy, SelectedSamples};
 use super::layout::{CellWeights, VolumeLayout};
+use super::pre_blend::BlendedSamples;
 use super::volume::CausticVolume;
 
 /// An emitter as the pixel loop sees it this frame.
@@ -25,6 +27,8 @@ pub struct PreparedEmitter {
     world_reach_squared: f32,
     /// Selected samples per light, in [`crate::render::RenderScene::lights`] order.
     selections: Vec<SelectedSamples>,
+    /// Per light, the selection summed for the frame, where it was.
+    blends: Vec<Option<Arc<BlendedSamples>>>,
 }
 
 /// Moves a point outside the region onto its boundary; returns it and how far outside
@@ -36,6 +40,26 @@ fn clamp_into(layout: &VolumeLayout, d: Vec3A) -> (Vec3A, f32) {
         VolumeLayout::Shells(_) => d.length(),
     };
     clamp_sized(layout, d, size)
+}
+
+/// The cells and weights of `inside` (in the region) read under `rotation`.
+#[inline]
+fn rotated_weights(layout: &VolumeLayout, inside: Vec3A, rotation: Quat) -> Option<CellWeights> {
+    let rotated = if rotation == Quat::IDENTITY {
+        inside
+    } else {
+        clamp_into(layout, Vec3A::from(rotation * Vec3::from(inside))).0
+    };
+    layout.interpolation(rotated)
+}
+
+/// `sum of w * value` over `weights`' cells of a summed table.
+#[inline]
+fn blended_sum(table: &[[f32; 3]], weights: &CellWeights) -> Vec3 {
+    weights
+        .iter()
+        .map(|(cell, w)| Vec3::from(table[cell as usize]) * w)
+        .sum()
 }
 
 /// [`clamp_into`] for a point whose size in the layout's norm is known.
@@ -50,8 +74,14 @@ fn clamp_sized(layout: &VolumeLayout, d: Vec3A, size: f32) -> (Vec3A, f32) {
 }
 
 impl PreparedEmitter {
-    /// Prepares `emitter` placed at `world_from_local` with this frame's selections.
-    pub fn new(emitter: &CausticEmitter, world_from_local: Affine3A, selections: Vec<SelectedSamples>) -> Self {
+    /// Prepares `emitter` placed at `world_from_local` with this frame's selections and,
+    /// per light, their sums where they were made.
+    pub(crate) fn new(
+        emitter: &CausticEmitter,
+        world_from_local: Affine3A,
+        selections: Vec<SelectedSamples>,
+        blends: Vec<Option<Arc<BlendedSamples>>>,
+    ) -> Self {
         let volume = emitter.volume.clone();
         let scale = world_from_local
             .matrix3
@@ -76,6 +106,7 @@ impl PreparedEmitter {
             world_reach_squared: reach * reach,
             outside: emitter.outside,
             selections,
+            blends,
             volume,
         }
     }
@@ -134,27 +165,35 @@ impl PreparedEmitter {
         if fade <= 0.0 {
             return Vec3::ZERO;
         }
-        // Samples under the same rotation (all of a geodesic blend, both of an axial
-        // blend) read the same cells: find the cells and weights once.
-        let mut cells: Option<(glam::Quat, CellWeights)> = None;
         let mut value = Vec3::ZERO;
         let mut towards_light = Vec3::ZERO;
-        for s in &selection.samples {
-            if cells.as_ref().is_none_or(|(rotation, _)| *rotation != s.rotation) {
-                let rotated = if s.rotation == glam::Quat::IDENTITY {
-                    inside
-                } else {
-                    clamp_into(layout, Vec3A::from(s.rotation * Vec3::from(inside))).0
+        if let Some(Some(blend)) = self.blends.get(light) {
+            for group in blend.groups() {
+                let Some(weights) = rotated_weights(layout, inside, group.rotation) else {
+                    continue;
                 };
-                cells = layout.interpolation(rotated).map(|weights| (s.rotation, weights));
+                value += blended_sum(&group.values, &weights);
+                if directional {
+                    // Stored in the samples' frame: back to the object's.
+                    towards_light += group.rotation.inverse() * blended_sum(&group.vectors, &weights);
+                }
             }
-            let Some((_, weights)) = &cells else {
-                continue;
-            };
-            value += self.volume.weighted_sum(s.sample as usize, weights) * s.weight;
-            if directional && let Some(vector) = self.volume.weighted_vector_sum(s.sample as usize, weights) {
-                // Stored in the sample's frame: back to the object's.
-                towards_light += (s.rotation.inverse() * vector) * s.weight;
+        } else {
+            // Samples under the same rotation (all of a geodesic blend, both of an axial
+            // blend) read the same cells: find the cells and weights once.
+            let mut cells: Option<(Quat, CellWeights)> = None;
+            for s in &selection.samples {
+                if cells.as_ref().is_none_or(|(rotation, _)| *rotation != s.rotation) {
+                    cells = rotated_weights(layout, inside, s.rotation).map(|weights| (s.rotation, weights));
+                }
+                let Some((_, weights)) = &cells else {
+                    continue;
+                };
+                value += self.volume.weighted_sum(s.sample as usize, weights) * s.weight;
+                if directional && let Some(vector) = self.volume.weighted_vector_sum(s.sample as usize, weights) {
+                    // Stored in the sample's frame: back to the object's.
+                    towards_light += (s.rotation.inverse() * vector) * s.weight;
+                }
             }
         }
         // A harmonic fit can ring below zero where the light is dark.

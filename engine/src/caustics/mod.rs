@@ -16,6 +16,7 @@ pub mod harmonics;
 pub mod layout;
 mod light_samples;
 mod lookup;
+mod pre_blend;
 mod region_index;
 mod scene_bake;
 mod settings;

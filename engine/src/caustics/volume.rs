@@ -419,6 +419,30 @@ impl CausticVolume {
         })
     }
 
+    /// Whether a frame may sum this volume's light samples into one table
+    /// ([`super::pre_blend`]): its values, and its vectors if it has them, are dense.
+    pub(crate) fn has_dense_tables(&self) -> bool {
+        self.values.is_dense() && (!self.is_directional() || self.vectors.is_dense())
+    }
+
+    /// Adds `weight` times table `sample`'s values (and vectors, for directional storage)
+    /// from cell `first_cell` on to `values` and `vectors`, one entry per cell. See
+    /// [`CellTable::add_weighted`].
+    pub(crate) fn add_weighted_sample(
+        &self,
+        sample: usize,
+        weight: f32,
+        first_cell: usize,
+        values: &mut [[f32; 3]],
+        vectors: &mut [[f32; 3]],
+    ) {
+        let cells = self.layout.cell_count();
+        self.values.add_weighted(sample, cells, first_cell, weight, values);
+        if self.is_directional() {
+            self.vectors.add_weighted(sample, cells, first_cell, weight, vectors);
+        }
+    }
+
     /// Whether the volume stores directions (see [`DepositQuantity::Directional`]).
     pub fn is_directional(&self) -> bool {
         self.vectors.cell_count() > 0
