@@ -32,6 +32,29 @@ const INLINE_STACK: usize = 46;
 /// `u32` mask.
 pub const MAX_PACKET_RAYS: usize = 16;
 
+/// Per child of a node, the rays of a packet that cross its box. Ray `r` adds `2^r` to
+/// the lanes of the children it crosses: sums of distinct powers of two below `2^16`
+/// are exact in `f32`, so the lanes end as the children's ray masks. A ray's crossing
+/// mask stays in its SIMD register, where moving it to an integer register and
+/// shifting one bit into each child's mask took a tenth of the sphere's frame.
+#[derive(Clone, Copy, Default)]
+struct RayMasks(Vec4);
+
+impl RayMasks {
+    /// Adds ray `ray` (below [`MAX_PACKET_RAYS`]) to the children `crossed` marks.
+    #[inline(always)]
+    fn add(&mut self, ray: u32, crossed: BVec4A) {
+        let bit = f32::from_bits((127 + ray) << 23);
+        self.0 += Vec4::select(crossed, Vec4::splat(bit), Vec4::ZERO);
+    }
+
+    /// The ray mask of each child.
+    #[inline(always)]
+    fn per_child(self) -> [u32; 4] {
+        self.0.to_array().map(|lane| lane as u32)
+    }
+}
+
 /// A traversal stack: an [`ArrayVec`] on the call stack for trees that fit it (its
 /// storage is not zeroed per traversal, as an array's was, and pushes copy single
 /// entries, where copying a slice of them called `memcpy`: the two took about 6% of a
@@ -334,7 +357,7 @@ impl WideBvh {
             while current & LEAF == 0 {
                 let node = &self.nodes[current as usize];
                 // Per child: the rays crossing its box and the nearest of their entries.
-                let mut crossing = [0u32; 4];
+                let mut crossing = RayMasks::default();
                 let mut nearest = Vec4::INFINITY;
                 let mut rest = mask;
                 while rest != 0 {
@@ -342,11 +365,9 @@ impl WideBvh {
                     rest &= rest - 1;
                     let (near, crossed) = node.crossings(&rays[ray as usize], t_max[ray as usize]);
                     nearest = nearest.min(Vec4::select(crossed, near, Vec4::INFINITY));
-                    let bits = crossed.bitmask();
-                    for (slot, rays_crossing) in crossing.iter_mut().enumerate() {
-                        *rays_crossing |= ((bits >> slot) & 1) << ray;
-                    }
+                    crossing.add(ray, crossed);
                 }
+                let crossing = crossing.per_child();
                 let nearest = nearest.to_array();
                 let mut hits = [(0u32, 0u32, 0f32); 4];
                 let mut count = 0;
@@ -475,17 +496,15 @@ impl WideBvh {
                 continue;
             }
             let node = &self.nodes[current as usize];
-            let mut crossing = [0u32; 4];
+            let mut crossing = RayMasks::default();
             let mut rest = mask;
             while rest != 0 {
                 let ray = rest.trailing_zeros();
                 rest &= rest - 1;
-                let bits = node.intersect(&rays[ray as usize], rays[ray as usize].t_max).1;
-                for (slot, rays_crossing) in crossing.iter_mut().enumerate() {
-                    *rays_crossing |= ((bits >> slot) & 1) << ray;
-                }
+                let ray_data = &rays[ray as usize];
+                crossing.add(ray, node.crossings(ray_data, ray_data.t_max).1);
             }
-            for (slot, &rays_crossing) in crossing.iter().enumerate() {
+            for (slot, &rays_crossing) in crossing.per_child().iter().enumerate() {
                 if rays_crossing != 0 {
                     stack.push((node.children[slot], rays_crossing));
                 }
