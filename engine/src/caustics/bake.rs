@@ -1,9 +1,10 @@
 //! Baking a caustic volume by shooting photons (Wyman, Hansen and Shirley 2004, sec. 4.2).
 //!
 //! For each light sample `L`: photons leave a disk perpendicular to `L` that covers the
-//! object's bounding sphere, in stratified row-major order (coherent rays keep BVH nodes
-//! in cache), each carrying `E * area / N` for unit irradiance E. They are traced
-//! through the object with the shared optics: mirror reflection tinted by a metal's
+//! object's bounding sphere, in stratified row-major order, each carrying
+//! `E * area / N` for unit irradiance E. Sixteen consecutive photons are traced as one
+//! packet, bounce by bounce (neighbouring photons cross the same boxes), through the
+//! object with the shared optics: mirror reflection tinted by a metal's
 //! reflectance; Fresnel-weighted reflection or refraction for dielectrics, chosen by a
 //! deterministic Russian roulette, with total internal reflection and Beer absorption.
 //! Once a photon has bounced, every segment it travels deposits into the cells it
@@ -16,6 +17,7 @@
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 
+use arrayvec::ArrayVec;
 use glam::{Vec3, Vec3A};
 use rayon::prelude::*;
 
@@ -27,7 +29,7 @@ use super::volume::{CausticVolume, LayoutDescription, VolumeError, VolumeHeader}
 use super::wavelets::{WaveletSample, Wavelets};
 use crate::geometry::Mesh;
 use crate::optics::{beer_transmittance, orient_normals, reflect, scatter_dielectric};
-use crate::render::{MeshBvh, traversal_ray};
+use crate::render::{LocalHit, MAX_PACKET_RAYS, MeshBvh, TraceRay, traversal_ray};
 use crate::scene::Material;
 
 /// Photons per parallel work item: large enough to amortise scheduling, small enough
@@ -218,59 +220,134 @@ impl PhotonSource<'_> {
             });
     }
 
-    /// Traces one photon and deposits its path after the first bounce.
-    fn trace(
-        &self,
-        mut origin: Vec3A,
-        mut direction: Vec3A,
-        mut power: Vec3,
-        seed: (u32, u32),
-        table: &mut impl Deposits,
-    ) {
-        let eps = 1e-4 * self.radius;
-        let far = 4.0 * self.layout.radius() + (origin - self.centre).length();
-        let mut bounced = false;
+    /// Traces up to [`MAX_PACKET_RAYS`] photons together and deposits each one's path
+    /// after its first bounce. Every bounce's segments go through the BVH as one
+    /// packet: photons from neighbouring disk points cross the same boxes, as camera
+    /// rays of neighbouring pixels do. A photon's path is the one it would take alone
+    /// (a packet finds each ray's own closest hit; its roulette is seeded by its
+    /// index), and integer deposits do not depend on their order.
+    fn trace_packet(&self, photons: &mut [PhotonPath], table: &mut impl Deposits) {
+        debug_assert!(photons.len() <= MAX_PACKET_RAYS);
+        let mut alive: u32 = (1u32 << photons.len()) - 1;
         for bounce in 0..=self.max_bounces {
-            let Some(hit) = self.bvh.intersect(traversal_ray(origin, direction, 0.0, f32::INFINITY)) else {
-                if bounced {
-                    self.deposit(origin, origin + direction * far, direction, power, table);
-                }
-                return;
-            };
-            let position = origin + direction * hit.t;
-            if bounced {
-                self.deposit(origin, position, direction, power, table);
-            }
-            if bounce == self.max_bounces {
+            if alive == 0 {
                 return;
             }
-            let (geometric, shading) = self.bvh.normals(&hit);
-            let (front, geometric, normal) = orient_normals(direction, geometric, shading);
-            match self.material {
-                Material::Diffuse { .. } => return,
-                Material::Metal { reflectance } => {
-                    direction = reflect(direction, normal);
-                    power *= reflectance;
-                    origin = position + geometric * eps;
-                }
-                Material::Dielectric { ior, absorption } => {
-                    if !front {
-                        power *= beer_transmittance(absorption, hit.t);
-                    }
-                    let eta = if front { 1.0 / ior } else { ior };
-                    let roulette = unit_float(hash(seed.0, seed.1, bounce));
-                    let (scattered, reflected) = scatter_dielectric(direction, normal, eta, roulette);
-                    direction = scattered;
-                    origin = if reflected {
-                        position + geometric * eps
-                    } else {
-                        position - geometric * eps
-                    };
+            let rays: ArrayVec<TraceRay, MAX_PACKET_RAYS> = photons
+                .iter()
+                .map(|photon| traversal_ray(photon.origin, photon.direction, 0.0, f32::INFINITY))
+                .collect();
+            let mut t_max = [f32::INFINITY; MAX_PACKET_RAYS];
+            let mut hits = [None; MAX_PACKET_RAYS];
+            self.bvh
+                .intersect_packet(&rays, alive, &mut t_max[..rays.len()], |ray, hit| hits[ray] = Some(hit));
+            let mut rest = alive;
+            while rest != 0 {
+                let index = rest.trailing_zeros() as usize;
+                rest &= rest - 1;
+                if !self.advance(&mut photons[index], hits[index], bounce, table) {
+                    alive &= !(1 << index);
                 }
             }
-            bounced = true;
         }
     }
+
+    /// Moves `photon` along its segment of bounce `bounce`, which ends at `hit` (or
+    /// leaves the object): deposits the segment once the photon has bounced, then
+    /// scatters it at the hit. Returns whether the photon goes on.
+    fn advance(&self, photon: &mut PhotonPath, hit: Option<LocalHit>, bounce: u32, table: &mut impl Deposits) -> bool {
+        let PhotonPath {
+            origin,
+            direction,
+            power,
+            ..
+        } = *photon;
+        let Some(hit) = hit else {
+            if photon.bounced {
+                self.deposit(origin, origin + direction * photon.far, direction, power, table);
+            }
+            return false;
+        };
+        let position = origin + direction * hit.t;
+        if photon.bounced {
+            self.deposit(origin, position, direction, power, table);
+        }
+        if bounce == self.max_bounces {
+            return false;
+        }
+        let eps = 1e-4 * self.radius;
+        let (geometric, shading) = self.bvh.normals(&hit);
+        let (front, geometric, normal) = orient_normals(direction, geometric, shading);
+        match self.material {
+            Material::Diffuse { .. } => return false,
+            Material::Metal { reflectance } => {
+                photon.direction = reflect(direction, normal);
+                photon.power *= reflectance;
+                photon.origin = position + geometric * eps;
+            }
+            Material::Dielectric { ior, absorption } => {
+                if !front {
+                    photon.power *= beer_transmittance(absorption, hit.t);
+                }
+                let eta = if front { 1.0 / ior } else { ior };
+                let roulette = unit_float(hash(photon.seed.0, photon.seed.1, bounce));
+                let (scattered, reflected) = scatter_dielectric(direction, normal, eta, roulette);
+                photon.direction = scattered;
+                photon.origin = if reflected {
+                    position + geometric * eps
+                } else {
+                    position - geometric * eps
+                };
+            }
+        }
+        photon.bounced = true;
+        true
+    }
+
+    /// A photon leaving `origin` along `direction` with `power`, seeded by `seed`.
+    fn photon(&self, origin: Vec3A, direction: Vec3A, power: Vec3, seed: (u32, u32)) -> PhotonPath {
+        PhotonPath {
+            origin,
+            direction,
+            power,
+            seed,
+            bounced: false,
+            far: 4.0 * self.layout.radius() + (origin - self.centre).length(),
+        }
+    }
+
+    /// Traces the photons `photons` of a light sample in packets of consecutive ones.
+    fn trace_photons(
+        &self,
+        photons: std::ops::Range<u64>,
+        start: impl Fn(u64) -> PhotonPath,
+        table: &mut impl Deposits,
+    ) {
+        let mut packet = ArrayVec::<PhotonPath, MAX_PACKET_RAYS>::new();
+        for photon in photons {
+            packet.push(start(photon));
+            if packet.is_full() {
+                self.trace_packet(&mut packet, table);
+                packet.clear();
+            }
+        }
+        if !packet.is_empty() {
+            self.trace_packet(&mut packet, table);
+        }
+    }
+}
+
+/// A photon on its way: where its next segment starts and where it goes, the power
+/// it carries, its roulette seed, whether it has bounced yet (only then does it
+/// deposit), and how far it travels once it leaves the object.
+#[derive(Clone, Copy, Debug)]
+struct PhotonPath {
+    origin: Vec3A,
+    direction: Vec3A,
+    power: Vec3,
+    seed: (u32, u32),
+    bounced: bool,
+    far: f32,
 }
 
 /// What every light sample of one object's bake shares.
@@ -340,6 +417,7 @@ impl Baker<'_> {
         };
         let chunk_photons = |chunk: u64| chunk * PHOTONS_PER_CHUNK..((chunk + 1) * PHOTONS_PER_CHUNK).min(photons);
         let power = Vec3::splat(photon_power);
+        let start = |photon: u64| source.photon(photon_origin(photon), -to_light, power, (sample_index, photon as u32));
         let threads = (rayon::current_num_threads() as u64).clamp(1, chunks.max(1));
         let sums: Box<dyn Iterator<Item = u64>> =
             if (threads as usize).saturating_mul(cells * width * 8) <= per_thread_limit_bytes {
@@ -350,9 +428,8 @@ impl Baker<'_> {
                     .into_par_iter()
                     .map(|thread| {
                         let mut table = ThreadTable::new(cells, width);
-                        for photon in (thread..chunks).step_by(threads as usize).flat_map(chunk_photons) {
-                            let seed = (sample_index, photon as u32);
-                            source.trace(photon_origin(photon), -to_light, power, seed, &mut table);
+                        for chunk in (thread..chunks).step_by(threads as usize) {
+                            source.trace_photons(chunk_photons(chunk), start, &mut table);
                         }
                         table
                     })
@@ -362,10 +439,7 @@ impl Baker<'_> {
             } else {
                 let table = SharedTable::new(cells, width);
                 (0..chunks).into_par_iter().for_each(|chunk| {
-                    for photon in chunk_photons(chunk) {
-                        let seed = (sample_index, photon as u32);
-                        source.trace(photon_origin(photon), -to_light, power, seed, &mut &table);
-                    }
+                    source.trace_photons(chunk_photons(chunk), start, &mut &table);
                 });
                 Box::new(table.into_sums())
             };

@@ -13,8 +13,8 @@ mod tracer;
 mod triangle_packet;
 mod wide_bvh;
 
-pub(crate) use accel::traversal_ray;
 pub use accel::{BlasCache, MeshBvh, update_acceleration};
+pub(crate) use accel::{LocalHit, traversal_ray};
 pub use camera::PreparedCamera;
 pub use integrators::{Integrator, IntegratorKind};
 pub use merged_objects::{MERGE_TRIANGLE_LIMIT, MergedObjectsCache};
@@ -23,3 +23,4 @@ pub use scene::{Instance, PreparedLight, RenderScene, SurfaceHit};
 pub use specular_path::{PathVertex, follow_specular_path};
 pub use tracer::{render_image, trace_frame};
 pub use wide_bvh::MAX_PACKET_RAYS;
+pub(crate) use wide_bvh::TraceRay;
