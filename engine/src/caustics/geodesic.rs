@@ -234,40 +234,32 @@ impl GeodesicSphere {
         for planes in &self.level_planes[1..] {
             // The middle child [ab, bc, ca]: beyond its edge ab-bc lies corner b's
             // child, beyond bc-ca corner c's, beyond ca-ab corner a's.
+            // The first of those edges the direction lies beyond, found without
+            // branches: which child it is cannot be predicted from the last lookup's.
             let middle = &planes[4 * face as usize + 3].planes;
-            let child = if middle[2].dot(direction) < 0.0 {
-                0
-            } else if middle[0].dot(direction) < 0.0 {
-                1
-            } else if middle[1].dot(direction) < 0.0 {
-                2
-            } else {
-                3
-            };
+            let beyond = |edge: usize| u32::from(middle[edge].dot(direction) < 0.0);
+            let child = (beyond(2) | beyond(0) << 1 | beyond(1) << 2 | 1 << 3).trailing_zeros();
             face = 4 * face + child;
         }
         face
     }
 
     /// The icosahedron face whose centre is nearest `direction` (largest dot product;
-    /// the last of equals), which is the face containing it: four dot products at a
-    /// time, as this runs for every lookup whose walk is too long.
+    /// the last of equals; face 0 for a NaN direction), which is the face containing
+    /// it: four dot products at a time, and the largest found without branches, as
+    /// this runs for every lookup whose walk is too long.
     fn nearest_top_face(&self, direction: Vec3A) -> u32 {
         let (x, y, z) = (
             Vec4::splat(direction.x),
             Vec4::splat(direction.y),
             Vec4::splat(direction.z),
         );
-        let mut best = (f32::NEG_INFINITY, 0);
-        for (group, [cx, cy, cz]) in self.top_centres.iter().enumerate() {
-            let dots = *cx * x + *cy * y + *cz * z;
-            for (k, dot) in dots.to_array().into_iter().enumerate() {
-                if dot >= best.0 {
-                    best = (dot, 4 * group + k);
-                }
-            }
-        }
-        best.1 as u32
+        let dots = self.top_centres.map(|[cx, cy, cz]| cx * x + cy * y + cz * z);
+        let largest = Vec4::splat(dots.iter().fold(Vec4::NEG_INFINITY, |m, d| m.max(*d)).max_element());
+        let equal = dots.iter().enumerate().fold(0u32, |bits, (group, d)| {
+            bits | d.cmpeq(largest).bitmask() << (4 * group)
+        });
+        equal.checked_ilog2().unwrap_or(0)
     }
 
     /// The face containing `direction` (unit), with the blend weights of its vertices.
