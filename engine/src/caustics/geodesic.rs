@@ -233,9 +233,9 @@ impl GeodesicSphere {
         let mut face = self.nearest_top_face(direction);
         for planes in &self.level_planes[1..] {
             // The middle child [ab, bc, ca]: beyond its edge ab-bc lies corner b's
-            // child, beyond bc-ca corner c's, beyond ca-ab corner a's.
-            // The first of those edges the direction lies beyond, found without
-            // branches: which child it is cannot be predicted from the last lookup's.
+            // child, beyond bc-ca corner c's, beyond ca-ab corner a's. The first edge
+            // the direction lies beyond is found without branches: which child holds
+            // it cannot be predicted from the previous lookup's.
             let middle = &planes[4 * face as usize + 3].planes;
             let beyond = |edge: usize| u32::from(middle[edge].dot(direction) < 0.0);
             let child = (beyond(2) | beyond(0) << 1 | beyond(1) << 2 | 1 << 3).trailing_zeros();
