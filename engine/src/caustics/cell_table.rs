@@ -39,6 +39,15 @@ fn squared(code: [u8; 3]) -> Vec3 {
     v * v
 }
 
+/// `sum of w * value` over `weights`' cells of a table of 32-bit cells.
+#[inline(always)]
+pub(crate) fn weighted_sum_of(values: &[[f32; 3]], weights: &CellWeights) -> Vec3 {
+    weights
+        .iter()
+        .map(|(cell, w)| Vec3::from(values[cell as usize]) * w)
+        .sum()
+}
+
 /// `1 / 255^2`: a squared code's share of the peak.
 const INVERSE_FULL_SQUARE: f32 = 1.0 / 65025.0;
 
@@ -119,10 +128,7 @@ impl CellStorage for CellTable {
     #[inline]
     fn weighted_sum(&self, sample: usize, first: usize, weights: &CellWeights) -> Vec3 {
         match self {
-            Self::F32(values) => weights
-                .iter()
-                .map(|(cell, w)| Vec3::from(values[first + cell as usize]) * w)
-                .sum(),
+            Self::F32(values) => weighted_sum_of(&values[first..], weights),
             Self::Companded { codes, peaks, .. } => {
                 let sum: Vec3 = weights
                     .iter()

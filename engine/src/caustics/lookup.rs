@@ -9,6 +9,7 @@ use std::sync::Arc;
 
 use glam::{Affine3A, Mat3A, Quat, Vec3, Vec3A};
 
+use super::cell_table::weighted_sum_of;
 use super::emitter::{CausticEmitter, OutsidePolicy, SelectedSamples};
 use super::layout::{CellWeights, VolumeLayout};
 use super::pre_blend::BlendedSamples;
@@ -51,15 +52,6 @@ fn rotated_weights(layout: &VolumeLayout, inside: Vec3A, rotation: Quat) -> Opti
         clamp_into(layout, Vec3A::from(rotation * Vec3::from(inside))).0
     };
     layout.interpolation(rotated)
-}
-
-/// `sum of w * value` over `weights`' cells of a summed table.
-#[inline]
-fn blended_sum(table: &[[f32; 3]], weights: &CellWeights) -> Vec3 {
-    weights
-        .iter()
-        .map(|(cell, w)| Vec3::from(table[cell as usize]) * w)
-        .sum()
 }
 
 /// [`clamp_into`] for a point whose size in the layout's norm is known.
@@ -172,10 +164,10 @@ impl PreparedEmitter {
                 let Some(weights) = rotated_weights(layout, inside, group.rotation) else {
                     continue;
                 };
-                value += blended_sum(&group.values, &weights);
+                value += weighted_sum_of(&group.values, &weights);
                 if directional {
                     // Stored in the samples' frame: back to the object's.
-                    towards_light += group.rotation.inverse() * blended_sum(&group.vectors, &weights);
+                    towards_light += group.rotation.inverse() * weighted_sum_of(&group.vectors, &weights);
                 }
             }
         } else {
