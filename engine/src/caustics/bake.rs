@@ -226,11 +226,9 @@ impl PhotonSource<'_> {
     /// rays of neighbouring pixels do. A photon's path is the one it would take alone
     /// (a packet finds each ray's own closest hit; its roulette is seeded by its
     /// index), and integer deposits do not depend on their order.
-    fn trace_packet(&self, photons: &mut [PhotonPath], table: &mut impl Deposits) {
-        debug_assert!(photons.len() <= MAX_PACKET_RAYS);
-        let mut alive: u32 = (1u32 << photons.len()) - 1;
+    fn trace_packet(&self, photons: &mut ArrayVec<PhotonPath, MAX_PACKET_RAYS>, table: &mut impl Deposits) {
         for bounce in 0..=self.max_bounces {
-            if alive == 0 {
+            if photons.is_empty() {
                 return;
             }
             let rays: ArrayVec<TraceRay, MAX_PACKET_RAYS> = photons
@@ -239,16 +237,18 @@ impl PhotonSource<'_> {
                 .collect();
             let mut t_max = [f32::INFINITY; MAX_PACKET_RAYS];
             let mut hits = [None; MAX_PACKET_RAYS];
+            let every_ray = (1u32 << rays.len()) - 1;
             self.bvh
-                .intersect_packet(&rays, alive, &mut t_max[..rays.len()], |ray, hit| hits[ray] = Some(hit));
-            let mut rest = alive;
-            while rest != 0 {
-                let index = rest.trailing_zeros() as usize;
-                rest &= rest - 1;
-                if !self.advance(&mut photons[index], hits[index], bounce, table) {
-                    alive &= !(1 << index);
-                }
-            }
+                .intersect_packet(&rays, every_ray, &mut t_max[..rays.len()], |ray, hit| {
+                    hits[ray] = Some(hit)
+                });
+            // Photons that stop leave the packet: the next bounce traces only the rest.
+            let mut index = 0;
+            photons.retain(|photon| {
+                let goes_on = self.advance(photon, hits[index], bounce, table);
+                index += 1;
+                goes_on
+            });
         }
     }
 
