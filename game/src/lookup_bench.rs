@@ -5,7 +5,9 @@
 //! thread. Three point orders over the floor under the
 //! object: scanline (coherent, like pixels), shuffled (every lookup a cache miss), and
 //! a 2 cm cluster (the cells stay in L1: the compute bound). Ratios to the bound say
-//! how much the memory costs.
+//! how much the memory costs. A last column times what a frame adds when the light
+//! moves: selecting the light samples again and summing them
+//! ([`engine::caustics`]' per-frame sums), on the frame's threads.
 
 use std::time::Instant;
 
@@ -15,10 +17,10 @@ use engine::caustics::{
     ValueEncoding, WaveletSettings, attach_emitters,
 };
 use engine::prelude::*;
-use glam::{Vec3, Vec3A};
+use glam::{Quat, Vec3, Vec3A};
 
 use crate::cli::BenchArgs;
-use crate::timing::median;
+use crate::timing::{median, median_frame_seconds, median_run_seconds};
 
 /// Lookups per measurement.
 const POINTS: usize = 1 << 20;
@@ -42,6 +44,25 @@ pub fn time_lookups(emitter: &PreparedEmitter, points: &[Vec3A], runs: u32) -> f
         })
         .collect();
     median(times)
+}
+
+/// Median milliseconds `runtime`'s frame gains when its lights turn by a fifth of a
+/// degree about +Y before every frame, so that each frame selects and sums its light
+/// samples anew: the median frame under turning lights less the median under still
+/// ones.
+fn moving_light_ms(runtime: &mut Runtime, runs: u32) -> f64 {
+    let still = median_frame_seconds(runtime, runs);
+    let turn = Quat::from_rotation_y(0.2f32.to_radians());
+    let moving = median_run_seconds(runs, || {
+        let mut lights = runtime
+            .world
+            .query_filtered::<&mut Transform, bevy_ecs::query::With<DirectionalLight>>();
+        for mut transform in lights.iter_mut(&mut runtime.world) {
+            transform.rotation = turn * transform.rotation;
+        }
+        runtime.run_frame();
+    });
+    (moving - still) * 1e3
 }
 
 /// Floor points in a square of side `2 half` around `centre`: scanline order.
@@ -76,9 +97,10 @@ pub fn bench_lookup(args: &BenchArgs) -> Result<()> {
         args.runs
     );
     println!(
-        "| scene | layout | mode | cells per sample | kB in memory per sample | scanline ns | shuffled ns | cluster ns (bound) | scanline / bound | shuffled / bound |"
+        "| scene | layout | mode | cells per sample | kB in memory per sample | scanline ns | shuffled ns | cluster ns (bound) | scanline / bound | shuffled / bound | ms per frame when the light moves ({} threads) |",
+        rayon::current_num_threads()
     );
-    println!("|---|---|---|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|");
     for path in &args.scenes {
         let description = engine::import::import_gltf(path)?;
         let (shells, grid) = crate::bake::shells_and_grid(path, 64)?;
@@ -138,6 +160,7 @@ pub fn bench_lookup(args: &BenchArgs) -> Result<()> {
                     OutsidePolicy::Fade { margin: 0.1 },
                 );
                 runtime.run_frame();
+                let moving = moving_light_ms(&mut runtime, args.runs);
                 let scene = runtime.world.resource::<RenderScene>();
                 let emitter = scene.caustics.first().context("the emitter was not prepared")?;
                 let object = description.objects[first.objects[0]].world.translation;
@@ -152,7 +175,7 @@ pub fn bench_lookup(args: &BenchArgs) -> Result<()> {
                     time_lookups(emitter, &cluster, args.runs),
                 );
                 println!(
-                    "| {} | {layout} | {mode_name} | {cells} | {kb:.0} | {a:.1} | {b:.1} | {c:.1} | {:.2} | {:.2} |",
+                    "| {} | {layout} | {mode_name} | {cells} | {kb:.0} | {a:.1} | {b:.1} | {c:.1} | {:.2} | {:.2} | {moving:.2} |",
                     path.display(),
                     a / c,
                     b / c

@@ -145,15 +145,16 @@ impl CellStorage for CellTable {
 
 impl CellTable {
     /// Whether [`Self::add_weighted`] reads this form: the dense tables of 32-bit floats
-    /// and of 8-bit codes. Multi-resolution and harmonic forms decode a cell at a time
-    /// and are summed at the hits instead.
-    pub fn is_dense(&self) -> bool {
-        matches!(self, Self::F32(_) | Self::Companded { .. })
+    /// and of 8-bit codes, and the bricks, which decode a row of cells at a time.
+    /// Wavelets and harmonic shells decode a cell at a time and are summed at the hits
+    /// instead.
+    pub fn sums_in_bulk(&self) -> bool {
+        matches!(self, Self::F32(_) | Self::Companded { .. } | Self::Bricks(_))
     }
 
     /// Adds `weight` times the cells of light sample `sample` (of `cells` cells), from
-    /// its cell `first_cell` on, to `out` (one entry per cell). Forms that are not
-    /// [dense](Self::is_dense) add nothing.
+    /// its cell `first_cell` on, to `out` (one entry per cell). Forms that do not
+    /// [sum in bulk](Self::sums_in_bulk) add nothing.
     pub fn add_weighted(&self, sample: usize, cells: usize, first_cell: usize, weight: f32, out: &mut [[f32; 3]]) {
         let start = sample * cells + first_cell;
         let end = start + out.len();
@@ -169,7 +170,8 @@ impl CellTable {
                     *sum = (Vec3::from(*sum) + squared(*code) * scale).to_array();
                 }
             }
-            Self::Bricks(_) | Self::Wavelets(_) | Self::ShellHarmonics(_) => {}
+            Self::Bricks(bricks) => bricks.add_weighted(sample, first_cell, weight, out),
+            Self::Wavelets(_) | Self::ShellHarmonics(_) => {}
         }
     }
 

@@ -7,12 +7,17 @@
 //!
 //! Samples under different rotations read different cells, so they are summed per
 //! rotation: an axial blend's two samples share one, an area light's cone has one per
-//! direction of its pattern (19 tables of 3 samples each). Only dense tables (32-bit
-//! or 8-bit cells) are summed, and only while the sum reads at most
-//! [`MAX_BLEND_READS`] cells and writes at most [`MAX_BLENDED_CELLS`]. At 360x360 the
-//! hits of one emitter read about 10^5 x 6 to 8 cells per sample, so a larger table
-//! costs more to sum than its hits would save. Multi-resolution and harmonic-shell
-//! forms, and tables past the limits, are blended at the hits as before.
+//! direction of its pattern (19 tables of 3 samples each). Dense tables (32-bit or
+//! 8-bit cells) and multi-resolution bricks (decoded a row of cells at a time) are
+//! summed, only while the sum reads at most [`MAX_BLEND_READS`] cells and writes at
+//! most [`MAX_BLENDED_CELLS`]. At 360x360 the hits of one emitter read about 10^5 x 6
+//! to 8 cells per sample, so a larger table costs more to sum than its hits would
+//! save. Bricks are summed even where no two samples share a rotation (one sample, or
+//! the aligned mode), because every read of theirs decodes. Their sum is a dense
+//! table: the frame reads 12 bytes per cell of it, for a 64^3 grid 3 MB per rotation,
+//! while the bricks stay what the volume keeps.
+//! Wavelets and harmonic shells, which decode a cell at a time, and tables past the
+//! limits are blended at the hits as before.
 
 use std::sync::Arc;
 
@@ -58,7 +63,9 @@ pub struct BlendedSamples {
 
 impl BlendedSamples {
     /// Sums `selection`'s samples of `volume`, or `None` when the hits should blend them
-    /// instead: no two samples share a rotation, the tables are not dense, the sums
+    /// instead: no two samples share a rotation (and the tables are not bricks, whose
+    /// every read decodes), the tables do not
+    /// [sum in bulk](CausticVolume::sums_in_bulk), the sums
     /// would pass [`MAX_BLEND_READS`] or [`MAX_BLENDED_CELLS`], or a sample is out of
     /// range.
     pub fn new(volume: &Arc<CausticVolume>, selection: &SelectedSamples) -> Option<Self> {
@@ -69,14 +76,15 @@ impl BlendedSamples {
                 rotations.push(sample.rotation);
             }
         }
-        let saves_reads = selection.samples.len() > rotations.len();
+        // Bricks pay even for one sample per rotation: their reads decode.
+        let pays = selection.samples.len() > rotations.len() || volume.is_bricks();
         let affordable = cells.saturating_mul(selection.samples.len()) <= MAX_BLEND_READS
             && cells.saturating_mul(rotations.len()) <= MAX_BLENDED_CELLS;
         let in_range = selection
             .samples
             .iter()
             .all(|s| (s.sample as usize) < volume.table_count());
-        if !saves_reads || !affordable || !in_range || !volume.has_dense_tables() {
+        if !pays || !affordable || !in_range || !volume.sums_in_bulk() {
             return None;
         }
         let directional = volume.is_directional();
@@ -222,8 +230,17 @@ mod tests {
         for directional in [false, true] {
             let plain = volume(directional);
             let coded = Arc::new(CausticVolume::decode(&plain.encode(ValueEncoding::U8)).expect("decodes"));
-            for volume in [plain, coded] {
-                let blend = BlendedSamples::new(&volume, &selection()).expect("dense tables are summed");
+            let bricks = |tolerance: f32, encoding: ValueEncoding| {
+                Arc::new(plain.to_multiresolution(tolerance, encoding).expect("a grid"))
+            };
+            // Full bricks only, then smooth blocks too, as floats and as 8-bit codes.
+            let (full, smooth, smooth_codes) = (
+                bricks(0.0, ValueEncoding::F32),
+                bricks(0.2, ValueEncoding::F32),
+                bricks(0.2, ValueEncoding::U8),
+            );
+            for volume in [plain, coded, full, smooth, smooth_codes] {
+                let blend = BlendedSamples::new(&volume, &selection()).expect("dense tables and bricks are summed");
                 assert_eq!(blend.groups().len(), 2, "one sum per rotation");
                 assert!(blend.is_for(&volume, &selection()));
                 let difference = largest_difference(&volume, Arc::new(blend));
@@ -245,8 +262,13 @@ mod tests {
         );
         let bricks = Arc::new(volume.to_multiresolution(0.0, ValueEncoding::F32).expect("a grid"));
         assert!(
-            BlendedSamples::new(&bricks, &selection()).is_none(),
-            "bricks decode per cell"
+            BlendedSamples::new(&bricks, &single).is_some(),
+            "one sample of bricks is decoded once"
+        );
+        let wavelets = Arc::new(volume.to_wavelets(0.01).expect("a grid"));
+        assert!(
+            BlendedSamples::new(&wavelets, &selection()).is_none(),
+            "wavelets decode per cell"
         );
         let mut beyond = selection();
         beyond.samples[0].sample = 3;

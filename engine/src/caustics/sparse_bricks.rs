@@ -844,6 +844,52 @@ impl SparseBricks {
     fn cells_per_sample(&self) -> usize {
         (self.resolution as usize).pow(3)
     }
+
+    /// Adds `weight` times the cells of light sample `sample`, from grid cell
+    /// `first_cell` on, to `out` (one entry per cell): the frame's sum of the selected
+    /// samples ([`super::pre_blend`]). Cells are decoded a row segment at a time, one
+    /// segment per block along x: its slot is read, and a smooth block's corners
+    /// interpolated across y and z, once, so a smooth cell costs one lerp.
+    pub fn add_weighted(&self, sample: usize, first_cell: usize, weight: f32, out: &mut [[f32; 3]]) {
+        let n = self.resolution;
+        let peak = self.peaks[sample];
+        let mut done = 0;
+        while done < out.len() {
+            let [row_start, y, z] = self.coordinates((first_cell + done) as u32);
+            let row_end = row_start + ((n - row_start) as usize).min(out.len() - done) as u32;
+            let mut x = row_start;
+            while x < row_end {
+                let at = [x, y, z];
+                let (slot, shift) = self.slot(sample, at);
+                let end = (((x >> shift) + 1) << shift).min(row_end);
+                let from = done + (x - row_start) as usize;
+                let cells = &mut out[from..from + (end - x) as usize];
+                let add = |sum: &mut [f32; 3], value: Vec3| *sum = (Vec3::from(*sum) + value * weight).to_array();
+                if slot & (CONSTANT | LINEAR) == LINEAR {
+                    let corners = self.corners((slot, shift), sample, at);
+                    let f = within_block(at, shift);
+                    let face = |d: usize| {
+                        corners[d]
+                            .lerp(corners[d + 2], f.y)
+                            .lerp(corners[d + 4].lerp(corners[d + 6], f.y), f.z)
+                    };
+                    let (low, high) = (face(0), face(1));
+                    for (k, sum) in cells.iter_mut().enumerate() {
+                        add(sum, low.lerp(high, within_block([x + k as u32, y, z], shift).x));
+                    }
+                } else if slot & CONSTANT != 0 {
+                    let value = constant_value(slot, peak);
+                    cells.iter_mut().for_each(|sum| add(sum, value));
+                } else {
+                    for (k, sum) in cells.iter_mut().enumerate() {
+                        add(sum, self.stored_value(slot, sample, [x + k as u32, y, z]));
+                    }
+                }
+                x = end;
+            }
+            done += (row_end - row_start) as usize;
+        }
+    }
 }
 
 impl CellStorage for SparseBricks {
@@ -998,6 +1044,51 @@ mod tests {
                 table.memory_bytes()
             );
             smallest = table.memory_bytes();
+        }
+    }
+
+    #[test]
+    fn rows_add_what_the_cells_read() {
+        // The blob and spot of the test above: constant, smooth and full blocks.
+        let n = 30u32;
+        let values: Vec<[f32; 3]> = (0..n.pow(3))
+            .map(|i| {
+                let (x, y, z) = ((i % n) as f32, ((i / n) % n) as f32, (i / (n * n)) as f32);
+                let blob = (-((x - 12.0).powi(2) + (y - 15.0).powi(2) + (z - 9.0).powi(2)) / 40.0).exp();
+                let spot = if (x, y, z) == (20.0, 20.0, 20.0) { 5.0 } else { 0.0 };
+                [blob + spot, 0.5 * blob, spot]
+            })
+            .collect();
+        let floats = SparseBricks::from_samples(
+            n,
+            0.01,
+            vec![SparseSample::default(), SparseSample::from_dense(n, &values, 0.01)],
+        );
+        assert!(floats.full_brick_count() > 0 && floats.memory_bytes() * 4 < values.len() * 12);
+        let cells = values.len();
+        for table in [floats.clone(), floats.with_codes(false)] {
+            for sample in 0..2 {
+                // Runs that start and end inside rows and blocks.
+                let mut sums = vec![[1.0f32; 3]; cells];
+                let mut first = 0;
+                for (k, run) in [37usize, 5, 1000, 3, 2222].iter().cycle().enumerate() {
+                    let end = (first + run).min(cells);
+                    table.add_weighted(sample, first, 0.5 + k as f32 % 2.0, &mut sums[first..end]);
+                    for (i, sum) in sums[first..end].iter().enumerate() {
+                        let expected =
+                            Vec3::ONE + Vec3::from(table.value(sample * cells + first + i)) * (0.5 + k as f32 % 2.0);
+                        assert!(
+                            (Vec3::from(*sum) - expected).abs().max_element() <= 1e-5 * expected.abs().max_element(),
+                            "sample {sample}, cell {}: {sum:?} vs {expected:?}",
+                            first + i
+                        );
+                    }
+                    first = end;
+                    if first == cells {
+                        break;
+                    }
+                }
+            }
         }
     }
 

@@ -420,9 +420,10 @@ impl CausticVolume {
     }
 
     /// Whether a frame may sum this volume's light samples into one table
-    /// ([`super::pre_blend`]): its values, and its vectors if it has them, are dense.
-    pub(crate) fn has_dense_tables(&self) -> bool {
-        self.values.is_dense() && (!self.is_directional() || self.vectors.is_dense())
+    /// ([`super::pre_blend`]): its values, and its vectors if it has them, are dense
+    /// or bricks.
+    pub(crate) fn sums_in_bulk(&self) -> bool {
+        self.values.sums_in_bulk() && (!self.is_directional() || self.vectors.sums_in_bulk())
     }
 
     /// Adds `weight` times table `sample`'s values (and vectors, for directional storage)
@@ -819,6 +820,11 @@ impl CausticVolume {
     /// Whether the values are kept as multi-resolution bricks or wavelets.
     pub fn is_multiresolution(&self) -> bool {
         matches!(self.values, CellTable::Bricks(_) | CellTable::Wavelets(_))
+    }
+
+    /// Whether the values are kept as multi-resolution bricks.
+    pub fn is_bricks(&self) -> bool {
+        matches!(self.values, CellTable::Bricks(_))
     }
 
     /// Whether the values are kept as interpolating wavelets.
