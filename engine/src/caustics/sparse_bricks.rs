@@ -549,6 +549,41 @@ impl BrickCells {
         }
     }
 
+    /// Adds `weight` times the cells of full brick `brick` from its cell `within` on
+    /// (`out.len()` of them, along x) to `out`.
+    #[inline(always)]
+    fn add_run(&self, brick: usize, within: usize, weight: f32, out: &mut [[f32; 3]]) {
+        let first = brick * BRICK_CELLS + within;
+        let add = |sum: &mut [f32; 3], value: Vec3| *sum = (Vec3::from(*sum) + value).to_array();
+        match self {
+            Self::F32(cells) => {
+                for (sum, cell) in out.iter_mut().zip(&cells[first..]) {
+                    add(sum, Vec3::from(*cell) * weight);
+                }
+            }
+            Self::Codes { peaks, codes, signed } => {
+                let codes = &codes[first..first + out.len()];
+                if *signed {
+                    let scale = peaks[brick] * SIGNED_SCALE * weight;
+                    for (sum, code) in out.iter_mut().zip(codes) {
+                        let c = Vec3::new(
+                            f32::from(code[0] as i8),
+                            f32::from(code[1] as i8),
+                            f32::from(code[2] as i8),
+                        );
+                        add(sum, c * c.abs() * scale);
+                    }
+                } else {
+                    let scale = peaks[brick] * UNSIGNED_SCALE * weight;
+                    for (sum, code) in out.iter_mut().zip(codes) {
+                        let c = Vec3::new(f32::from(code[0]), f32::from(code[1]), f32::from(code[2]));
+                        add(sum, c * c * scale);
+                    }
+                }
+            }
+        }
+    }
+
     /// The same cells as 8-bit codes (signed for values of either sign).
     fn to_codes(&self, signed: bool) -> Self {
         let cells: Vec<Vec3> = (0..self.len()).map(|i| self.get(i)).collect();
@@ -848,11 +883,17 @@ impl SparseBricks {
     /// Adds `weight` times the cells of light sample `sample`, from grid cell
     /// `first_cell` on, to `out` (one entry per cell): the frame's sum of the selected
     /// samples ([`super::pre_blend`]). Cells are decoded a row segment at a time, one
-    /// segment per block along x: its slot is read, and a smooth block's corners
-    /// interpolated across y and z, once, so a smooth cell costs one lerp.
+    /// segment per block along x: its slot is read once, a smooth block's corners are
+    /// decoded once per block (kept for the rows after) and interpolated across y and z
+    /// once per segment, so a smooth cell costs one lerp.
     pub fn add_weighted(&self, sample: usize, first_cell: usize, weight: f32, out: &mut [[f32; 3]]) {
         let n = self.resolution;
         let peak = self.peaks[sample];
+        // Per brick column of a row: the smooth block met last, named by its level, its
+        // x and y in that level and the cell's z, with its four x-y edges' values at
+        // that z (times `weight`).
+        let mut edges: Vec<([u32; 4], [Vec3; 4])> =
+            vec![([u32::MAX; 4], [Vec3::ZERO; 4]); n.div_ceil(BRICK_EDGE) as usize];
         let mut done = 0;
         while done < out.len() {
             let [row_start, y, z] = self.coordinates((first_cell + done) as u32);
@@ -866,24 +907,31 @@ impl SparseBricks {
                 let cells = &mut out[from..from + (end - x) as usize];
                 let add = |sum: &mut [f32; 3], value: Vec3| *sum = (Vec3::from(*sum) + value * weight).to_array();
                 if slot & (CONSTANT | LINEAR) == LINEAR {
-                    let corners = self.corners((slot, shift), sample, at);
                     let f = within_block(at, shift);
-                    let face = |d: usize| {
-                        corners[d]
-                            .lerp(corners[d + 2], f.y)
-                            .lerp(corners[d + 4].lerp(corners[d + 6], f.y), f.z)
-                    };
-                    let (low, high) = (face(0), face(1));
-                    for (k, sum) in cells.iter_mut().enumerate() {
-                        add(sum, low.lerp(high, within_block([x + k as u32, y, z], shift).x));
+                    let name = [shift, x >> shift, y >> shift, z];
+                    let entry = &mut edges[(x >> BRICK_SHIFT) as usize];
+                    if entry.0 != name {
+                        let corners = self.corners((slot, shift), sample, at);
+                        *entry = (
+                            name,
+                            std::array::from_fn(|d| corners[d].lerp(corners[d + 4], f.z) * weight),
+                        );
+                    }
+                    let edge = &entry.1;
+                    // Linear along x: one step per cell.
+                    let (low, high) = (edge[0].lerp(edge[2], f.y), edge[1].lerp(edge[3], f.y));
+                    let step = (high - low) / (1 << shift) as f32;
+                    let mut value = low.lerp(high, f.x);
+                    for sum in cells.iter_mut() {
+                        *sum = (Vec3::from(*sum) + value).to_array();
+                        value += step;
                     }
                 } else if slot & CONSTANT != 0 {
                     let value = constant_value(slot, peak);
                     cells.iter_mut().for_each(|sum| add(sum, value));
                 } else {
-                    for (k, sum) in cells.iter_mut().enumerate() {
-                        add(sum, self.stored_value(slot, sample, [x + k as u32, y, z]));
-                    }
+                    let within = (x & 3) | ((y & 3) << 2) | ((z & 3) << 4);
+                    self.full.add_run(slot as usize, within as usize, weight, cells);
                 }
                 x = end;
             }
