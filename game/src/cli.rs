@@ -63,7 +63,7 @@ pub enum BenchCommand {
     /// Whole-frame time of the real schedule (median of several runs).
     Frame(BenchArgs),
     /// The per-hit caustic lookup alone: ns per hit per layout and mode, against its
-    /// compute bound (one thread).
+    /// compute bound (one thread), and what a frame adds when the light moves.
     Lookup(BenchArgs),
     /// The paper's Table 1: each paper scene without caustics, with a grid and with
     /// shells, in frames per second, and the bake's seconds per light sample.
