@@ -144,17 +144,29 @@ impl CellStorage for CellTable {
 }
 
 impl CellTable {
-    /// Whether [`Self::add_weighted`] reads this form: the dense tables of 32-bit floats
-    /// and of 8-bit codes, and the bricks, which decode a row of cells at a time.
-    /// Wavelets and harmonic shells decode a cell at a time and are summed at the hits
-    /// instead.
+    /// Whether a frame may sum this form's samples: [`Self::add_weighted`] reads the
+    /// dense tables of 32-bit floats and of 8-bit codes, and the bricks, a row of cells
+    /// at a time; wavelets are [decoded](Self::decoded_sample) a whole sample at a time.
+    /// Harmonic shells decode a cell at a time and are summed at the hits instead.
     pub fn sums_in_bulk(&self) -> bool {
-        matches!(self, Self::F32(_) | Self::Companded { .. } | Self::Bricks(_))
+        matches!(
+            self,
+            Self::F32(_) | Self::Companded { .. } | Self::Bricks(_) | Self::Wavelets(_)
+        )
+    }
+
+    /// Every cell of light sample `sample`, for the forms that decode a whole sample
+    /// at once (wavelets), else `None`.
+    pub fn decoded_sample(&self, sample: usize) -> Option<Vec<[f32; 3]>> {
+        match self {
+            Self::Wavelets(wavelets) => Some(wavelets.decoded_sample(sample)),
+            _ => None,
+        }
     }
 
     /// Adds `weight` times the cells of light sample `sample` (of `cells` cells), from
-    /// its cell `first_cell` on, to `out` (one entry per cell). Forms that do not
-    /// [sum in bulk](Self::sums_in_bulk) add nothing.
+    /// its cell `first_cell` on, to `out` (one entry per cell). Wavelets and harmonic
+    /// shells add nothing.
     pub fn add_weighted(&self, sample: usize, cells: usize, first_cell: usize, weight: f32, out: &mut [[f32; 3]]) {
         let start = sample * cells + first_cell;
         let end = start + out.len();

@@ -9,19 +9,20 @@
 //! rotation: an axial blend's two samples share one, an area light's cone has one per
 //! direction of its pattern (19 tables of 3 samples each). Dense tables (32-bit or
 //! 8-bit cells) and multi-resolution bricks (decoded a row of cells at a time) are
-//! summed, only while the sum reads at most [`MAX_BLEND_READS`] cells and writes at
-//! most [`MAX_BLENDED_CELLS`]. At 360x360 the hits of one emitter read about 10^5 x 6
+//! summed, and interpolating wavelets (each selected sample decoded whole, coarse to
+//! fine, first), only while the sum reads at most [`MAX_BLEND_READS`] cells and writes
+//! at most [`MAX_BLENDED_CELLS`]. At 360x360 the hits of one emitter read about 10^5 x 6
 //! to 8 cells per sample, so a larger table costs more to sum than its hits would
-//! save. Bricks are summed even where no two samples share a rotation (one sample, or
-//! the aligned mode), because every read of theirs decodes. Their sum is a dense
-//! table: the frame reads 12 bytes per cell of it, for a 64^3 grid 3 MB per rotation,
-//! while the bricks stay what the volume keeps.
-//! Wavelets and harmonic shells, which decode a cell at a time, and tables past the
-//! limits are blended at the hits as before.
+//! save. Bricks and wavelets are summed even where no two samples share a rotation
+//! (one sample, or the aligned mode), because every read of theirs decodes. Their sum
+//! is a dense table: the frame reads 12 bytes per cell of it, for a 64^3 grid 3 MB per
+//! rotation, while the volume keeps its compact form. Harmonic shells, which decode a
+//! cell at a time, and tables past the limits are blended at the hits as before.
 
+use std::collections::HashMap;
 use std::sync::Arc;
 
-use glam::Quat;
+use glam::{Quat, Vec3};
 use rayon::prelude::*;
 
 use super::emitter::SelectedSamples;
@@ -39,6 +40,13 @@ const MAX_BLENDED_CELLS: usize = 1 << 20;
 /// selection's order, whichever thread takes it, so the result is the same for any
 /// thread count.
 const CELLS_PER_TASK: usize = 4096;
+
+/// Adds `weight` times `cells` to `sums`, cell by cell.
+fn add_weighted(sums: &mut [[f32; 3]], cells: &[[f32; 3]], weight: f32) {
+    for (sum, cell) in sums.iter_mut().zip(cells) {
+        *sum = (Vec3::from(*sum) + Vec3::from(*cell) * weight).to_array();
+    }
+}
 
 /// The samples of one selection that share a rotation, summed with their weights.
 #[derive(Debug)]
@@ -63,8 +71,8 @@ pub struct BlendedSamples {
 
 impl BlendedSamples {
     /// Sums `selection`'s samples of `volume`, or `None` when the hits should blend them
-    /// instead: no two samples share a rotation (and the tables are not bricks, whose
-    /// every read decodes), the tables do not
+    /// instead: no two samples share a rotation (and the tables are not multi-resolution,
+    /// whose every read decodes), the tables do not
     /// [sum in bulk](CausticVolume::sums_in_bulk), the sums
     /// would pass [`MAX_BLEND_READS`] or [`MAX_BLENDED_CELLS`], or a sample is out of
     /// range.
@@ -76,8 +84,8 @@ impl BlendedSamples {
                 rotations.push(sample.rotation);
             }
         }
-        // Bricks pay even for one sample per rotation: their reads decode.
-        let pays = selection.samples.len() > rotations.len() || volume.is_bricks();
+        // Bricks and wavelets pay even for one sample per rotation: their reads decode.
+        let pays = selection.samples.len() > rotations.len() || volume.is_multiresolution();
         let affordable = cells.saturating_mul(selection.samples.len()) <= MAX_BLEND_READS
             && cells.saturating_mul(rotations.len()) <= MAX_BLENDED_CELLS;
         let in_range = selection
@@ -88,6 +96,15 @@ impl BlendedSamples {
             return None;
         }
         let directional = volume.is_directional();
+        // Wavelets decode a whole sample at once, coarse to fine: the selected samples
+        // are decoded first, in parallel, then summed as dense tables are.
+        let mut distinct: Vec<usize> = selection.samples.iter().map(|s| s.sample as usize).collect();
+        distinct.sort_unstable();
+        distinct.dedup();
+        let decoded: HashMap<usize, (Vec<[f32; 3]>, Vec<[f32; 3]>)> = distinct
+            .par_iter()
+            .filter_map(|&sample| volume.decoded_sample(sample).map(|tables| (sample, tables)))
+            .collect();
         let groups = rotations
             .into_iter()
             .map(|rotation| {
@@ -98,8 +115,15 @@ impl BlendedSamples {
                     .map(|s| (s.sample as usize, s.weight))
                     .collect();
                 let sum_into = |task: usize, values: &mut [[f32; 3]], vectors: &mut [[f32; 3]]| {
+                    let first = task * CELLS_PER_TASK;
                     for &(sample, weight) in &members {
-                        volume.add_weighted_sample(sample, weight, task * CELLS_PER_TASK, values, vectors);
+                        match decoded.get(&sample) {
+                            Some((sample_values, sample_vectors)) => {
+                                add_weighted(values, &sample_values[first..], weight);
+                                add_weighted(vectors, sample_vectors.get(first..).unwrap_or_default(), weight);
+                            }
+                            None => volume.add_weighted_sample(sample, weight, first, values, vectors),
+                        }
                     }
                 };
                 let mut values = vec![[0.0; 3]; cells];
@@ -189,6 +213,21 @@ mod tests {
         Arc::new(volume.expect("consistent"))
     }
 
+    /// Three axial samples on two shells of level-1 directions, around (0, 1, 0).
+    fn shells() -> CausticVolume {
+        let layout = LayoutDescription::Shells {
+            radii: vec![1.0, 2.0],
+            direction_level: 1,
+        };
+        let cells = 3 * layout.build().expect("valid shells").cell_count();
+        let header = VolumeHeader {
+            layout,
+            ..volume(false).header().clone()
+        };
+        let values = (0..cells).map(|i| [1.0 + (i % 7) as f32, 1.0, 0.5]).collect();
+        CausticVolume::new(header, values).expect("consistent")
+    }
+
     /// Two samples under one rotation and one under another.
     fn selection() -> SelectedSamples {
         let turned = Quat::from_rotation_y(0.7);
@@ -239,7 +278,8 @@ mod tests {
                 bricks(0.2, ValueEncoding::F32),
                 bricks(0.2, ValueEncoding::U8),
             );
-            for volume in [plain, coded, full, smooth, smooth_codes] {
+            let wavelets = Arc::new(plain.to_wavelets(0.01).expect("a grid"));
+            for volume in [plain, coded, full, smooth, smooth_codes, wavelets] {
                 let blend = BlendedSamples::new(&volume, &selection()).expect("dense tables and bricks are summed");
                 assert_eq!(blend.groups().len(), 2, "one sum per rotation");
                 assert!(blend.is_for(&volume, &selection()));
@@ -265,10 +305,10 @@ mod tests {
             BlendedSamples::new(&bricks, &single).is_some(),
             "one sample of bricks is decoded once"
         );
-        let wavelets = Arc::new(volume.to_wavelets(0.01).expect("a grid"));
+        let shell_harmonics = Arc::new(shells().to_shell_harmonics(2).expect("shells"));
         assert!(
-            BlendedSamples::new(&wavelets, &selection()).is_none(),
-            "wavelets decode per cell"
+            BlendedSamples::new(&shell_harmonics, &selection()).is_none(),
+            "harmonic shells decode per cell"
         );
         let mut beyond = selection();
         beyond.samples[0].sample = 3;

@@ -420,8 +420,8 @@ impl CausticVolume {
     }
 
     /// Whether a frame may sum this volume's light samples into one table
-    /// ([`super::pre_blend`]): its values, and its vectors if it has them, are dense
-    /// or bricks.
+    /// ([`super::pre_blend`]): its values, and its vectors if it has them, are dense,
+    /// bricks or wavelets.
     pub(crate) fn sums_in_bulk(&self) -> bool {
         self.values.sums_in_bulk() && (!self.is_directional() || self.vectors.sums_in_bulk())
     }
@@ -442,6 +442,17 @@ impl CausticVolume {
         if self.is_directional() {
             self.vectors.add_weighted(sample, cells, first_cell, weight, vectors);
         }
+    }
+
+    /// Every cell's values (and vectors, for directional storage, else empty) of table
+    /// `sample`, for volumes whose tables decode a whole sample at once (wavelets), else
+    /// `None`. See [`CellTable::decoded_sample`].
+    pub(crate) fn decoded_sample(&self, sample: usize) -> Option<(Vec<[f32; 3]>, Vec<[f32; 3]>)> {
+        let values = self.values.decoded_sample(sample)?;
+        if !self.is_directional() {
+            return Some((values, Vec::new()));
+        }
+        Some((values, self.vectors.decoded_sample(sample)?))
     }
 
     /// Whether the volume stores directions (see [`DepositQuantity::Directional`]).

@@ -206,6 +206,56 @@ fn node_weights(n: u32, shift: u32, first: u32) -> (u32, [[f32; 2]; 2]) {
     (node, [weight(first), weight((first + 1).min(n - 1))])
 }
 
+/// The trilinear interpolation of a lattice of `coarse` nodes per axis (x fastest) at
+/// the nodes of the lattice twice as fine, `finer` per axis (at most `2 coarse`): a fine
+/// node between two coarse ones takes their mean, one past the last coarse node that
+/// node's value (the light is held constant there, as [`node_weights`] holds it).
+fn upsampled(nodes: &[Vec3], coarse: usize, finer: usize) -> Vec<Vec3> {
+    let source = |i: usize| {
+        let j = i >> 1;
+        if i & 1 == 1 && j + 1 < coarse {
+            (j, j + 1, 0.5)
+        } else {
+            (j, j, 0.0)
+        }
+    };
+    let mut along_x = vec![Vec3::ZERO; finer * coarse * coarse];
+    for (row, out) in along_x.chunks_exact_mut(finer).enumerate() {
+        let row = &nodes[row * coarse..(row + 1) * coarse];
+        for (i, value) in out.iter_mut().enumerate() {
+            let (a, b, t) = source(i);
+            *value = row[a].lerp(row[b], t);
+        }
+    }
+    let mut along_y = vec![Vec3::ZERO; finer * finer * coarse];
+    for (plane, out) in along_y.chunks_exact_mut(finer * finer).enumerate() {
+        let plane_in = &along_x[plane * finer * coarse..(plane + 1) * finer * coarse];
+        for (j, row) in out.chunks_exact_mut(finer).enumerate() {
+            let (a, b, t) = source(j);
+            let (low, high) = (
+                &plane_in[a * finer..(a + 1) * finer],
+                &plane_in[b * finer..(b + 1) * finer],
+            );
+            for ((value, &l), &h) in row.iter_mut().zip(low).zip(high) {
+                *value = l.lerp(h, t);
+            }
+        }
+    }
+    let slice = finer * finer;
+    let mut along_z = vec![Vec3::ZERO; slice * finer];
+    for (k, out) in along_z.chunks_exact_mut(slice).enumerate() {
+        let (a, b, t) = source(k);
+        let (low, high) = (
+            &along_y[a * slice..(a + 1) * slice],
+            &along_y[b * slice..(b + 1) * slice],
+        );
+        for ((value, &l), &h) in out.iter_mut().zip(low).zip(high) {
+            *value = l.lerp(h, t);
+        }
+    }
+    along_z
+}
+
 /// The coordinates of item `i` of a cube `n` on a side, x fastest.
 fn coordinates(i: u32, n: u32) -> [u32; 3] {
     [i % n, i / n % n, i / (n * n)]
@@ -729,6 +779,47 @@ impl Wavelets {
         roots
     }
 
+    /// The light of every cell of sample `sample` (x fastest), decoded coarse to fine
+    /// for the frame's sum of the selected samples ([`super::pre_blend`]): each
+    /// lattice's reconstruction is the trilinear interpolation of the coarser one at
+    /// its nodes plus its own surpluses (the lifting scheme run backwards), so a cell
+    /// costs a few lerps where a read at a point ([`Self::corner_roots`]) finds and
+    /// weighs the surpluses of every lattice's eight nodes around it.
+    pub fn decoded_sample(&self, sample: usize) -> Vec<[f32; 3]> {
+        let n = self.resolution;
+        let lattices = &self.samples[sample];
+        let mut kept: Vec<Vec<([u32; 3], u32)>> = vec![Vec::new(); LEVELS as usize];
+        for (key, entry) in lattices.pairs() {
+            if entry != ANCESTOR {
+                let block = [key & 127, (key >> 7) & 127, (key >> 14) & 127];
+                kept[(key >> 21) as usize].push((block, entry));
+            }
+        }
+        let mut nodes: Vec<Vec3> = lattices.root.iter().map(|&v| Vec3::from(v)).collect();
+        let mut per_axis = last_node(n, ROOT_SHIFT) as usize + 1;
+        for level in 1..LEVELS {
+            let finer = last_node(n, ROOT_SHIFT - level) as usize + 1;
+            nodes = upsampled(&nodes, per_axis, finer);
+            per_axis = finer;
+            for &(block, entry) in &kept[level as usize] {
+                for within in 0..BLOCK_NODES {
+                    let node = [
+                        block[0] as usize * 4 + (within & 3),
+                        block[1] as usize * 4 + ((within >> 2) & 3),
+                        block[2] as usize * 4 + (within >> 4),
+                    ];
+                    if node.iter().all(|&c| c < per_axis) {
+                        nodes[node[0] + per_axis * (node[1] + per_axis * node[2])] += lattices.surplus(entry, within);
+                    }
+                }
+            }
+        }
+        nodes
+            .into_iter()
+            .map(|root| square_of(root, lattices.offset).to_array())
+            .collect()
+    }
+
     /// The coordinates of cell `cell` of a sample.
     #[inline(always)]
     fn coordinates(&self, cell: u32) -> [u32; 3] {
@@ -942,6 +1033,38 @@ mod tests {
                 "{} bytes",
                 table.memory_bytes()
             );
+        }
+    }
+
+    #[test]
+    fn decoding_a_whole_sample_reads_what_each_cell_reads() {
+        // A grid that is not a multiple of the root lattice, at tolerances that keep
+        // every block, some and none.
+        for n in [30u32, 70] {
+            let values = field(n);
+            for tolerance in [0.0, 0.01, 0.5] {
+                let table = Wavelets::from_samples(
+                    n,
+                    tolerance,
+                    vec![
+                        WaveletSample::default(),
+                        WaveletSample::from_dense(n, &values, tolerance, tolerance),
+                    ],
+                );
+                let cells = values.len();
+                for sample in 0..2 {
+                    let decoded = table.decoded_sample(sample);
+                    assert_eq!(decoded.len(), cells);
+                    for (i, light) in decoded.iter().enumerate() {
+                        let read = Vec3::from(table.value(sample * cells + i));
+                        let scale = read.abs().max_element().max(1e-3);
+                        assert!(
+                            (Vec3::from(*light) - read).abs().max_element() <= 1e-4 * scale,
+                            "n {n}, tolerance {tolerance}, cell {i}: {light:?} vs {read}"
+                        );
+                    }
+                }
+            }
         }
     }
 
