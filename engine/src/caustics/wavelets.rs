@@ -219,40 +219,33 @@ fn upsampled(nodes: &[Vec3], coarse: usize, finer: usize) -> Vec<Vec3> {
             (j, j, 0.0)
         }
     };
-    let mut along_x = vec![Vec3::ZERO; finer * coarse * coarse];
-    for (row, out) in along_x.chunks_exact_mut(finer).enumerate() {
-        let row = &nodes[row * coarse..(row + 1) * coarse];
-        for (i, value) in out.iter_mut().enumerate() {
-            let (a, b, t) = source(i);
-            *value = row[a].lerp(row[b], t);
-        }
-    }
-    let mut along_y = vec![Vec3::ZERO; finer * finer * coarse];
-    for (plane, out) in along_y.chunks_exact_mut(finer * finer).enumerate() {
-        let plane_in = &along_x[plane * finer * coarse..(plane + 1) * finer * coarse];
-        for (j, row) in out.chunks_exact_mut(finer).enumerate() {
+    // Each pass appends its rows: a fine row on a coarse one copies it, one between two
+    // takes their mean.
+    let pass = |input: &[Vec3], row: usize, rows: usize, output: &mut Vec<Vec3>| {
+        for j in 0..rows {
             let (a, b, t) = source(j);
-            let (low, high) = (
-                &plane_in[a * finer..(a + 1) * finer],
-                &plane_in[b * finer..(b + 1) * finer],
-            );
-            for ((value, &l), &h) in row.iter_mut().zip(low).zip(high) {
-                *value = l.lerp(h, t);
+            let low = &input[a * row..(a + 1) * row];
+            if t == 0.0 {
+                output.extend_from_slice(low);
+            } else {
+                let high = &input[b * row..(b + 1) * row];
+                output.extend(low.iter().zip(high).map(|(&l, &h)| l.lerp(h, t)));
             }
         }
+    };
+    let mut along_x = Vec::with_capacity(finer * coarse * coarse);
+    for row in nodes.chunks_exact(coarse) {
+        along_x.extend((0..finer).map(|i| {
+            let (a, b, t) = source(i);
+            row[a].lerp(row[b], t)
+        }));
     }
-    let slice = finer * finer;
-    let mut along_z = vec![Vec3::ZERO; slice * finer];
-    for (k, out) in along_z.chunks_exact_mut(slice).enumerate() {
-        let (a, b, t) = source(k);
-        let (low, high) = (
-            &along_y[a * slice..(a + 1) * slice],
-            &along_y[b * slice..(b + 1) * slice],
-        );
-        for ((value, &l), &h) in out.iter_mut().zip(low).zip(high) {
-            *value = l.lerp(h, t);
-        }
+    let mut along_y = Vec::with_capacity(finer * finer * coarse);
+    for plane in along_x.chunks_exact(finer * coarse) {
+        pass(plane, finer, finer, &mut along_y);
     }
+    let mut along_z = Vec::with_capacity(finer * finer * finer);
+    pass(&along_y, finer * finer, finer, &mut along_z);
     along_z
 }
 
