@@ -14,7 +14,7 @@ use rayon::prelude::*;
 use crate::cli::{BenchArgs, CompareArgs, IntegratorArg, InterpolationArg, OutsideArg, RenderArgs, Switch};
 use crate::metrics::{ErrorMetrics, metrics};
 use crate::overrides::{set_camera, set_light, set_light_size};
-use crate::timing::{median_frame_seconds, median_run_seconds};
+use crate::timing::{median_frame_seconds, median_frame_seconds_turning_lights, median_run_seconds};
 
 /// Imports `path` into a fresh runtime with `settings` and, when `caustics` is on,
 /// gives every glass and metal object its baked volume (baking through the cache first
@@ -374,8 +374,10 @@ pub fn bench_frame(args: &BenchArgs) -> Result<()> {
         args.runs,
         rayon::current_num_threads()
     );
-    println!("| scene | triangles | caustics | first frame ms (BVH build) | median frame ms | fps |");
-    println!("|---|---|---|---|---|---|");
+    println!(
+        "| scene | triangles | caustics | first frame ms (BVH build) | median frame ms | fps | median frame ms, sun turning |"
+    );
+    println!("|---|---|---|---|---|---|---|");
     for (path, caustics) in args.scenes.iter().flat_map(|p| [(p, Switch::Off), (p, Switch::On)]) {
         let settings = RenderSettings {
             width: args.width,
@@ -388,14 +390,17 @@ pub fn bench_frame(args: &BenchArgs) -> Result<()> {
         runtime.run_frame();
         let first = start.elapsed().as_secs_f64();
         let frame = median_frame_seconds(&mut runtime, args.runs);
+        // As the demo's sun orbits: with caustics, each frame selects and sums anew.
+        let turning = median_frame_seconds_turning_lights(&mut runtime, args.runs);
         println!(
-            "| {} | {} | {} | {:.1} | {:.2} | {:.1} |",
+            "| {} | {} | {} | {:.1} | {:.2} | {:.1} | {:.2} |",
             path.display(),
             description.instanced_triangle_count(),
             if caustics == Switch::On { "on" } else { "off" },
             first * 1e3,
             frame * 1e3,
-            1.0 / frame
+            1.0 / frame,
+            turning * 1e3
         );
     }
     Ok(())

@@ -17,10 +17,10 @@ use engine::caustics::{
     ValueEncoding, WaveletSettings, attach_emitters,
 };
 use engine::prelude::*;
-use glam::{Quat, Vec3, Vec3A};
+use glam::{Vec3, Vec3A};
 
 use crate::cli::BenchArgs;
-use crate::timing::{median, median_frame_seconds, median_run_seconds};
+use crate::timing::{median, median_frame_seconds, median_frame_seconds_turning_lights};
 
 /// Lookups per measurement.
 const POINTS: usize = 1 << 20;
@@ -46,23 +46,12 @@ pub fn time_lookups(emitter: &PreparedEmitter, points: &[Vec3A], runs: u32) -> f
     median(times)
 }
 
-/// Median milliseconds `runtime`'s frame gains when its lights turn by a fifth of a
-/// degree about +Y before every frame, so that each frame selects and sums its light
-/// samples anew: the median frame under turning lights less the median under still
-/// ones.
+/// Median milliseconds `runtime`'s frame gains when its lights turn before every
+/// frame, so that each frame selects and sums its light samples anew: the median frame
+/// under turning lights less the median under still ones.
 fn moving_light_ms(runtime: &mut Runtime, runs: u32) -> f64 {
     let still = median_frame_seconds(runtime, runs);
-    let turn = Quat::from_rotation_y(0.2f32.to_radians());
-    let moving = median_run_seconds(runs, || {
-        let mut lights = runtime
-            .world
-            .query_filtered::<&mut Transform, bevy_ecs::query::With<DirectionalLight>>();
-        for mut transform in lights.iter_mut(&mut runtime.world) {
-            transform.rotation = turn * transform.rotation;
-        }
-        runtime.run_frame();
-    });
-    (moving - still) * 1e3
+    (median_frame_seconds_turning_lights(runtime, runs) - still) * 1e3
 }
 
 /// Floor points in a square of side `2 half` around `centre`: scanline order.

@@ -3,7 +3,10 @@
 
 use std::time::Instant;
 
+use bevy_ecs::query::With;
 use engine::Runtime;
+use engine::prelude::{DirectionalLight, Transform};
+use glam::Quat;
 
 /// The median (the upper one of an even count); `values` must not be empty.
 pub fn median(mut values: Vec<f64>) -> f64 {
@@ -15,6 +18,20 @@ pub fn median(mut values: Vec<f64>) -> f64 {
 /// builds the BVHs).
 pub fn median_frame_seconds(runtime: &mut Runtime, runs: u32) -> f64 {
     median_run_seconds(runs, || runtime.run_frame())
+}
+
+/// Median seconds of `runs` frames of `runtime` with its lights turned by a fifth of a
+/// degree about +Y before every frame, as the demo's orbiting sun turns them: each
+/// frame selects (and sums) its light samples anew.
+pub fn median_frame_seconds_turning_lights(runtime: &mut Runtime, runs: u32) -> f64 {
+    let turn = Quat::from_rotation_y(0.2f32.to_radians());
+    median_run_seconds(runs, || {
+        let mut lights = runtime.world.query_filtered::<&mut Transform, With<DirectionalLight>>();
+        for mut transform in lights.iter_mut(&mut runtime.world) {
+            transform.rotation = turn * transform.rotation;
+        }
+        runtime.run_frame();
+    })
 }
 
 /// Median seconds of `runs` calls of `work` (at least one); what it returns is kept
