@@ -120,6 +120,7 @@ impl BlendedSamples {
                         match decoded.get(&sample) {
                             Some((sample_values, sample_vectors)) => {
                                 add_weighted(values, &sample_values[first..], weight);
+                                // Without directions both are empty.
                                 add_weighted(vectors, sample_vectors.get(first..).unwrap_or_default(), weight);
                             }
                             None => volume.add_weighted_sample(sample, weight, first, values, vectors),
@@ -280,7 +281,7 @@ mod tests {
             );
             let wavelets = Arc::new(plain.to_wavelets(0.01).expect("a grid"));
             for volume in [plain, coded, full, smooth, smooth_codes, wavelets] {
-                let blend = BlendedSamples::new(&volume, &selection()).expect("dense tables and bricks are summed");
+                let blend = BlendedSamples::new(&volume, &selection()).expect("all but harmonic shells are summed");
                 assert_eq!(blend.groups().len(), 2, "one sum per rotation");
                 assert!(blend.is_for(&volume, &selection()));
                 let difference = largest_difference(&volume, Arc::new(blend));

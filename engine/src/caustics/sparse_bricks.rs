@@ -1021,6 +1021,19 @@ mod tests {
         }
     }
 
+    /// A smooth blob plus a sharp spot on a grid of `n^3` cells (30 is not a multiple
+    /// of 4).
+    fn blob_and_spot(n: u32) -> Vec<[f32; 3]> {
+        (0..n.pow(3))
+            .map(|i| {
+                let (x, y, z) = ((i % n) as f32, ((i / n) % n) as f32, (i / (n * n)) as f32);
+                let blob = (-((x - 12.0).powi(2) + (y - 15.0).powi(2) + (z - 9.0).powi(2)) / 40.0).exp();
+                let spot = if (x, y, z) == (20.0, 20.0, 20.0) { 5.0 } else { 0.0 };
+                [blob + spot, 0.5 * blob, spot]
+            })
+            .collect()
+    }
+
     /// The table made again from its stored parts.
     fn rebuilt_from_parts(table: &SparseBricks) -> SparseBricks {
         SparseBricks::from_parts(table.resolution(), table.tolerance(), table.parts()).expect("its own parts are valid")
@@ -1028,16 +1041,8 @@ mod tests {
 
     #[test]
     fn every_cell_reads_back_within_the_tolerance() {
-        // A smooth blob plus a sharp spot, on a grid that is not a multiple of 4.
         let n = 30u32;
-        let values: Vec<[f32; 3]> = (0..n.pow(3))
-            .map(|i| {
-                let (x, y, z) = ((i % n) as f32, ((i / n) % n) as f32, (i / (n * n)) as f32);
-                let blob = (-((x - 12.0).powi(2) + (y - 15.0).powi(2) + (z - 9.0).powi(2)) / 40.0).exp();
-                let spot = if (x, y, z) == (20.0, 20.0, 20.0) { 5.0 } else { 0.0 };
-                [blob + spot, 0.5 * blob, spot]
-            })
-            .collect();
+        let values = blob_and_spot(n);
         let peak = 5.0f32 + 1.0;
         let mut smallest = usize::MAX;
         for tolerance in [0.0, 0.001, 0.01, 0.1] {
@@ -1097,16 +1102,9 @@ mod tests {
 
     #[test]
     fn rows_add_what_the_cells_read() {
-        // The blob and spot of the test above: constant, smooth and full blocks.
+        // Constant, smooth and full blocks.
         let n = 30u32;
-        let values: Vec<[f32; 3]> = (0..n.pow(3))
-            .map(|i| {
-                let (x, y, z) = ((i % n) as f32, ((i / n) % n) as f32, (i / (n * n)) as f32);
-                let blob = (-((x - 12.0).powi(2) + (y - 15.0).powi(2) + (z - 9.0).powi(2)) / 40.0).exp();
-                let spot = if (x, y, z) == (20.0, 20.0, 20.0) { 5.0 } else { 0.0 };
-                [blob + spot, 0.5 * blob, spot]
-            })
-            .collect();
+        let values = blob_and_spot(n);
         let floats = SparseBricks::from_samples(
             n,
             0.01,
