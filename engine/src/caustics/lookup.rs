@@ -32,36 +32,42 @@ pub struct PreparedEmitter {
     blends: Vec<Option<Arc<BlendedSamples>>>,
 }
 
-/// Moves a point outside the region onto its boundary; returns it and how far outside
-/// it was (0 inside), in the layout's own norm (max norm for the grid cube).
+/// The cells and weights of `inside` (in the region, of size `size` in the layout's
+/// norm, in the unit direction `unit`) read under `rotation`. A rotation keeps a shell
+/// point's radius; a grid point's max norm it changes, so the point is clamped again.
 #[inline]
-fn clamp_into(layout: &VolumeLayout, d: Vec3A) -> (Vec3A, f32) {
-    let size = match layout {
-        VolumeLayout::Grid(_) => d.abs().max_element(),
-        VolumeLayout::Shells(_) => d.length(),
+fn rotated_weights(
+    layout: &VolumeLayout,
+    (inside, size, unit): (Vec3A, f32, Vec3A),
+    rotation: Quat,
+) -> Option<CellWeights> {
+    let rotate = |v: Vec3A| {
+        if rotation == Quat::IDENTITY {
+            v
+        } else {
+            Vec3A::from(rotation * Vec3::from(v))
+        }
     };
-    clamp_sized(layout, d, size)
+    match layout {
+        VolumeLayout::Shells(shells) => shells.interpolation_toward(rotate(unit), size),
+        VolumeLayout::Grid(grid) if rotation == Quat::IDENTITY => grid.interpolation(inside),
+        VolumeLayout::Grid(grid) => {
+            let rotated = rotate(inside);
+            grid.interpolation(clamp_sized(layout, rotated, rotated.abs().max_element()).0)
+        }
+    }
 }
 
-/// The cells and weights of `inside` (in the region) read under `rotation`.
+/// Moves a point outside the region onto its boundary, given its size in the layout's
+/// own norm (max norm for the grid cube): returns it, its size and how far outside it
+/// was (0 inside).
 #[inline]
-fn rotated_weights(layout: &VolumeLayout, inside: Vec3A, rotation: Quat) -> Option<CellWeights> {
-    let rotated = if rotation == Quat::IDENTITY {
-        inside
-    } else {
-        clamp_into(layout, Vec3A::from(rotation * Vec3::from(inside))).0
-    };
-    layout.interpolation(rotated)
-}
-
-/// [`clamp_into`] for a point whose size in the layout's norm is known.
-#[inline]
-fn clamp_sized(layout: &VolumeLayout, d: Vec3A, size: f32) -> (Vec3A, f32) {
+fn clamp_sized(layout: &VolumeLayout, d: Vec3A, size: f32) -> (Vec3A, f32, f32) {
     let limit = layout.radius() * 0.999;
     if size <= limit {
-        (d, 0.0)
+        (d, size, 0.0)
     } else {
-        (d * (limit / size), size - limit)
+        (d * (limit / size), limit, size - limit)
     }
 }
 
@@ -149,7 +155,8 @@ impl PreparedEmitter {
             VolumeLayout::Grid(_) => d.abs().max_element(),
             VolumeLayout::Shells(_) => distance_squared * inverse_distance,
         };
-        let (inside, excess) = clamp_sized(layout, d, size);
+        let (inside, inside_size, excess) = clamp_sized(layout, d, size);
+        let point = (inside, inside_size, d * inverse_distance);
         let fade = match self.outside {
             OutsidePolicy::Clamp => 1.0,
             OutsidePolicy::Fade { margin } => (1.0 - excess / (margin * layout.radius()).max(1e-6)).max(0.0),
@@ -161,7 +168,7 @@ impl PreparedEmitter {
         let mut towards_light = Vec3::ZERO;
         if let Some(Some(blend)) = self.blends.get(light) {
             for group in blend.groups() {
-                let Some(weights) = rotated_weights(layout, inside, group.rotation) else {
+                let Some(weights) = rotated_weights(layout, point, group.rotation) else {
                     continue;
                 };
                 value += weighted_sum_of(&group.values, &weights);
@@ -176,7 +183,7 @@ impl PreparedEmitter {
             let mut cells: Option<(Quat, CellWeights)> = None;
             for s in &selection.samples {
                 if cells.as_ref().is_none_or(|(rotation, _)| *rotation != s.rotation) {
-                    cells = rotated_weights(layout, inside, s.rotation).map(|weights| (s.rotation, weights));
+                    cells = rotated_weights(layout, point, s.rotation).map(|weights| (s.rotation, weights));
                 }
                 let Some((_, weights)) = &cells else {
                     continue;

@@ -1,6 +1,7 @@
 //! The concentric-shell layout (sec. 4.2): K spheres of radii `r_1 < ... < r_K = R`,
 //! each sampled at the M vertices of a geodesic sphere. Direction to cell goes through
-//! the geodesic's direction table, never a search.
+//! the geodesic's direction table, radius to shell through a table of equal bins of
+//! radius: neither bisects.
 //!
 //! Deposits spread a path segment with the same kernel reads interpolate with (linear
 //! between the two shells around the radius, barycentric over the three directions of
@@ -26,6 +27,10 @@ use crate::caustics::geodesic::GeodesicSphere;
 /// alternate) keep each layout's own previous face.
 const HINT_SLOTS: usize = 8;
 
+/// Equal bins of radius over `[0, R]` in [`ShellLayout::radial_starts`]: more than the
+/// shells, so a lookup's radius is a bin and a step or two from its interval.
+const RADIAL_BINS: usize = 512;
+
 /// Layouts made so far, which numbers their hint slots.
 static LAYOUTS_MADE: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
 
@@ -44,6 +49,14 @@ pub struct ShellLayout {
     solid_angles: Vec<f32>,
     /// Radial kernel volume of each shell, `integral w_k(rho) rho^2 drho` (m^3/sr).
     radial_volumes: Vec<f32>,
+    /// Per bin of [`RADIAL_BINS`] over `[0, R]`, how many radii lie in the bins below
+    /// it: each is smaller than any radius of the bin, so a lookup starts its search
+    /// there instead of bisecting the radii.
+    radial_starts: Vec<u16>,
+    /// `RADIAL_BINS / R`: a radius's bin is `(rho * bins_per_metre) as usize`.
+    bins_per_metre: f32,
+    /// `1 / (r_(k+1) - r_k)` per shell interval.
+    inverse_spacings: Vec<f32>,
     /// This layout's slot in [`PREVIOUS_FACE`] (a speed hint: it never changes a
     /// lookup's answer).
     hint_slot: usize,
@@ -91,11 +104,22 @@ impl ShellLayout {
                 inner + outer
             })
             .collect();
+        // A radius in a lower bin than a lookup's radius is below it: rounding keeps
+        // the order of the products, so the bins are in the order of the radii.
+        let bins_per_metre = RADIAL_BINS as f32 / radii[k - 1];
+        let bin_of = |rho: f32| ((rho * bins_per_metre) as usize).min(RADIAL_BINS - 1);
+        let radial_starts = (0..RADIAL_BINS)
+            .map(|bin| radii.iter().filter(|&&r| bin_of(r) < bin).count() as u16)
+            .collect();
+        let inverse_spacings = radii.windows(2).map(|w| (w[1] - w[0]).recip()).collect();
         Ok(Self {
             radii,
             directions,
             solid_angles,
             radial_volumes,
+            radial_starts,
+            bins_per_metre,
+            inverse_spacings,
             hint_slot: LAYOUTS_MADE.fetch_add(1, std::sync::atomic::Ordering::Relaxed) % HINT_SLOTS,
         })
     }
@@ -142,19 +166,24 @@ impl ShellLayout {
         self.radial_volumes[cell / m] * self.solid_angles[cell % m]
     }
 
-    /// The (shell, weight) pairs of radius `rho`, and the radial spacing there.
-    fn radial_weights(&self, rho: f32) -> Option<([(usize, f32); 2], f32)> {
+    /// The (shell, weight) pairs of radius `rho`.
+    #[inline]
+    fn radial_weights(&self, rho: f32) -> Option<[(usize, f32); 2]> {
         let outer = self.outer_radius();
         if rho.is_nan() || rho > outer {
             return None;
         }
         if rho <= self.radii[0] {
-            return Some(([(0, 1.0), (0, 0.0)], self.radii[0]));
+            return Some([(0, 1.0), (0, 0.0)]);
         }
-        let upper = self.radii.partition_point(|&r| r < rho).min(self.radii.len() - 1);
-        let (a, b) = (self.radii[upper - 1], self.radii[upper]);
-        let t = (rho - a) / (b - a);
-        Some(([(upper - 1, 1.0 - t), (upper, t)], b - a))
+        // The first radius >= rho, which exists: rho <= R.
+        let bin = ((rho * self.bins_per_metre) as usize).min(RADIAL_BINS - 1);
+        let mut upper = usize::from(self.radial_starts[bin]);
+        while self.radii[upper] < rho {
+            upper += 1;
+        }
+        let t = (rho - self.radii[upper - 1]) * self.inverse_spacings[upper - 1];
+        Some([(upper - 1, 1.0 - t), (upper, t)])
     }
 
     /// The shell interval `rho` lies in: `k` such that `r_k <= rho < r_(k+1)`, or -1
@@ -307,9 +336,16 @@ impl ShellLayout {
     #[inline]
     pub fn interpolation(&self, point: Vec3A) -> Option<CellWeights> {
         let rho = point.length();
-        let (radial, _) = self.radial_weights(rho)?;
-        // `rho` is finite here: NaN and beyond the outer shell have returned.
         let direction = if rho > 0.0 { point / rho } else { Vec3A::Y };
+        self.interpolation_toward(direction, rho)
+    }
+
+    /// [`Self::interpolation`] of the point at radius `rho` in the unit direction
+    /// `direction`, both of which a lookup knows from its culling: this spares a square
+    /// root and a division.
+    #[inline]
+    pub fn interpolation_toward(&self, direction: Vec3A, rho: f32) -> Option<CellWeights> {
+        let radial = self.radial_weights(rho)?;
         // Neighbouring pixels look up neighbouring directions: a short walk from this
         // thread's previous face is cheaper than the descent from the icosahedron.
         // A direction strictly inside a face has one answer whatever the start;
@@ -337,6 +373,51 @@ impl ShellLayout {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_radius_bins_find_what_a_search_of_the_radii_finds() {
+        // Clustered radii, as the bake places them where the caustic changes fastest:
+        // several in one bin, and bins with none.
+        let radii: Vec<f32> = (1..=40).map(|i| 3.0 * (i as f32 / 40.0).powi(3)).collect();
+        let shells = ShellLayout::new(radii.clone(), 1).expect("valid radii");
+        let searched = |rho: f32| -> [(usize, f32); 2] {
+            if rho <= radii[0] {
+                return [(0, 1.0), (0, 0.0)];
+            }
+            let upper = radii.partition_point(|&r| r < rho);
+            let t = (rho - radii[upper - 1]) / (radii[upper] - radii[upper - 1]);
+            [(upper - 1, 1.0 - t), (upper, t)]
+        };
+        let probes = (0..=20_000)
+            .map(|i| 3.0 * i as f32 / 20_000.0)
+            .chain(radii.iter().flat_map(|&r| [r, r.next_down(), r.next_up()]));
+        for rho in probes.filter(|&rho| rho <= 3.0) {
+            let found = shells.radial_weights(rho).expect("inside");
+            let expected = searched(rho);
+            assert_eq!(
+                found.map(|(shell, _)| shell),
+                expected.map(|(shell, _)| shell),
+                "at {rho}"
+            );
+            for (f, e) in found.iter().zip(&expected) {
+                assert!(
+                    (f.1 - e.1).abs() < 1e-4,
+                    "weights {found:?} against {expected:?} at {rho}"
+                );
+            }
+        }
+        assert!(shells.radial_weights(3.0f32.next_up()).is_none());
+        assert!(shells.radial_weights(f32::NAN).is_none());
+        // A lookup that knows the point's radius and direction reads the same cells.
+        let point = Vec3A::new(0.3, -1.1, 0.7);
+        let (full, known) = (
+            shells.interpolation(point).expect("inside"),
+            shells
+                .interpolation_toward(point.normalize(), point.length())
+                .expect("inside"),
+        );
+        assert_eq!(full.cells, known.cells);
+    }
 
     #[test]
     fn a_uniform_beam_reads_back_its_fluence() {
