@@ -208,7 +208,9 @@ impl PhotonSource<'_> {
                 let scale = weight * cosine * self.quanta.inverse(cell);
                 let value = power * scale;
                 for (channel, v) in value.to_array().into_iter().enumerate() {
-                    table.add(cell, channel, (v + 0.5) as u64);
+                    // Through i64, which x86-64 converts in one instruction (to u64 it
+                    // branches); the same integer below 2^63, far above any sum here.
+                    table.add(cell, channel, (v + 0.5) as i64 as u64);
                 }
                 if width == 6 {
                     // Signed components in two's complement: wrapping sums stay exact.

@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
 
 use super::bake::{BakeError, BakeProgress, BakeWatch, bake_caustic_volume_watched};
-use super::settings::{BakeSettings, ValueEncoding};
+use super::settings::{BakeSettings, LayoutSettings, ValueEncoding};
 use super::volume::{CausticVolume, VolumeError};
 use crate::geometry::Mesh;
 use crate::scene::Material;
@@ -31,6 +31,10 @@ const WAVELET_LAYOUT: &str = "wavelets 4 (of the generalised Anscombe transform,
 /// (8-bit tables and multi-resolution bricks, whose nodes are codes).
 const SQUARE_ROOT_CODES: &str = "square-root codes 2 (the code whose square is nearest)";
 
+/// Identifies how photon paths are spread over shells, in the keys of shell bakes only
+/// (grid caches stay valid).
+const SHELL_DEPOSITS: &str = "shell deposits 2 (one deposit per cell and piece: the two Gauss nodes' weights summed)";
+
 /// Where a volume came from.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub enum CacheOutcome {
@@ -50,6 +54,9 @@ pub fn bake_key(mesh: &Mesh, material: &Material, settings: &BakeSettings) -> St
     let mut hasher = blake3::Hasher::new();
     hasher.update(BAKER_VERSION.as_bytes());
     hasher.update(&settings.canonical_bytes());
+    if matches!(settings.layout, LayoutSettings::Shells { .. }) {
+        hasher.update(SHELL_DEPOSITS.as_bytes());
+    }
     if settings.multiresolution.is_some() {
         hasher.update(BRICK_LAYOUT.as_bytes());
     }

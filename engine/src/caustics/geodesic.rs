@@ -181,14 +181,23 @@ impl GeodesicSphere {
         self.face_neighbours[face as usize][edge]
     }
 
+    /// The edge planes of `face`, `v_i x v_(i+1)` for edge i (vertex i to i + 1): a
+    /// point is on the face's side of edge i when its dot product with plane i is not
+    /// negative.
+    pub fn face_planes(&self, face: u32) -> &[Vec3A; 3] {
+        &self.edge_planes()[face as usize].planes
+    }
+
     /// Blend weights of `point` (any length, not zero) in `face`: its gnomonic
-    /// barycentric coordinates, clamped to the face and normalised.
+    /// barycentric coordinates, clamped to the face and normalised. The weight of each
+    /// vertex is the point's side of the opposite edge's plane (Cramer's rule).
     pub fn face_weights(&self, face: u32, point: Vec3A) -> [f32; 3] {
-        let [a, b, c] = self.faces[face as usize].map(|v| self.vertices[v as usize]);
-        let raw = [point.dot(b.cross(c)), a.dot(point.cross(c)), a.dot(b.cross(point))].map(|w| w.max(0.0));
+        let planes = self.face_planes(face);
+        let raw = [planes[1], planes[2], planes[0]].map(|plane| point.dot(plane).max(0.0));
         let sum = raw[0] + raw[1] + raw[2];
         if sum > 0.0 {
-            raw.map(|w| w / sum)
+            let inverse = sum.recip();
+            raw.map(|w| w * inverse)
         } else {
             [1.0, 0.0, 0.0]
         }

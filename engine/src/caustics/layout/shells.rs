@@ -57,6 +57,9 @@ pub struct ShellLayout {
     bins_per_metre: f32,
     /// `1 / (r_(k+1) - r_k)` per shell interval.
     inverse_spacings: Vec<f32>,
+    /// The reciprocals of `radial_volumes` and `solid_angles`, which deposits divide by.
+    inverse_radial_volumes: Vec<f32>,
+    inverse_solid_angles: Vec<f32>,
     /// This layout's slot in [`PREVIOUS_FACE`] (a speed hint: it never changes a
     /// lookup's answer).
     hint_slot: usize,
@@ -89,7 +92,7 @@ impl ShellLayout {
         let directions = Arc::new(GeodesicSphere::new(direction_level));
         let solid_angles = directions.vertex_solid_angles();
         let k = radii.len();
-        let radial_volumes = (0..k)
+        let radial_volumes: Vec<f32> = (0..k)
             .map(|i| {
                 let inner = if i == 0 {
                     radii[0].powi(3) / 3.0
@@ -112,6 +115,9 @@ impl ShellLayout {
             .map(|bin| radii.iter().filter(|&&r| bin_of(r) < bin).count() as u16)
             .collect();
         let inverse_spacings = radii.windows(2).map(|w| (w[1] - w[0]).recip()).collect();
+        let reciprocals = |values: &[f32]| -> Vec<f32> { values.iter().map(|v| v.recip()).collect() };
+        let inverse_radial_volumes = reciprocals(&radial_volumes);
+        let inverse_solid_angles = reciprocals(&solid_angles);
         Ok(Self {
             radii,
             directions,
@@ -120,6 +126,8 @@ impl ShellLayout {
             radial_starts,
             bins_per_metre,
             inverse_spacings,
+            inverse_radial_volumes,
+            inverse_solid_angles,
             hint_slot: LAYOUTS_MADE.fetch_add(1, std::sync::atomic::Ordering::Relaxed) % HINT_SLOTS,
         })
     }
@@ -217,18 +225,25 @@ impl ShellLayout {
         let m = self.solid_angles.len();
         let vertices = self.directions.faces()[face as usize];
         let half = 0.5 * (tb - ta);
+        // Both nodes weigh the same six cells (the piece stays in one interval and
+        // face): their kernel weights are summed, and each cell gets one deposit.
+        let mut shells = [0; 2];
+        let mut weights = [[0.0f32; 3]; 2];
         for node in GAUSS {
             let point = start + d * (ta + node * (tb - ta));
             let angular = self.directions.face_weights(face, point);
-            for (shell, wr) in self.radial_weights_in(k, point.length()) {
-                if wr <= 0.0 {
-                    continue;
+            for (slot, (shell, wr)) in self.radial_weights_in(k, point.length()).into_iter().enumerate() {
+                shells[slot] = shell;
+                for (weight, wa) in weights[slot].iter_mut().zip(angular) {
+                    *weight += wr * wa;
                 }
-                for (&direction, &wa) in vertices.iter().zip(&angular) {
-                    if wa > 0.0 {
-                        let kernel = self.radial_volumes[shell] * self.solid_angles[direction as usize];
-                        deposit(shell * m + direction as usize, half * wr * wa / kernel);
-                    }
+            }
+        }
+        for (shell, weights) in shells.into_iter().zip(weights) {
+            for (&direction, weight) in vertices.iter().zip(weights) {
+                if weight > 0.0 {
+                    let per_kernel = self.inverse_radial_volumes[shell] * self.inverse_solid_angles[direction as usize];
+                    deposit(shell * m + direction as usize, half * weight * per_kernel);
                 }
             }
         }
@@ -280,8 +295,12 @@ impl ShellLayout {
             // walk: a crossing within `tiny` of another event is skipped, and a state
             // that is wrong once would stay wrong for the rest of the segment.
             let probe = start + d * (t + (8.0 * tiny).min(0.5 * (t1 - t)));
-            let corners = self.directions.faces()[face as usize].map(|v| self.directions.vertices()[v as usize]);
-            if (0..3).any(|e| corners[e].cross(corners[(e + 1) % 3]).dot(probe) < 0.0) {
+            if self
+                .directions
+                .face_planes(face)
+                .iter()
+                .any(|plane| plane.dot(probe) < 0.0)
+            {
                 face = self
                     .directions
                     .containing_triangle_from(face, probe.normalize_or(Vec3A::Y))
@@ -303,10 +322,8 @@ impl ShellLayout {
                 .get((k + 1) as usize)
                 .map_or(f32::INFINITY, |&r| crossing(r, t));
             // Leaving the face: the first edge plane (through the centre) crossed outward.
-            let corners = self.directions.faces()[face as usize].map(|v| self.directions.vertices()[v as usize]);
             let (mut angular_next, mut exit_edge) = (f32::INFINITY, 0);
-            for edge in 0..3 {
-                let normal = corners[edge].cross(corners[(edge + 1) % 3]);
+            for (edge, normal) in self.directions.face_planes(face).iter().enumerate() {
                 let rate = normal.dot(d);
                 if rate < 0.0 {
                     let te = -normal.dot(start) / rate;
