@@ -27,8 +27,19 @@ use system_tests::{GLASS, add_camera, add_light, add_mesh, diffuse, runtime};
 /// Height of the ball's centre over the floor (m); the ball has radius 1.
 const CENTRE_HEIGHT: f32 = 2.0;
 
+/// The region's radius R in ball radii unless a test says otherwise: a grid cube of
+/// half-side 4 holds the whole floor caustic at 45 degrees too (the floor point under
+/// the centre line is 2.8 m from the centre and the caustic is wider).
+const RADIUS_FACTOR: f32 = 4.0;
+
 fn bake(light_samples: LightSampleSet, layout: LayoutSettings, photons: u64) -> Arc<CausticVolume> {
-    bake_storing(light_samples, layout, photons, DepositQuantity::FacingCentre)
+    bake_storing(
+        light_samples,
+        layout,
+        photons,
+        DepositQuantity::FacingCentre,
+        RADIUS_FACTOR,
+    )
 }
 
 fn bake_storing(
@@ -36,6 +47,7 @@ fn bake_storing(
     layout: LayoutSettings,
     photons: u64,
     quantity: DepositQuantity,
+    radius_factor: f32,
 ) -> Arc<CausticVolume> {
     let settings = BakeSettings {
         light_samples,
@@ -43,9 +55,7 @@ fn bake_storing(
         quantity,
         photons_per_sample: photons,
         encoding: ValueEncoding::F32,
-        // R = 4: the region holds the whole floor caustic at 45 degrees too (the floor
-        // point under the centre line is 2.8 m from the centre and the caustic is wider).
-        radius_factor: 4.0,
+        radius_factor,
         ..BakeSettings::default()
     };
     let ball = shapes::icosphere("ball", 1.0, 4);
@@ -134,12 +144,18 @@ fn caustic_centre(to_light: Vec3) -> Vec3A {
 #[test]
 fn each_layout_matches_the_photon_map_from_above_and_at_45_degrees() {
     let layouts = test_layouts();
-    // Measured: grid 0.111 / 0.095, shells 0.097 / 0.098 (above / 45 degrees); the
+    // Measured: grid 0.111 / 0.095, shells 0.089 / 0.098 (above / 45 degrees); the
     // caustic energy 1.10-1.12 of the reference from above (the cosine toward the
-    // centre stands in for the true photon directions) and 0.96-1.02 at 45 degrees.
+    // centre stands in for the true photon directions) and 1.02-1.03 at 45 degrees.
     let bounds = [[0.16, 0.14], [0.14, 0.14]];
-    for ((name, layout), bound) in layouts.into_iter().zip(bounds) {
-        let volume = bake(LightSampleSet::Sphere, layout, 600_000);
+    for ((name, layout, radius_factor), bound) in layouts.into_iter().zip(bounds) {
+        let volume = bake_storing(
+            LightSampleSet::Sphere,
+            layout,
+            600_000,
+            DepositQuantity::FacingCentre,
+            radius_factor,
+        );
         for (angle, to_light, bound) in [
             ("above", Vec3::Y, bound[0]),
             ("45 deg", Vec3::new(1.0, 1.0, 0.0), bound[1]),
@@ -185,10 +201,13 @@ fn each_layout_matches_the_photon_map_from_above_and_at_45_degrees() {
     }
 }
 
-/// The two layouts compared: a 48^3 grid and 32 shells of 2562 directions.
-fn test_layouts() -> [(&'static str, LayoutSettings); 2] {
+/// The two layouts compared, each with a region that holds the whole floor caustic at
+/// 45 degrees: a 48^3 grid with [`RADIUS_FACTOR`], and 32 shells of 2562 directions in
+/// a ball of 5.5 ball radii. A ball of radius 4 cut off the caustic's far end, 6% of
+/// its energy, which the grid cube's corners still reach.
+fn test_layouts() -> [(&'static str, LayoutSettings, f32); 2] {
     [
-        ("grid 48^3", LayoutSettings::Grid { resolution: 48 }),
+        ("grid 48^3", LayoutSettings::Grid { resolution: 48 }, RADIUS_FACTOR),
         (
             "shells 32 x 2562",
             LayoutSettings::Shells {
@@ -196,6 +215,7 @@ fn test_layouts() -> [(&'static str, LayoutSettings); 2] {
                 direction_level: 4,
                 radii: None,
             },
+            5.5,
         ),
     ]
 }
@@ -303,9 +323,21 @@ fn aligned_blend_reduces_ghosting_and_blend_removes_popping() {
 #[test]
 fn directional_storage_matches_the_photon_map_better() {
     let layouts = test_layouts();
-    for (name, layout) in layouts {
-        let paper = bake(LightSampleSet::Sphere, layout.clone(), 600_000);
-        let directional = bake_storing(LightSampleSet::Sphere, layout, 600_000, DepositQuantity::Directional);
+    for (name, layout, radius_factor) in layouts {
+        let paper = bake_storing(
+            LightSampleSet::Sphere,
+            layout.clone(),
+            600_000,
+            DepositQuantity::FacingCentre,
+            radius_factor,
+        );
+        let directional = bake_storing(
+            LightSampleSet::Sphere,
+            layout,
+            600_000,
+            DepositQuantity::Directional,
+            radius_factor,
+        );
         for (angle, to_light) in [("above", Vec3::Y), ("45 deg", Vec3::new(1.0, 1.0, 0.0))] {
             let points = floor_points(caustic_centre(to_light), 2.5, 100);
             let (rt, _) = scene(paper.clone(), LightInterpolation::Blend, to_light);
@@ -322,15 +354,16 @@ fn directional_storage_matches_the_photon_map_better() {
                 energy(&e_paper),
                 energy(&e_directional)
             );
-            // Measured: grid 0.070 / 0.026, shells 0.053 / 0.031 (above / 45 degrees),
-            // against 0.111 / 0.095 and 0.097 / 0.098 centre-facing; energy 0.94-1.00.
+            // Measured: grid 0.070 / 0.026, shells 0.058 / 0.029 (above / 45 degrees),
+            // against 0.111 / 0.095 and 0.089 / 0.098 centre-facing; energy 0.986-0.999,
+            // within the 2% the issue asks.
             assert!(
                 directional_error < 0.75 * paper_error && directional_error < 0.1,
                 "{name}, light {angle}: directional {directional_error:.3} vs centre-facing {paper_error:.3}"
             );
             assert!(
-                (0.9..1.05).contains(&energy(&e_directional)),
-                "{name}, light {angle}: directional energy {:.3}",
+                (0.98..1.02).contains(&energy(&e_directional)),
+                "{name}, light {angle}: directional energy {:.3}, not within 2%",
                 energy(&e_directional)
             );
         }
@@ -552,7 +585,13 @@ fn multiresolution_bricks_keep_the_caustic_within_their_tolerance() {
     // of their own peak, and the caustic stays that of the full directional table.
     // Measured: 0.0301 against 0.0263 at 0.100 of the memory (constant blocks: 0.0264
     // at 0.124).
-    let directional = bake_storing(LightSampleSet::Sphere, grid, 600_000, DepositQuantity::Directional);
+    let directional = bake_storing(
+        LightSampleSet::Sphere,
+        grid,
+        600_000,
+        DepositQuantity::Directional,
+        RADIUS_FACTOR,
+    );
     let bricked = Arc::new(
         directional
             .to_multiresolution(0.001, ValueEncoding::F32)

@@ -206,7 +206,7 @@ impl ShellLayout {
             Err(_) => [(0, 1.0), (0, 0.0)],
             Ok(k) if k + 1 >= self.radii.len() => [(k, 1.0), (k, 0.0)],
             Ok(k) => {
-                let u = ((rho - self.radii[k]) / (self.radii[k + 1] - self.radii[k])).clamp(0.0, 1.0);
+                let u = ((rho - self.radii[k]) * self.inverse_spacings[k]).clamp(0.0, 1.0);
                 [(k, 1.0 - u), (k + 1, u)]
             }
         }
