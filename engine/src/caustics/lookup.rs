@@ -35,7 +35,7 @@ pub struct PreparedEmitter {
 /// The cells and weights of `inside` (in the region, of size `size` in the layout's
 /// norm, in the unit direction `unit`) read under `rotation`. A rotation keeps a shell
 /// point's radius; a grid point's max norm it changes, so the point is clamped again.
-#[inline]
+#[inline(always)]
 fn rotated_weights(
     layout: &VolumeLayout,
     (inside, size, unit): (Vec3A, f32, Vec3A),

@@ -47,7 +47,7 @@ use glam::{Vec3, Vec3A};
 use half::f16;
 use serde::{Deserialize, Serialize};
 
-use super::cell_table::{CellStorage, CellTable, square_root_code};
+use super::cell_table::{CellStorage, CellTable, square_root_code, weighted_sum_of};
 use super::layout::{CellWeights, GridLayout, ShellLayout, VolumeLayout};
 use super::light_samples::LightSampleSet;
 use super::settings::{DepositQuantity, ValueEncoding};
@@ -456,6 +456,7 @@ impl CausticVolume {
     }
 
     /// Whether the volume stores directions (see [`DepositQuantity::Directional`]).
+    #[inline]
     pub fn is_directional(&self) -> bool {
         self.vectors.cell_count() > 0
     }
@@ -540,8 +541,12 @@ impl CausticVolume {
     /// read, in whatever form the values are kept.
     #[inline]
     pub fn weighted_sum(&self, sample: usize, weights: &CellWeights) -> Vec3 {
-        self.values
-            .weighted_sum(sample, sample * self.layout.cell_count(), weights)
+        let first = sample * self.layout.cell_count();
+        // The common case inline; the compact forms through their decoders.
+        if let CellTable::F32(values) = &self.values {
+            return weighted_sum_of(&values[first..], weights);
+        }
+        self.values.weighted_sum(sample, first, weights)
     }
 
     /// Bytes the volume's tables take in memory (8-bit volumes stay 8-bit; shell

@@ -31,6 +31,7 @@ impl CellWeights {
     }
 
     /// The valid pairs.
+    #[inline]
     pub fn iter(&self) -> impl Iterator<Item = (u32, f32)> + '_ {
         self.cells[..self.len]
             .iter()
