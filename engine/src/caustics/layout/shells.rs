@@ -50,8 +50,8 @@ pub struct ShellLayout {
     /// Radial kernel volume of each shell, `integral w_k(rho) rho^2 drho` (m^3/sr).
     radial_volumes: Vec<f32>,
     /// Per bin of [`RADIAL_BINS`] over `[0, R]`, how many radii lie in the bins below
-    /// it: each is smaller than any radius of the bin, so a lookup starts its search
-    /// there instead of bisecting the radii.
+    /// it: each is smaller than any radius of the bin, so a search for a radius's
+    /// interval starts there instead of bisecting the radii.
     radial_starts: Vec<u16>,
     /// `RADIAL_BINS / R`: a radius's bin is `(rho * bins_per_metre) as usize`.
     bins_per_metre: f32,
@@ -185,19 +185,31 @@ impl ShellLayout {
             return Some([(0, 1.0), (0, 0.0)]);
         }
         // The first radius >= rho, which exists: rho <= R.
-        let bin = ((rho * self.bins_per_metre) as usize).min(RADIAL_BINS - 1);
-        let mut upper = usize::from(self.radial_starts[bin]);
-        while self.radii[upper] < rho {
-            upper += 1;
-        }
+        let upper = self.radii_below(rho, false);
         let t = (rho - self.radii[upper - 1]) * self.inverse_spacings[upper - 1];
         Some([(upper - 1, 1.0 - t), (upper, t)])
+    }
+
+    /// How many radii are below `rho` (or, `counting_equal`, at most `rho`): from the
+    /// count below `rho`'s bin, a step or two.
+    #[inline]
+    fn radii_below(&self, rho: f32, counting_equal: bool) -> usize {
+        let bin = ((rho * self.bins_per_metre) as usize).min(RADIAL_BINS - 1);
+        let mut count = usize::from(self.radial_starts[bin]);
+        while self
+            .radii
+            .get(count)
+            .is_some_and(|&r| r < rho || (counting_equal && r == rho))
+        {
+            count += 1;
+        }
+        count
     }
 
     /// The shell interval `rho` lies in: `k` such that `r_k <= rho < r_(k+1)`, or -1
     /// inside the first shell.
     fn interval(&self, rho: f32) -> isize {
-        self.radii.partition_point(|&r| r <= rho) as isize - 1
+        self.radii_below(rho, true) as isize - 1
     }
 
     /// Radial (shell, weight) pairs of `rho`, known to lie in interval `k`.
@@ -392,7 +404,7 @@ mod tests {
     use super::*;
 
     #[test]
-    fn the_radius_bins_find_what_a_search_of_the_radii_finds() {
+    fn the_radius_bins_find_what_a_bisection_of_the_radii_finds() {
         // Clustered radii, as the bake places them where the caustic changes fastest:
         // several in one bin, and bins with none.
         let radii: Vec<f32> = (1..=40).map(|i| 3.0 * (i as f32 / 40.0).powi(3)).collect();
@@ -409,6 +421,8 @@ mod tests {
             .map(|i| 3.0 * i as f32 / 20_000.0)
             .chain(radii.iter().flat_map(|&r| [r, r.next_down(), r.next_up()]));
         for rho in probes.filter(|&rho| rho <= 3.0) {
+            let bisected = radii.partition_point(|&r| r <= rho) as isize - 1;
+            assert_eq!(shells.interval(rho), bisected, "interval at {rho}");
             let found = shells.radial_weights(rho).expect("inside");
             let expected = searched(rho);
             assert_eq!(
@@ -422,6 +436,10 @@ mod tests {
                     "weights {found:?} against {expected:?} at {rho}"
                 );
             }
+        }
+        for rho in [3.0f32.next_up(), 10.0, f32::INFINITY, f32::NAN, -1.0] {
+            let bisected = radii.partition_point(|&r| r <= rho) as isize - 1;
+            assert_eq!(shells.interval(rho), bisected, "interval at {rho}");
         }
         assert!(shells.radial_weights(3.0f32.next_up()).is_none());
         assert!(shells.radial_weights(f32::NAN).is_none());
