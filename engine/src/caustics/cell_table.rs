@@ -32,6 +32,13 @@ pub(crate) trait CellStorage {
     fn weighted_sum(&self, sample: usize, first: usize, weights: &CellWeights) -> Vec3;
 }
 
+/// Adds `weight` times `cells` to `sums`, cell by cell.
+pub(crate) fn add_weighted_of(sums: &mut [[f32; 3]], cells: &[[f32; 3]], weight: f32) {
+    for (sum, cell) in sums.iter_mut().zip(cells) {
+        *sum = (Vec3::from(*sum) + Vec3::from(*cell) * weight).to_array();
+    }
+}
+
 /// The square of an 8-bit code, as a float.
 #[inline(always)]
 fn squared(code: [u8; 3]) -> Vec3 {
@@ -171,11 +178,7 @@ impl CellTable {
         let start = sample * cells + first_cell;
         let end = start + out.len();
         match self {
-            Self::F32(values) => {
-                for (sum, value) in out.iter_mut().zip(&values[start..end]) {
-                    *sum = (Vec3::from(*sum) + Vec3::from(*value) * weight).to_array();
-                }
-            }
+            Self::F32(values) => add_weighted_of(out, &values[start..end], weight),
             Self::Companded { codes, peaks, .. } => {
                 let scale = weight * peaks[sample] * INVERSE_FULL_SQUARE;
                 for (sum, code) in out.iter_mut().zip(&codes[start..end]) {

@@ -22,9 +22,10 @@
 use std::collections::HashMap;
 use std::sync::Arc;
 
-use glam::{Quat, Vec3};
+use glam::Quat;
 use rayon::prelude::*;
 
+use super::cell_table::add_weighted_of;
 use super::emitter::SelectedSamples;
 use super::volume::CausticVolume;
 
@@ -40,13 +41,6 @@ const MAX_BLENDED_CELLS: usize = 1 << 20;
 /// selection's order, whichever thread takes it, so the result is the same for any
 /// thread count.
 const CELLS_PER_TASK: usize = 4096;
-
-/// Adds `weight` times `cells` to `sums`, cell by cell.
-fn add_weighted(sums: &mut [[f32; 3]], cells: &[[f32; 3]], weight: f32) {
-    for (sum, cell) in sums.iter_mut().zip(cells) {
-        *sum = (Vec3::from(*sum) + Vec3::from(*cell) * weight).to_array();
-    }
-}
 
 /// The samples of one selection that share a rotation, summed with their weights.
 #[derive(Debug)]
@@ -119,9 +113,9 @@ impl BlendedSamples {
                     for &(sample, weight) in &members {
                         match decoded.get(&sample) {
                             Some((sample_values, sample_vectors)) => {
-                                add_weighted(values, &sample_values[first..], weight);
+                                add_weighted_of(values, &sample_values[first..], weight);
                                 // Without directions both are empty.
-                                add_weighted(vectors, sample_vectors.get(first..).unwrap_or_default(), weight);
+                                add_weighted_of(vectors, sample_vectors.get(first..).unwrap_or_default(), weight);
                             }
                             None => volume.add_weighted_sample(sample, weight, first, values, vectors),
                         }

@@ -838,11 +838,6 @@ impl CausticVolume {
         matches!(self.values, CellTable::Bricks(_) | CellTable::Wavelets(_))
     }
 
-    /// Whether the values are kept as multi-resolution bricks.
-    pub fn is_bricks(&self) -> bool {
-        matches!(self.values, CellTable::Bricks(_))
-    }
-
     /// Whether the values are kept as interpolating wavelets.
     pub fn is_wavelets(&self) -> bool {
         matches!(self.values, CellTable::Wavelets(_))
