@@ -229,14 +229,18 @@ impl PhotonSource<'_> {
     /// (a packet finds each ray's own closest hit; its roulette is seeded by its
     /// index), and integer deposits do not depend on their order.
     fn trace_packet(&self, photons: &mut ArrayVec<PhotonPath, MAX_PACKET_RAYS>, table: &mut impl Deposits) {
+        // Filled in place each bounce (collected into a new one, it was copied).
+        let mut rays = ArrayVec::<TraceRay, MAX_PACKET_RAYS>::new();
         for bounce in 0..=self.max_bounces {
             if photons.is_empty() {
                 return;
             }
-            let rays: ArrayVec<TraceRay, MAX_PACKET_RAYS> = photons
-                .iter()
-                .map(|photon| traversal_ray(photon.origin, photon.direction, 0.0, f32::INFINITY))
-                .collect();
+            rays.clear();
+            rays.extend(
+                photons
+                    .iter()
+                    .map(|photon| traversal_ray(photon.origin, photon.direction, 0.0, f32::INFINITY)),
+            );
             let mut t_max = [f32::INFINITY; MAX_PACKET_RAYS];
             let mut hits = [None; MAX_PACKET_RAYS];
             let every_ray = (1u32 << rays.len()) - 1;

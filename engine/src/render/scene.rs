@@ -3,9 +3,9 @@
 //! [`update_acceleration`](super::update_acceleration) once per frame, never touched by
 //! ECS queries inside the hot loop.
 
+use std::cell::RefCell;
 use std::sync::Arc;
 
-use arrayvec::ArrayVec;
 use bevy_ecs::prelude::*;
 use glam::{Affine3A, Mat3A, Vec3, Vec3A};
 use obvhs::aabb::Aabb;
@@ -36,32 +36,52 @@ pub struct Instance {
 }
 
 impl Instance {
-    /// A packet's rays `(origin, direction)` in the object's frame, within `[0, t_max]`,
-    /// for the rays in `mask`; the others keep their world ray (`world`), which is not
-    /// traced. The local direction is not renormalised, so `t` means the same in both
-    /// frames.
-    fn local_rays(
-        &self,
-        rays: &[(Vec3A, Vec3A)],
-        world: &[TraceRay],
-        mask: u32,
-        t_max: f32,
-    ) -> ArrayVec<TraceRay, MAX_PACKET_RAYS> {
-        rays.iter()
-            .zip(world)
-            .enumerate()
-            .map(|(ray, (&(origin, direction), world_ray))| {
-                if mask & (1 << ray) == 0 {
-                    return *world_ray;
-                }
-                traversal_ray(
-                    self.local_from_world.transform_point3a(origin),
-                    self.local_from_world.transform_vector3a(direction),
-                    0.0,
-                    t_max,
-                )
-            })
-            .collect()
+    /// Writes into `local` the rays of `mask` among a packet's rays `(origin,
+    /// direction)`, turned into the object's frame, within `[0, t_max]`; the other
+    /// entries are left as they are, since they are not traced. The local direction is
+    /// not renormalised, so `t` means the same in both frames.
+    #[inline(always)]
+    fn local_rays(&self, rays: &[(Vec3A, Vec3A)], mask: u32, t_max: f32, local: &mut [TraceRay]) {
+        let mut rest = mask;
+        while rest != 0 {
+            let ray = rest.trailing_zeros() as usize;
+            rest &= rest - 1;
+            let (origin, direction) = rays[ray];
+            local[ray] = traversal_ray(
+                self.local_from_world.transform_point3a(origin),
+                self.local_from_world.transform_vector3a(direction),
+                0.0,
+                t_max,
+            );
+        }
+    }
+}
+
+/// A thread's packet of rays ready for traversal, in the world and in the frame of the
+/// instance being visited, kept between packets: built in place, where a packet
+/// returned by value (2.5 kB) was copied with `memcpy` for every packet and every
+/// instance it visited (with the integrator's own copies, `memcpy` took 3.4% of a
+/// sphere frame's perf samples).
+struct PacketRays {
+    world: [TraceRay; MAX_PACKET_RAYS],
+    local: [TraceRay; MAX_PACKET_RAYS],
+}
+
+thread_local! {
+    static PACKET_RAYS: RefCell<PacketRays> = RefCell::new({
+        let unused = traversal_ray(Vec3A::ZERO, Vec3A::X, 0.0, 0.0);
+        PacketRays {
+            world: [unused; MAX_PACKET_RAYS],
+            local: [unused; MAX_PACKET_RAYS],
+        }
+    });
+}
+
+/// Fills `world` with a packet's rays within `[0, t_max]`.
+#[inline(always)]
+fn world_rays(rays: &[(Vec3A, Vec3A)], t_max: f32, world: &mut [TraceRay]) {
+    for (slot, &(origin, direction)) in world.iter_mut().zip(rays) {
+        *slot = traversal_ray(origin, direction, 0.0, t_max);
     }
 }
 
@@ -194,34 +214,31 @@ impl RenderScene {
         let Some(tlas) = self.tlas.as_ref() else {
             return;
         };
-        let world: ArrayVec<TraceRay, MAX_PACKET_RAYS> = rays
-            .iter()
-            .map(|&(origin, direction)| traversal_ray(origin, direction, 0.0, f32::INFINITY))
-            .collect();
         let mut closest = [f32::INFINITY; MAX_PACKET_RAYS];
         let mut best: [Option<(u32, LocalHit)>; MAX_PACKET_RAYS] = [None; MAX_PACKET_RAYS];
         let all = (1u32 << rays.len()) - 1;
-        tlas.bvh.closest_hit_packet(
-            &world,
-            all,
-            &mut closest[..rays.len()],
-            |first, count, mask, closest| {
-                for &entry in tlas.leaf(first, count) {
-                    let on_hit = |ray: usize, hit: LocalHit| best[ray] = Some((entry, hit));
-                    if entry & TopLevel::MERGED != 0 {
-                        // Merged objects are in world space.
-                        self.merged[(entry & !TopLevel::MERGED) as usize]
-                            .objects
-                            .bvh
-                            .intersect_packet(&world, mask, closest, on_hit);
-                    } else {
-                        let instance = &self.instances[entry as usize];
-                        let local = instance.local_rays(rays, &world, mask, f32::INFINITY);
-                        instance.blas.intersect_packet(&local, mask, closest, on_hit);
+        PACKET_RAYS.with_borrow_mut(|PacketRays { world, local }| {
+            let world = &mut world[..rays.len()];
+            world_rays(rays, f32::INFINITY, world);
+            tlas.bvh
+                .closest_hit_packet(world, all, &mut closest[..rays.len()], |first, count, mask, closest| {
+                    for &entry in tlas.leaf(first, count) {
+                        let on_hit = |ray: usize, hit: LocalHit| best[ray] = Some((entry, hit));
+                        if entry & TopLevel::MERGED != 0 {
+                            // Merged objects are in world space.
+                            self.merged[(entry & !TopLevel::MERGED) as usize]
+                                .objects
+                                .bvh
+                                .intersect_packet(world, mask, closest, on_hit);
+                        } else {
+                            let instance = &self.instances[entry as usize];
+                            let local = &mut local[..rays.len()];
+                            instance.local_rays(rays, mask, f32::INFINITY, local);
+                            instance.blas.intersect_packet(local, mask, closest, on_hit);
+                        }
                     }
-                }
-            },
-        );
+                });
+        });
         for ((hit, &(origin, direction)), best) in hits.iter_mut().zip(rays).zip(best) {
             *hit = best.map(|(entry, local)| self.surface_hit(origin, direction, entry, local));
         }
@@ -290,30 +307,31 @@ impl RenderScene {
         let Some(tlas) = self.tlas.as_ref() else {
             return 0;
         };
-        let world: ArrayVec<TraceRay, MAX_PACKET_RAYS> = rays
-            .iter()
-            .map(|&(origin, direction)| traversal_ray(origin, direction, 0.0, t_max))
-            .collect();
         let all = (1u32 << rays.len()) - 1;
-        tlas.bvh.any_hit_packet(&world, all, |first, count, mask| {
-            let mut blocked = 0;
-            for &entry in tlas.leaf(first, count) {
-                let open = mask & !blocked;
-                if open == 0 {
-                    break;
+        PACKET_RAYS.with_borrow_mut(|PacketRays { world, local }| {
+            let world = &mut world[..rays.len()];
+            world_rays(rays, t_max, world);
+            tlas.bvh.any_hit_packet(world, all, |first, count, mask| {
+                let mut blocked = 0;
+                for &entry in tlas.leaf(first, count) {
+                    let open = mask & !blocked;
+                    if open == 0 {
+                        break;
+                    }
+                    blocked |= if entry & TopLevel::MERGED != 0 {
+                        self.merged[(entry & !TopLevel::MERGED) as usize]
+                            .objects
+                            .bvh
+                            .occluded_packet(world, open)
+                    } else {
+                        let instance = &self.instances[entry as usize];
+                        let local = &mut local[..rays.len()];
+                        instance.local_rays(rays, open, t_max, local);
+                        instance.blas.occluded_packet(local, open)
+                    };
                 }
-                blocked |= if entry & TopLevel::MERGED != 0 {
-                    self.merged[(entry & !TopLevel::MERGED) as usize]
-                        .objects
-                        .bvh
-                        .occluded_packet(&world, open)
-                } else {
-                    let instance = &self.instances[entry as usize];
-                    let local = instance.local_rays(rays, &world, open, t_max);
-                    instance.blas.occluded_packet(&local, open)
-                };
-            }
-            blocked
+                blocked
+            })
         })
     }
 

@@ -107,12 +107,14 @@ impl WhittedIntegrator<'_> {
                 pixel: pixel as u32,
             }));
         let mut hits = [None; MAX_PACKET_RAYS];
+        // Filled in place for each packet (collected into a new one, it was copied).
+        let mut segments = ArrayVec::<(Vec3A, Vec3A), MAX_PACKET_RAYS>::new();
         while !wave.rays.is_empty() {
             // This generation's rays; `shade` fills the next one's.
             let generation = std::mem::take(&mut wave.rays);
             for packet in generation.chunks(MAX_PACKET_RAYS) {
-                let segments: ArrayVec<(Vec3A, Vec3A), MAX_PACKET_RAYS> =
-                    packet.iter().map(|ray| (ray.origin, ray.direction)).collect();
+                segments.clear();
+                segments.extend(packet.iter().map(|ray| (ray.origin, ray.direction)));
                 let hits = &mut hits[..packet.len()];
                 scene.intersect_packet(&segments, hits);
                 for (ray, hit) in packet.iter().zip(hits.iter()) {
