@@ -47,8 +47,13 @@ pub struct MeshBvh {
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct LocalHit {
     pub t: f32,
+    /// Index of the triangle in its mesh.
     pub triangle: u32,
+    /// Weights of the triangle's second and third vertex.
     pub barycentric: Vec2,
+    /// The triangle's unnormalised geometric normal, `(b - a) x (c - a)` for its
+    /// corners `a`, `b`, `c`: outward for counter-clockwise winding.
+    pub geometric: Vec3A,
 }
 
 impl std::fmt::Debug for MeshBvh {
@@ -115,11 +120,7 @@ impl MeshBvh {
                 }
             }
         });
-        closest.map(|hit| LocalHit {
-            t: hit.t,
-            triangle: hit.triangle,
-            barycentric: hit.barycentric,
-        })
+        closest
     }
 
     /// Closest hits of local-space rays traced as one packet (see
@@ -143,14 +144,7 @@ impl MeshBvh {
                         rest &= rest - 1;
                         if let Some(hit) = packet.intersect(&rays[ray], t_max[ray]) {
                             t_max[ray] = hit.t;
-                            on_hit(
-                                ray,
-                                LocalHit {
-                                    t: hit.t,
-                                    triangle: hit.triangle,
-                                    barycentric: hit.barycentric,
-                                },
-                            );
+                            on_hit(ray, hit);
                         }
                     }
                 }
@@ -196,23 +190,17 @@ impl MeshBvh {
         (geometric, shading.normalize_or(geometric))
     }
 
-    /// [`Self::normals`] before they are made unit: the edges' cross product and the
-    /// barycentric blend of the vertex normals. A hit on a moved instance normalises
-    /// them once, after they are turned into the world.
+    /// [`Self::normals`] before they are made unit: the hit's geometric normal (which the
+    /// triangle test found with it) and the barycentric blend of the vertex normals. A hit
+    /// on a moved instance normalises them once, after they are turned into the world.
     #[inline]
     pub(crate) fn unnormalised_normals(&self, hit: &LocalHit) -> (Vec3A, Vec3A) {
         let [a, b, c] = self.mesh.triangles[hit.triangle as usize];
-        let positions = &self.mesh.positions;
-        let (pa, pb, pc) = (
-            Vec3A::from(positions[a as usize]),
-            Vec3A::from(positions[b as usize]),
-            Vec3A::from(positions[c as usize]),
-        );
         let normals = &self.mesh.normals;
         let Vec2 { x: u, y: v } = hit.barycentric;
         let shading =
             Vec3A::from(normals[a as usize] * (1.0 - u - v) + normals[b as usize] * u + normals[c as usize] * v);
-        ((pb - pa).cross(pc - pa), shading)
+        (hit.geometric, shading)
     }
 
     /// The mesh the BVH was built for.

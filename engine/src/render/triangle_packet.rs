@@ -7,6 +7,7 @@
 
 use glam::{Vec2, Vec3A, Vec4};
 
+use super::accel::LocalHit;
 use super::wide_bvh::TraceRay;
 
 /// Up to four triangles: per lane a vertex `v0`, the edges `e1 = v0 - v1` and
@@ -20,16 +21,6 @@ pub(crate) struct TrianglePacket {
     e2: [Vec4; 3],
     normal: [Vec4; 3],
     triangles: [u32; 4],
-}
-
-/// The closest hit in a packet.
-#[derive(Clone, Copy, Debug)]
-pub(crate) struct PacketHit {
-    pub t: f32,
-    /// Index of the triangle in its mesh.
-    pub triangle: u32,
-    /// Weights of the triangle's second and third vertex.
-    pub barycentric: Vec2,
 }
 
 impl TrianglePacket {
@@ -60,7 +51,7 @@ impl TrianglePacket {
 
     /// Closest hit with `t` in `[ray.t_min, t_max]`, both faces.
     #[inline(always)]
-    pub fn intersect(&self, ray: &TraceRay, t_max: f32) -> Option<PacketHit> {
+    pub fn intersect(&self, ray: &TraceRay, t_max: f32) -> Option<LocalHit> {
         let (t, u, v, valid) = self.lanes(ray, t_max);
         if valid == 0 {
             return None;
@@ -75,10 +66,14 @@ impl TrianglePacket {
                 best = lane;
             }
         }
-        Some(PacketHit {
+        // The stored normal is (a - b) x (c - a); its negation, (b - a) x (c - a), is
+        // exact (negating an operand of a product negates the rounded product).
+        let [nx, ny, nz] = self.normal;
+        Some(LocalHit {
             t: t[best],
             triangle: self.triangles[best],
             barycentric: Vec2::new(u[best], v[best]),
+            geometric: -Vec3A::new(nx[best], ny[best], nz[best]),
         })
     }
 
