@@ -16,7 +16,7 @@ use obvhs::triangle::Triangle;
 
 use super::camera::PreparedCamera;
 use super::merged_objects::MergedObjectsCache;
-use super::scene::{Instance, MergedGroup, PreparedLight, RenderScene, TopLevel};
+use super::scene::{FrameChange, Instance, MergedGroup, PreparedLight, RenderScene, TopLevel};
 use super::triangle_packet::TrianglePacket;
 use super::wide_bvh::{TraceRay, WideBvh};
 use crate::geometry::Mesh;
@@ -279,10 +279,12 @@ pub fn update_acceleration(
             continue;
         };
         let world_bounds = transformed_bounds(&bvh.bounds, &world_from_local);
+        let local_from_world = world_from_local.inverse();
         instances.push(Instance {
             entity,
-            local_from_world: world_from_local.inverse(),
+            local_from_world,
             normal_to_world: world_from_local.matrix3.inverse().transpose(),
+            frame_change: FrameChange::of(&world_from_local, &local_from_world),
             world_from_local,
             world_bounds,
             material: *material,

@@ -33,27 +33,81 @@ pub struct Instance {
     pub world_bounds: Aabb,
     /// Surface material.
     pub material: Material,
+    /// How a ray gets from the world into its frame.
+    pub frame_change: FrameChange,
+}
+
+/// How rays get from the world into an object's frame. Most placed objects are moved
+/// without being turned or scaled, and a terrain or a floor often not at all: their
+/// rays keep the world ray's direction, its inverse and its box planes.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum FrameChange {
+    /// The object's frame is the world's (an identity transform).
+    None,
+    /// The object is only moved: a ray's origin moves by this offset
+    /// (`local_from_world`'s translation), its direction stays.
+    Offset(Vec3A),
+    /// Any other transform: `local_from_world` turns every ray.
+    Affine,
+}
+
+impl FrameChange {
+    /// The change of an object placed by `world_from_local`, whose inverse is
+    /// `local_from_world`.
+    pub fn of(world_from_local: &Affine3A, local_from_world: &Affine3A) -> Self {
+        if world_from_local.matrix3 != Mat3A::IDENTITY {
+            FrameChange::Affine
+        } else if world_from_local.translation == Vec3A::ZERO {
+            FrameChange::None
+        } else {
+            FrameChange::Offset(local_from_world.translation)
+        }
+    }
 }
 
 impl Instance {
-    /// Writes into `local` the rays of `mask` among a packet's rays `(origin,
-    /// direction)`, turned into the object's frame, within `[0, t_max]`; the other
-    /// entries are left as they are, since they are not traced. The local direction is
-    /// not renormalised, so `t` means the same in both frames.
+    /// A lone ray in the object's frame within `[0, t_max]`, from the same ray in the
+    /// world, `world_ray` (`(origin, direction)` ready for traversal). The local
+    /// direction is not renormalised, so `t` means the same in both frames.
     #[inline(always)]
-    fn local_rays(&self, rays: &[(Vec3A, Vec3A)], mask: u32, t_max: f32, local: &mut [TraceRay]) {
-        let mut rest = mask;
-        while rest != 0 {
-            let ray = rest.trailing_zeros() as usize;
-            rest &= rest - 1;
-            let (origin, direction) = rays[ray];
-            local[ray] = traversal_ray(
+    fn ray_in_frame(&self, world_ray: &TraceRay, (origin, direction): (Vec3A, Vec3A), t_max: f32) -> TraceRay {
+        let mut ray = match self.frame_change {
+            FrameChange::None => *world_ray,
+            // The identity matrix times the origin is the origin: the same sum as below.
+            FrameChange::Offset(offset) => world_ray.moved_to(origin + offset),
+            FrameChange::Affine => traversal_ray(
                 self.local_from_world.transform_point3a(origin),
                 self.local_from_world.transform_vector3a(direction),
                 0.0,
                 t_max,
-            );
+            ),
+        };
+        ray.t_max = t_max;
+        ray
+    }
+
+    /// A packet's rays in the object's frame, within `[0, t_max]`, for the rays of
+    /// `mask` (the others are not traced): the world rays `world` themselves when the
+    /// object's frame is the world's, else the rays `(origin, direction)` brought into
+    /// it and written into `local`.
+    #[inline(always)]
+    fn rays_in_frame<'a>(
+        &self,
+        (rays, world): (&[(Vec3A, Vec3A)], &'a [TraceRay]),
+        mask: u32,
+        t_max: f32,
+        local: &'a mut [TraceRay],
+    ) -> &'a [TraceRay] {
+        if self.frame_change == FrameChange::None {
+            return world;
         }
+        let mut rest = mask;
+        while rest != 0 {
+            let ray = rest.trailing_zeros() as usize;
+            rest &= rest - 1;
+            local[ray] = self.ray_in_frame(&world[ray], rays[ray], t_max);
+        }
+        local
     }
 }
 
@@ -183,13 +237,9 @@ impl RenderScene {
                         .intersect(ray)
                 } else {
                     let instance = &self.instances[entry as usize];
-                    // The local direction is not renormalised, so t means the same in both frames.
-                    instance.blas.intersect(traversal_ray(
-                        instance.local_from_world.transform_point3a(origin),
-                        instance.local_from_world.transform_vector3a(direction),
-                        0.0,
-                        *closest,
-                    ))
+                    instance
+                        .blas
+                        .intersect(instance.ray_in_frame(&world_ray, (origin, direction), *closest))
                 };
                 if let Some(hit) = hit {
                     *closest = hit.t;
@@ -233,7 +283,7 @@ impl RenderScene {
                         } else {
                             let instance = &self.instances[entry as usize];
                             let local = &mut local[..rays.len()];
-                            instance.local_rays(rays, mask, f32::INFINITY, local);
+                            let local = instance.rays_in_frame((rays, world), mask, f32::INFINITY, local);
                             instance.blas.intersect_packet(local, mask, closest, on_hit);
                         }
                     }
@@ -286,12 +336,9 @@ impl RenderScene {
                         .occluded(world_ray);
                 }
                 let instance = &self.instances[entry as usize];
-                instance.blas.occluded(traversal_ray(
-                    instance.local_from_world.transform_point3a(origin),
-                    instance.local_from_world.transform_vector3a(direction),
-                    0.0,
-                    t_max,
-                ))
+                instance
+                    .blas
+                    .occluded(instance.ray_in_frame(&world_ray, (origin, direction), t_max))
             })
         })
     }
@@ -326,7 +373,7 @@ impl RenderScene {
                     } else {
                         let instance = &self.instances[entry as usize];
                         let local = &mut local[..rays.len()];
-                        instance.local_rays(rays, open, t_max, local);
+                        let local = instance.rays_in_frame((rays, world), open, t_max, local);
                         instance.blas.occluded_packet(local, open)
                     };
                 }

@@ -66,8 +66,9 @@ impl TrianglePacket {
                 best = lane;
             }
         }
-        // The stored normal is (a - b) x (c - a); its negation, (b - a) x (c - a), is
-        // exact (negating an operand of a product negates the rounded product).
+        // The stored normal is (a - b) x (c - a); its negation is (b - a) x (c - a)
+        // exactly (negating an operand of a product negates the rounded product), but
+        // for the sign of a zero component.
         let [nx, ny, nz] = self.normal;
         Some(LocalHit {
             t: t[best],
@@ -126,6 +127,12 @@ mod tests {
             .intersect(&ray, f32::INFINITY)
             .expect("the ray crosses all three");
         assert_eq!(hit.triangle, 8);
+        let [a, b, c] = triangle(-1.0);
+        assert_eq!(
+            hit.geometric,
+            (b - a).cross(c - a),
+            "the hit's normal is (b - a) x (c - a)"
+        );
         assert!((hit.t - 2.0).abs() < 1e-6);
         assert!((hit.barycentric - Vec2::new(0.2, 0.5)).length() < 1e-6);
         assert!(packet.intersect(&ray, 1.5).is_none(), "t_max cuts every hit off");

@@ -129,6 +129,19 @@ impl TraceRay {
             t_max,
         }
     }
+
+    /// The same ray from `origin` (for an object that is moved but not turned or
+    /// scaled): the direction, its inverse and the box planes it picks are kept, and
+    /// the result is the one [`Self::new`] gives for `origin`.
+    #[inline(always)]
+    pub fn moved_to(&self, origin: Vec3A) -> Self {
+        let inverse = Vec3A::new(self.inverse[0].x, self.inverse[1].x, self.inverse[2].x);
+        Self {
+            origin,
+            origin_scaled: (origin * inverse).to_array().map(Vec4::splat),
+            ..*self
+        }
+    }
 }
 
 /// Four children's boxes, one plane per row (min x, min y, min z, max x, max y, max z),
@@ -565,6 +578,35 @@ mod tests {
     use obvhs::bvh2::builder::build_bvh2;
 
     use super::*;
+
+    #[test]
+    fn a_moved_ray_is_the_ray_built_at_its_new_origin() {
+        let bits = |ray: &TraceRay| {
+            let lanes = |v: &[Vec4; 3]| v.map(|v| v.to_array().map(f32::to_bits));
+            (
+                ray.origin.to_array().map(f32::to_bits),
+                ray.direction.to_array().map(f32::to_bits),
+                lanes(&ray.inverse),
+                lanes(&ray.origin_scaled),
+                ray.near,
+                ray.t_min.to_bits(),
+                ray.t_max.to_bits(),
+            )
+        };
+        let directions = [
+            Vec3A::new(0.3, -0.8, 0.52),
+            Vec3A::new(-0.0, 0.0, -1.0),
+            Vec3A::new(1e-30, -2.5, 7.0),
+        ];
+        for direction in directions {
+            let ray = TraceRay::new(Vec3A::new(0.7, 1.3, -2.1), direction, 0.0, 5.0);
+            let origin = Vec3A::new(-3.25, 0.125, 9.5);
+            assert_eq!(
+                bits(&ray.moved_to(origin)),
+                bits(&TraceRay::new(origin, direction, 0.0, 5.0))
+            );
+        }
+    }
 
     /// Unit boxes on a 5x5x5 lattice, spaced 2 apart.
     fn lattice() -> Vec<Aabb> {
