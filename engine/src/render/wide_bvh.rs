@@ -177,16 +177,44 @@ impl WideNode {
     /// [`Self::intersect`] with the boxes crossed as a lane mask.
     #[inline(always)]
     fn crossings(&self, ray: &TraceRay, t_max: f32) -> (Vec4, BVec4A) {
-        let [nx, ny, nz] = ray.near;
-        // Axis a's planes are rows a and a + 3: the far one is the other.
-        let (fx, fy, fz) = (3 - nx, 5 - ny, 7 - nz);
-        let slab = |row: usize, axis: usize| self.planes[row] * ray.inverse[axis] - ray.origin_scaled[axis];
-        let near = slab(nx, 0)
-            .max(slab(ny, 1))
-            .max(slab(nz, 2).max(Vec4::splat(ray.t_min)));
-        let far = slab(fx, 0).min(slab(fy, 1)).min(slab(fz, 2).min(Vec4::splat(t_max)));
-        (near, near.cmple(far))
+        crossings_of(&self.oriented_planes(ray.near), ray, t_max)
     }
+
+    /// The box planes as a ray whose near planes are rows `near` meets them: near x,
+    /// y, z, then far x, y, z.
+    #[inline(always)]
+    fn oriented_planes(&self, [nx, ny, nz]: [usize; 3]) -> [Vec4; 6] {
+        // Axis a's planes are rows a and a + 3: the far one is the other.
+        let rows = [nx, ny, nz, 3 - nx, 5 - ny, 7 - nz];
+        rows.map(|row| self.planes[row])
+    }
+}
+
+/// Entry distances of `ray` into four boxes given by their [`WideNode::oriented_planes`],
+/// and the lanes of the boxes it crosses within `[ray.t_min, t_max]`.
+#[inline(always)]
+fn crossings_of(planes: &[Vec4; 6], ray: &TraceRay, t_max: f32) -> (Vec4, BVec4A) {
+    let slab = |row: usize, axis: usize| planes[row] * ray.inverse[axis] - ray.origin_scaled[axis];
+    let near = slab(0, 0).max(slab(1, 1)).max(slab(2, 2).max(Vec4::splat(ray.t_min)));
+    let far = slab(3, 0).min(slab(4, 1)).min(slab(5, 2).min(Vec4::splat(t_max)));
+    (near, near.cmple(far))
+}
+
+/// The near planes all rays of `mask` share (their directions have one sign per axis,
+/// as a block of camera rays mostly does and shadow rays toward a sun always do), or
+/// `None`: a packet that shares them orders each node's planes once for all its rays.
+#[inline(always)]
+fn shared_near(rays: &[TraceRay], mask: u32) -> Option<[usize; 3]> {
+    let first = rays.get(mask.trailing_zeros() as usize)?.near;
+    let mut rest = mask;
+    while rest != 0 {
+        let ray = rest.trailing_zeros() as usize;
+        rest &= rest - 1;
+        if rays[ray].near != first {
+            return None;
+        }
+    }
+    Some(first)
 }
 
 /// A 4-wide BVH over items the caller stores (triangle packets, instances); leaves
@@ -365,10 +393,12 @@ impl WideBvh {
         if self.root == EMPTY || active == 0 {
             return;
         }
+        let shared = shared_near(rays, active);
         let (mut current, mut mask) = (self.root, active);
         loop {
             while current & LEAF == 0 {
                 let node = &self.nodes[current as usize];
+                let oriented = shared.map(|near| node.oriented_planes(near));
                 // Per child: the rays crossing its box and the nearest of their entries.
                 let mut crossing = RayMasks::default();
                 let mut nearest = Vec4::INFINITY;
@@ -376,7 +406,9 @@ impl WideBvh {
                 while rest != 0 {
                     let ray = rest.trailing_zeros();
                     rest &= rest - 1;
-                    let (near, crossed) = node.crossings(&rays[ray as usize], t_max[ray as usize]);
+                    let ray_data = &rays[ray as usize];
+                    let planes = oriented.unwrap_or_else(|| node.oriented_planes(ray_data.near));
+                    let (near, crossed) = crossings_of(&planes, ray_data, t_max[ray as usize]);
                     nearest = nearest.min(Vec4::select(crossed, near, Vec4::INFINITY));
                     crossing.add(ray, crossed);
                 }
@@ -495,6 +527,7 @@ impl WideBvh {
         if self.root == EMPTY || active == 0 {
             return blocked;
         }
+        let shared = shared_near(rays, active);
         stack.push((self.root, active));
         while let Some((current, rays_crossing)) = stack.pop() {
             let mask = rays_crossing & !blocked;
@@ -509,13 +542,15 @@ impl WideBvh {
                 continue;
             }
             let node = &self.nodes[current as usize];
+            let oriented = shared.map(|near| node.oriented_planes(near));
             let mut crossing = RayMasks::default();
             let mut rest = mask;
             while rest != 0 {
                 let ray = rest.trailing_zeros();
                 rest &= rest - 1;
                 let ray_data = &rays[ray as usize];
-                crossing.add(ray, node.crossings(ray_data, ray_data.t_max).1);
+                let planes = oriented.unwrap_or_else(|| node.oriented_planes(ray_data.near));
+                crossing.add(ray, crossings_of(&planes, ray_data, ray_data.t_max).1);
             }
             for (slot, &rays_crossing) in crossing.per_child().iter().enumerate() {
                 if rays_crossing != 0 {
