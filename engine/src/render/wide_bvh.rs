@@ -177,24 +177,42 @@ impl WideNode {
     /// [`Self::intersect`] with the boxes crossed as a lane mask.
     #[inline(always)]
     fn crossings(&self, ray: &TraceRay, t_max: f32) -> (Vec4, BVec4A) {
-        crossings_of(&self.oriented_planes(ray.near), ray, t_max)
+        let rows = oriented_rows(ray.near);
+        crossings_by(|i| self.planes[rows[i]], ray, t_max)
     }
 
-    /// The box planes as a ray whose near planes are rows `near` meets them: near x,
-    /// y, z, then far x, y, z.
+    /// The box planes as a ray whose near planes are rows `near` meets them (see
+    /// [`oriented_rows`]).
     #[inline(always)]
-    fn oriented_planes(&self, [nx, ny, nz]: [usize; 3]) -> [Vec4; 6] {
-        // Axis a's planes are rows a and a + 3: the far one is the other.
-        let rows = [nx, ny, nz, 3 - nx, 5 - ny, 7 - nz];
-        rows.map(|row| self.planes[row])
+    fn oriented_planes(&self, near: [usize; 3]) -> [Vec4; 6] {
+        oriented_rows(near).map(|row| self.planes[row])
+    }
+
+    /// [`Self::crossings`], from the planes [`Self::oriented_planes`] made for the
+    /// ray's near planes when a packet shares them.
+    #[inline(always)]
+    fn crossings_oriented(&self, oriented: &Option<[Vec4; 6]>, ray: &TraceRay, t_max: f32) -> (Vec4, BVec4A) {
+        match oriented {
+            Some(planes) => crossings_by(|i| planes[i], ray, t_max),
+            None => self.crossings(ray, t_max),
+        }
     }
 }
 
-/// Entry distances of `ray` into four boxes given by their [`WideNode::oriented_planes`],
-/// and the lanes of the boxes it crosses within `[ray.t_min, t_max]`.
+/// The rows of [`WideNode::planes`] in the order a ray whose near planes are rows
+/// `near` meets them: near x, y, z, then far x, y, z (axis a's planes are rows a and
+/// a + 3: the far one is the other).
 #[inline(always)]
-fn crossings_of(planes: &[Vec4; 6], ray: &TraceRay, t_max: f32) -> (Vec4, BVec4A) {
-    let slab = |row: usize, axis: usize| planes[row] * ray.inverse[axis] - ray.origin_scaled[axis];
+fn oriented_rows([nx, ny, nz]: [usize; 3]) -> [usize; 6] {
+    [nx, ny, nz, 3 - nx, 5 - ny, 7 - nz]
+}
+
+/// Entry distances of `ray` into four boxes whose planes `plane(i)` gives in the
+/// order of [`oriented_rows`], and the lanes of the boxes it crosses within
+/// `[ray.t_min, t_max]`.
+#[inline(always)]
+fn crossings_by(plane: impl Fn(usize) -> Vec4, ray: &TraceRay, t_max: f32) -> (Vec4, BVec4A) {
+    let slab = |row: usize, axis: usize| plane(row) * ray.inverse[axis] - ray.origin_scaled[axis];
     let near = slab(0, 0).max(slab(1, 1)).max(slab(2, 2).max(Vec4::splat(ray.t_min)));
     let far = slab(3, 0).min(slab(4, 1)).min(slab(5, 2).min(Vec4::splat(t_max)));
     (near, near.cmple(far))
@@ -406,9 +424,7 @@ impl WideBvh {
                 while rest != 0 {
                     let ray = rest.trailing_zeros();
                     rest &= rest - 1;
-                    let ray_data = &rays[ray as usize];
-                    let planes = oriented.unwrap_or_else(|| node.oriented_planes(ray_data.near));
-                    let (near, crossed) = crossings_of(&planes, ray_data, t_max[ray as usize]);
+                    let (near, crossed) = node.crossings_oriented(&oriented, &rays[ray as usize], t_max[ray as usize]);
                     nearest = nearest.min(Vec4::select(crossed, near, Vec4::INFINITY));
                     crossing.add(ray, crossed);
                 }
@@ -549,8 +565,7 @@ impl WideBvh {
                 let ray = rest.trailing_zeros();
                 rest &= rest - 1;
                 let ray_data = &rays[ray as usize];
-                let planes = oriented.unwrap_or_else(|| node.oriented_planes(ray_data.near));
-                crossing.add(ray, crossings_of(&planes, ray_data, ray_data.t_max).1);
+                crossing.add(ray, node.crossings_oriented(&oriented, ray_data, ray_data.t_max).1);
             }
             for (slot, &rays_crossing) in crossing.per_child().iter().enumerate() {
                 if rays_crossing != 0 {
