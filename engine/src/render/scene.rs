@@ -54,7 +54,7 @@ pub enum FrameChange {
 impl FrameChange {
     /// The change of an object placed by `world_from_local`, whose inverse is
     /// `local_from_world`.
-    pub fn of(world_from_local: &Affine3A, local_from_world: &Affine3A) -> Self {
+    pub(crate) fn of(world_from_local: &Affine3A, local_from_world: &Affine3A) -> Self {
         if world_from_local.matrix3 != Mat3A::IDENTITY {
             FrameChange::Affine
         } else if world_from_local.translation == Vec3A::ZERO {
@@ -66,9 +66,9 @@ impl FrameChange {
 }
 
 impl Instance {
-    /// A lone ray in the object's frame within `[0, t_max]`, from the same ray in the
-    /// world, `world_ray` (`(origin, direction)` ready for traversal). The local
-    /// direction is not renormalised, so `t` means the same in both frames.
+    /// A ray `(origin, direction)` in the object's frame within `[0, t_max]`, from the
+    /// same ray in the world ready for traversal, `world_ray`. The local direction is
+    /// not renormalised, so `t` means the same in both frames.
     #[inline(always)]
     fn ray_in_frame(&self, world_ray: &TraceRay, (origin, direction): (Vec3A, Vec3A), t_max: f32) -> TraceRay {
         let mut ray = match self.frame_change {
@@ -87,9 +87,9 @@ impl Instance {
     }
 
     /// A packet's rays in the object's frame, within `[0, t_max]`, for the rays of
-    /// `mask` (the others are not traced): the world rays `world` themselves when the
-    /// object's frame is the world's, else the rays `(origin, direction)` brought into
-    /// it and written into `local`.
+    /// `mask` (the others are not traced): the world rays `world` (made with the same
+    /// `t_max`) themselves when the object's frame is the world's, else the rays
+    /// `(origin, direction)` brought into it and written into `local`.
     #[inline(always)]
     fn rays_in_frame<'a>(
         &self,
