@@ -73,9 +73,14 @@ pub fn scatter_dielectric(direction: Vec3A, normal: Vec3A, eta: f32, u: f32) -> 
 }
 
 /// Beer-Lambert transmittance over `distance` (m) through a medium with absorption
-/// coefficient `absorption` (1/m per channel).
+/// coefficient `absorption` (1/m per channel). Clear glass (no absorption, as glTF's
+/// default) transmits everything without the three exponentials, which every ray
+/// inside glass paid.
 #[inline]
 pub fn beer_transmittance(absorption: Vec3, distance: f32) -> Vec3 {
+    if absorption == Vec3::ZERO {
+        return Vec3::ONE;
+    }
     (-absorption * distance).exp()
 }
 
