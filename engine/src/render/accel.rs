@@ -279,12 +279,11 @@ pub fn update_acceleration(
             continue;
         };
         let world_bounds = transformed_bounds(&bvh.bounds, &world_from_local);
-        let local_from_world = world_from_local.inverse();
         instances.push(Instance {
             entity,
-            local_from_world,
+            local_from_world: world_from_local.inverse(),
             normal_to_world: world_from_local.matrix3.inverse().transpose(),
-            frame_change: FrameChange::of(&world_from_local, &local_from_world),
+            frame_change: FrameChange::of(&world_from_local),
             world_from_local,
             world_bounds,
             material: *material,

@@ -44,23 +44,22 @@ pub struct Instance {
 pub enum FrameChange {
     /// The object's frame is the world's (an identity transform).
     None,
-    /// The object is only moved: a ray's origin moves by this offset
-    /// (`local_from_world`'s translation), its direction stays.
-    Offset(Vec3A),
+    /// The object is only moved: a ray's origin moves by `local_from_world`'s
+    /// translation, its direction stays.
+    Offset,
     /// Any other transform: `local_from_world` turns every ray.
     Affine,
 }
 
 impl FrameChange {
-    /// The change of an object placed by `world_from_local`, whose inverse is
-    /// `local_from_world`.
-    pub(crate) fn of(world_from_local: &Affine3A, local_from_world: &Affine3A) -> Self {
+    /// The change of an object placed by `world_from_local`.
+    pub(crate) fn of(world_from_local: &Affine3A) -> Self {
         if world_from_local.matrix3 != Mat3A::IDENTITY {
             FrameChange::Affine
         } else if world_from_local.translation == Vec3A::ZERO {
             FrameChange::None
         } else {
-            FrameChange::Offset(local_from_world.translation)
+            FrameChange::Offset
         }
     }
 }
@@ -74,7 +73,7 @@ impl Instance {
         let mut ray = match self.frame_change {
             FrameChange::None => *world_ray,
             // The identity matrix times the origin is the origin: the same sum as below.
-            FrameChange::Offset(offset) => world_ray.moved_to(origin + offset),
+            FrameChange::Offset => world_ray.moved_to(origin + self.local_from_world.translation),
             FrameChange::Affine => traversal_ray(
                 self.local_from_world.transform_point3a(origin),
                 self.local_from_world.transform_vector3a(direction),
