@@ -19,6 +19,11 @@ use super::volume::CausticVolume;
 #[derive(Clone, Debug)]
 pub struct PreparedEmitter {
     volume: Arc<CausticVolume>,
+    /// The volume's centre, layout radius and directional storage, read at every hit:
+    /// copied here once per frame from behind the volume's pointer.
+    centre: Vec3A,
+    radius: f32,
+    directional: bool,
     local_from_world: Affine3A,
     /// World normals to the object frame (inverse transpose of the inverse).
     normal_to_local: Mat3A,
@@ -37,7 +42,7 @@ pub struct PreparedEmitter {
 /// point's radius; a grid point's max norm it changes, so the point is clamped again.
 #[inline(always)]
 fn rotated_weights(
-    layout: &VolumeLayout,
+    (layout, radius): (&VolumeLayout, f32),
     (inside, size, unit): (Vec3A, f32, Vec3A),
     rotation: Quat,
 ) -> Option<CellWeights> {
@@ -53,17 +58,17 @@ fn rotated_weights(
         VolumeLayout::Grid(grid) if rotation == Quat::IDENTITY => grid.interpolation(inside),
         VolumeLayout::Grid(grid) => {
             let rotated = rotate(inside);
-            grid.interpolation(clamp_sized(layout, rotated, rotated.abs().max_element()).0)
+            grid.interpolation(clamp_sized(radius, rotated, rotated.abs().max_element()).0)
         }
     }
 }
 
-/// Moves a point outside the region onto its boundary, given its size in the layout's
-/// own norm (max norm for the grid cube): returns it, its size and how far outside it
-/// was (0 inside).
+/// Moves a point outside the region of a layout of radius `radius` onto its boundary,
+/// given its size in the layout's own norm (max norm for the grid cube): returns it,
+/// its size and how far outside it was (0 inside).
 #[inline]
-fn clamp_sized(layout: &VolumeLayout, d: Vec3A, size: f32) -> (Vec3A, f32, f32) {
-    let limit = layout.radius() * 0.999;
+fn clamp_sized(radius: f32, d: Vec3A, size: f32) -> (Vec3A, f32, f32) {
+    let limit = radius * 0.999;
     if size <= limit {
         (d, size, 0.0)
     } else {
@@ -98,6 +103,9 @@ impl PreparedEmitter {
             OutsidePolicy::Fade { margin } => volume.layout().radius() * (extent + margin) * scale,
         };
         Self {
+            centre: volume.centre(),
+            radius: volume.layout().radius(),
+            directional: volume.is_directional(),
             local_from_world: world_from_local.inverse(),
             normal_to_local: world_from_local.matrix3.transpose(),
             world_centre: world_from_local.transform_point3a(volume.centre()),
@@ -127,8 +135,7 @@ impl PreparedEmitter {
         let Some(selection) = self.selections.get(light) else {
             return Vec3::ZERO;
         };
-        let centre = self.volume.centre();
-        let d = self.local_from_world.transform_point3a(p) - centre;
+        let d = self.local_from_world.transform_point3a(p) - self.centre;
         let distance_squared = d.length_squared();
         if distance_squared.is_nan() || distance_squared <= 0.0 {
             return Vec3::ZERO;
@@ -145,7 +152,7 @@ impl PreparedEmitter {
         };
         // The paper's correction: the stored light is taken to come from the centre.
         // Directional volumes know where it comes from and need no such guess.
-        let directional = self.volume.is_directional();
+        let directional = self.directional;
         let cosine = -local_normal.dot(d) * inverse_distance;
         if cosine <= 0.0 && !directional {
             return Vec3::ZERO;
@@ -155,11 +162,11 @@ impl PreparedEmitter {
             VolumeLayout::Grid(_) => d.abs().max_element(),
             VolumeLayout::Shells(_) => distance_squared * inverse_distance,
         };
-        let (inside, inside_size, excess) = clamp_sized(layout, d, size);
+        let (inside, inside_size, excess) = clamp_sized(self.radius, d, size);
         let point = (inside, inside_size, d * inverse_distance);
         let fade = match self.outside {
             OutsidePolicy::Clamp => 1.0,
-            OutsidePolicy::Fade { margin } => (1.0 - excess / (margin * layout.radius()).max(1e-6)).max(0.0),
+            OutsidePolicy::Fade { margin } => (1.0 - excess / (margin * self.radius).max(1e-6)).max(0.0),
         };
         if fade <= 0.0 {
             return Vec3::ZERO;
@@ -168,7 +175,7 @@ impl PreparedEmitter {
         let mut towards_light = Vec3::ZERO;
         if let Some(Some(blend)) = self.blends.get(light) {
             for group in blend.groups() {
-                let Some(weights) = rotated_weights(layout, point, group.rotation) else {
+                let Some(weights) = rotated_weights((layout, self.radius), point, group.rotation) else {
                     continue;
                 };
                 value += weighted_sum_of(&group.values, &weights);
@@ -183,7 +190,8 @@ impl PreparedEmitter {
             let mut cells: Option<(Quat, CellWeights)> = None;
             for s in &selection.samples {
                 if cells.as_ref().is_none_or(|(rotation, _)| *rotation != s.rotation) {
-                    cells = rotated_weights(layout, point, s.rotation).map(|weights| (s.rotation, weights));
+                    cells =
+                        rotated_weights((layout, self.radius), point, s.rotation).map(|weights| (s.rotation, weights));
                 }
                 let Some((_, weights)) = &cells else {
                     continue;
