@@ -252,18 +252,14 @@ fn add_direct_light(scene: &RenderScene, hits: &[DiffuseHit], radiance: &mut [Ve
 /// every light (paper sec. 5: the table lookup replaces tracing light through glass).
 /// Only the emitters whose region may contain the hit are asked.
 fn caustic_irradiance(scene: &RenderScene, hit: &SurfaceHit, shading: Vec3A) -> Vec3 {
-    scene
-        .caustic_regions
-        .candidates(hit.position)
-        .map(|index| &scene.caustics[index as usize])
-        .flat_map(|emitter| {
-            scene
-                .lights
-                .iter()
-                .enumerate()
-                .map(move |(index, light)| emitter.irradiance(index, hit.position, shading, light.irradiance))
-        })
-        .sum()
+    let mut irradiance = Vec3::ZERO;
+    for index in scene.caustic_regions.candidates(hit.position) {
+        let emitter = &scene.caustics[index as usize];
+        for (light_index, light) in scene.lights.iter().enumerate() {
+            irradiance += emitter.irradiance(light_index, hit.position, shading, light.irradiance);
+        }
+    }
+    irradiance
 }
 
 impl Integrator for WhittedIntegrator<'_> {
