@@ -93,11 +93,10 @@ impl EmitterRegions {
 
     /// The emitters whose region may contain `p` (a superset of those that do).
     pub fn candidates(&self, p: Vec3A) -> impl Iterator<Item = u32> + '_ {
-        let local = ((p - self.origin) / self.cell).floor();
-        let inside = self.dims.x > 0
-            && local.cmpge(Vec3A::ZERO).all()
-            && local.cmplt(self.dims.as_vec3a()).all()
-            && local.is_finite();
+        // No floor is needed: a coordinate is in `[0, dims)` exactly when its floor is,
+        // truncation is the floor there, and NaN fails both comparisons.
+        let local = (p - self.origin) / self.cell;
+        let inside = self.dims.x > 0 && local.cmpge(Vec3A::ZERO).all() && local.cmplt(self.dims.as_vec3a()).all();
         let cell = if inside {
             let c = local.as_uvec3();
             let i = (c.x + self.dims.x * (c.y + self.dims.y * c.z)) as usize;
