@@ -37,7 +37,7 @@ static LAYOUTS_MADE: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicU
 thread_local! {
     /// The face the last lookup on this thread landed in, per slot (a walk start,
     /// nothing more).
-    static PREVIOUS_FACE: std::cell::Cell<[u32; HINT_SLOTS]> = const { std::cell::Cell::new([0; HINT_SLOTS]) };
+    static PREVIOUS_FACE: [std::cell::Cell<u32>; HINT_SLOTS] = const { [const { std::cell::Cell::new(0) }; HINT_SLOTS] };
 }
 
 /// Concentric shells of geodesic directions.
@@ -381,14 +381,43 @@ impl ShellLayout {
         // on an edge or vertex (a zero weight) the descent decides, so results never
         // depend on which thread rendered what before.
         let slot = self.hint_slot;
-        let mut hints = PREVIOUS_FACE.get();
-        let mut triangle = self.directions.containing_triangle_from(hints[slot], direction);
+        let start = PREVIOUS_FACE.with(|hints| hints[slot].get());
+        let mut triangle = self.directions.containing_triangle_from(start, direction);
         if triangle.weights.contains(&0.0) {
             triangle = self.directions.containing_triangle(direction);
         }
-        hints[slot] = triangle.face;
-        PREVIOUS_FACE.set(hints);
+        PREVIOUS_FACE.with(|hints| hints[slot].set(triangle.face));
         let m = self.solid_angles.len();
+        let [(inner, w_inner), (outer, w_outer)] = radial;
+        let [wa, wb, wc] = triangle.weights;
+        let products = [
+            w_inner * wa,
+            w_inner * wb,
+            w_inner * wc,
+            w_outer * wa,
+            w_outer * wb,
+            w_outer * wc,
+        ];
+        if products.iter().all(|&w| w > 0.0) {
+            // The common case, all six cells (what the pushes below make of it).
+            let [a, b, c] = triangle.vertices.map(|v| v as usize);
+            let cell = |shell: usize, v: usize| (shell * m + v) as u32;
+            let [p0, p1, p2, p3, p4, p5] = products;
+            return Some(CellWeights {
+                cells: [
+                    cell(inner, a),
+                    cell(inner, b),
+                    cell(inner, c),
+                    cell(outer, a),
+                    cell(outer, b),
+                    cell(outer, c),
+                    0,
+                    0,
+                ],
+                weights: [p0, p1, p2, p3, p4, p5, 0.0, 0.0],
+                len: 6,
+            });
+        }
         let mut weights = CellWeights::default();
         for (shell, wr) in radial {
             for (&direction, &wa) in triangle.vertices.iter().zip(&triangle.weights) {
