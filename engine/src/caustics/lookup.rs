@@ -98,17 +98,18 @@ impl PreparedEmitter {
             VolumeLayout::Grid(_) => 3f32.sqrt(),
             VolumeLayout::Shells(_) => 1.0,
         };
+        let (centre, radius) = (volume.centre(), volume.layout().radius());
         let reach = match emitter.outside {
             OutsidePolicy::Clamp => f32::INFINITY,
-            OutsidePolicy::Fade { margin } => volume.layout().radius() * (extent + margin) * scale,
+            OutsidePolicy::Fade { margin } => radius * (extent + margin) * scale,
         };
         Self {
-            centre: volume.centre(),
-            radius: volume.layout().radius(),
+            centre,
+            radius,
             directional: volume.is_directional(),
             local_from_world: world_from_local.inverse(),
             normal_to_local: world_from_local.matrix3.transpose(),
-            world_centre: world_from_local.transform_point3a(volume.centre()),
+            world_centre: world_from_local.transform_point3a(centre),
             world_reach_squared: reach * reach,
             outside: emitter.outside,
             selections,

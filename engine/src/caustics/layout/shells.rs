@@ -398,31 +398,30 @@ impl ShellLayout {
             w_outer * wb,
             w_outer * wc,
         ];
+        let [a, b, c] = triangle.vertices.map(|v| v as usize);
+        let cell = |shell: usize, v: usize| (shell * m + v) as u32;
+        let cells = [
+            cell(inner, a),
+            cell(inner, b),
+            cell(inner, c),
+            cell(outer, a),
+            cell(outer, b),
+            cell(outer, c),
+        ];
         if products.iter().all(|&w| w > 0.0) {
-            // The common case, all six cells (what the pushes below make of it).
-            let [a, b, c] = triangle.vertices.map(|v| v as usize);
-            let cell = |shell: usize, v: usize| (shell * m + v) as u32;
+            // The common case: all six cells, written at once.
+            let [c0, c1, c2, c3, c4, c5] = cells;
             let [p0, p1, p2, p3, p4, p5] = products;
             return Some(CellWeights {
-                cells: [
-                    cell(inner, a),
-                    cell(inner, b),
-                    cell(inner, c),
-                    cell(outer, a),
-                    cell(outer, b),
-                    cell(outer, c),
-                    0,
-                    0,
-                ],
+                cells: [c0, c1, c2, c3, c4, c5, 0, 0],
                 weights: [p0, p1, p2, p3, p4, p5, 0.0, 0.0],
                 len: 6,
             });
         }
+        // Otherwise only the cells of positive weight, in the same order.
         let mut weights = CellWeights::default();
-        for (shell, wr) in radial {
-            for (&direction, &wa) in triangle.vertices.iter().zip(&triangle.weights) {
-                weights.push((shell * m + direction as usize) as u32, wr * wa);
-            }
+        for (cell, weight) in cells.into_iter().zip(products) {
+            weights.push(cell, weight);
         }
         Some(weights)
     }
