@@ -22,7 +22,7 @@ use glam::{Vec3, Vec3A};
 use rayon::prelude::*;
 
 use super::fixed_point::{Deposits, PER_THREAD_LIMIT_BYTES, SharedTable, ThreadTable, rounded, sums_to_cells};
-use super::layout::{ShellLayout, VolumeLayout};
+use super::layout::{GridLayout, ShellLayout, VolumeLayout};
 use super::settings::{BakeSettings, DepositQuantity, LayoutSettings, SettingsError, ValueEncoding};
 use super::sparse_bricks::{SparseBricks, SparseSample};
 use super::volume::{CausticVolume, LayoutDescription, VolumeError, VolumeHeader};
@@ -425,32 +425,66 @@ impl Baker<'_> {
         let power = Vec3::splat(photon_power);
         let start = |photon: u64| source.photon(photon_origin(photon), -to_light, power, (sample_index, photon as u32));
         let threads = (rayon::current_num_threads() as u64).clamp(1, chunks.max(1));
-        let sums: Box<dyn Iterator<Item = u64>> =
-            if (threads as usize).saturating_mul(cells * width * 8) <= per_thread_limit_bytes {
-                // One table per thread, each taking every `threads`-th chunk (neighbouring
-                // chunks cost about the same): a fold per rayon split would allocate, zero
-                // and add a table per split, which dominated 256^3 bakes.
-                let table = (0..threads)
-                    .into_par_iter()
-                    .map(|thread| {
-                        let mut table = ThreadTable::new(cells, width);
-                        for chunk in (thread..chunks).step_by(threads as usize) {
-                            source.trace_photons(chunk_photons(chunk), start, &mut table);
-                        }
-                        table
-                    })
-                    .reduce_with(ThreadTable::absorb)
-                    .unwrap_or_else(|| ThreadTable::new(cells, width));
-                Box::new(table.into_sums())
-            } else {
-                let table = SharedTable::new(cells, width);
-                (0..chunks).into_par_iter().for_each(|chunk| {
-                    source.trace_photons(chunk_photons(chunk), start, &mut &table);
-                });
-                Box::new(table.into_sums())
-            };
-        sums_to_cells(sums, width, cells, |cell| quanta.quantum(cell))
+        let shared = (threads as usize).saturating_mul(cells * width * 8) > per_thread_limit_bytes;
+        let sums: Box<dyn Iterator<Item = u64>> = if !shared {
+            // One table per thread, each taking every `threads`-th chunk (neighbouring
+            // chunks cost about the same): a fold per rayon split would allocate, zero
+            // and add a table per split, which dominated 256^3 bakes.
+            let table = (0..threads)
+                .into_par_iter()
+                .map(|thread| {
+                    let mut table = ThreadTable::new(cells, width);
+                    for chunk in (thread..chunks).step_by(threads as usize) {
+                        source.trace_photons(chunk_photons(chunk), start, &mut table);
+                    }
+                    table
+                })
+                .reduce_with(ThreadTable::absorb)
+                .unwrap_or_else(|| ThreadTable::new(cells, width));
+            Box::new(table.into_sums())
+        } else {
+            let table = SharedTable::new(cells, width);
+            (0..chunks).into_par_iter().for_each(|chunk| {
+                source.trace_photons(chunk_photons(chunk), start, &mut &table);
+            });
+            Box::new(table.into_sums())
+        };
+        let (values, vectors) = sums_to_cells(sums, width, cells, |cell| quanta.quantum(cell));
+        if let (true, VolumeLayout::Grid(grid)) = (shared, layout) {
+            let (reached_cells, reached_bricks) = reached_fractions(grid, &values, &vectors);
+            tracing::info!(
+                "light sample {sample_index}: {:.1} GB of deposit sums; photons reached {:.1}% of the \
+                 cells and {:.1}% of the 4^3 bricks",
+                (cells * width * 8) as f64 / 1e9,
+                100.0 * reached_cells,
+                100.0 * reached_bricks
+            );
+        }
+        (values, vectors)
     }
+}
+
+/// The fractions of a grid's cells, and of its 4^3 bricks, that a photon deposited
+/// into. A deposit table allocated per brick on the first deposit would save only the
+/// bricks never reached: for the sphere's 1M photons in a 512^3 grid, 7.9% of them.
+fn reached_fractions(grid: &GridLayout, values: &[[f32; 3]], vectors: &[[f32; 3]]) -> (f64, f64) {
+    let n = grid.resolution as usize;
+    let bricks_per_axis = n.div_ceil(4);
+    let mut brick_reached = vec![false; bricks_per_axis.pow(3)];
+    let mut cells_reached = 0usize;
+    for (cell, value) in values.iter().enumerate() {
+        if *value == [0.0; 3] && vectors.get(cell).is_none_or(|v| *v == [0.0; 3]) {
+            continue;
+        }
+        cells_reached += 1;
+        let [x, y, z] = [cell % n, (cell / n) % n, cell / (n * n)].map(|c| c / 4);
+        brick_reached[x + bricks_per_axis * (y + bricks_per_axis * z)] = true;
+    }
+    let bricks_reached = brick_reached.iter().filter(|reached| **reached).count();
+    (
+        cells_reached as f64 / values.len().max(1) as f64,
+        bricks_reached as f64 / brick_reached.len().max(1) as f64,
+    )
 }
 
 /// Places `count` shell radii in (0, R], denser where the caustic of the first light
@@ -800,5 +834,20 @@ mod tests {
             assert_eq!(per_thread, shared, "{description:?}");
             assert!(per_thread.0.iter().any(|v| v[0] > 0.0), "the sample holds light");
         }
+    }
+
+    /// One lit cell reaches one brick of eight; a vector alone counts as reached.
+    #[test]
+    fn reached_fractions_count_cells_and_bricks() {
+        let grid = GridLayout {
+            resolution: 8,
+            half_extent: 1.0,
+        };
+        let mut values = vec![[0.0; 3]; 512];
+        let mut vectors = vec![[0.0; 3]; 512];
+        values[0] = [1.0, 0.0, 0.0];
+        assert_eq!(reached_fractions(&grid, &values, &[]), (1.0 / 512.0, 1.0 / 8.0));
+        vectors[511] = [0.0, 0.0, -1.0];
+        assert_eq!(reached_fractions(&grid, &values, &vectors), (2.0 / 512.0, 2.0 / 8.0));
     }
 }
