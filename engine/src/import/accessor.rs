@@ -1,7 +1,7 @@
 //! Bounds-checked accessor reads: every offset, stride and count is checked against
 //! the buffer view and the buffer before a byte is read or a vector allocated.
 
-use glam::Vec3;
+use glam::{Vec2, Vec3};
 use gltf::accessor::{DataType, Dimensions};
 
 use super::MAX_ACCESSOR_ELEMENTS;
@@ -96,6 +96,37 @@ pub(super) fn read_vec3(accessor: &gltf::Accessor, buffers: &[Vec<u8>]) -> Resul
         .map(|i| {
             let e = elements.element(i);
             Vec3::new(f32_at(e, 0), f32_at(e, 4), f32_at(e, 8))
+        })
+        .collect())
+}
+
+/// Reads a VEC2 accessor of texture coordinates: f32, or normalised u8 or u16.
+pub(super) fn read_texcoords(accessor: &gltf::Accessor, buffers: &[Vec<u8>]) -> Result<Vec<Vec2>, String> {
+    let elements = elements(
+        accessor,
+        buffers,
+        &[DataType::F32, DataType::U8, DataType::U16],
+        Dimensions::Vec2,
+    )?;
+    let data_type = accessor.data_type();
+    if data_type != DataType::F32 && !accessor.normalized() {
+        return Err(format!(
+            "holds {data_type:?} texture coordinates that are not normalised"
+        ));
+    }
+    Ok((0..elements.count)
+        .map(|i| {
+            let e = elements.element(i);
+            match data_type {
+                DataType::U8 => Vec2::new(f32::from(e[0]), f32::from(e[1])) / 255.0,
+                DataType::U16 => {
+                    Vec2::new(
+                        f32::from(u16::from_le_bytes([e[0], e[1]])),
+                        f32::from(u16::from_le_bytes([e[2], e[3]])),
+                    ) / 65535.0
+                }
+                _ => Vec2::new(f32_at(e, 0), f32_at(e, 4)),
+            }
         })
         .collect())
 }

@@ -1,5 +1,6 @@
 //! Loading a document's buffers: the GLB binary chunk, base64 data URIs, or files next
-//! to the `.gltf`, each checked against its declared length.
+//! to the `.gltf`, each checked against its declared length. Images' URIs are read
+//! the same way.
 
 use std::path::Path;
 
@@ -37,27 +38,7 @@ pub(super) fn load_buffers(
             Source::Bin => blob
                 .take()
                 .ok_or_else(|| error("refers to the GLB binary chunk, which the file does not have".into()))?,
-            Source::Uri(uri) if uri.starts_with("data:") => {
-                let Some((_, payload)) = uri.split_once(";base64,") else {
-                    return Err(error("data URI is not base64-encoded".into()));
-                };
-                base64::engine::general_purpose::STANDARD
-                    .decode(payload)
-                    .map_err(|e| error(format!("bad base64 in data URI: {e}")))?
-            }
-            Source::Uri(uri) => {
-                let Some(base) = base_dir else {
-                    return Err(error(format!(
-                        "refers to the external file {uri:?}, but the document was given as bytes"
-                    )));
-                };
-                let decoded = percent_decode(uri);
-                if Path::new(&decoded).is_absolute() || decoded.split(['/', '\\']).any(|part| part == "..") {
-                    return Err(error(format!("refers to {uri:?} outside the document's folder")));
-                }
-                let path = base.join(&decoded);
-                std::fs::read(&path).map_err(|e| error(format!("cannot read {}: {e}", path.display())))?
-            }
+            Source::Uri(uri) => read_uri(uri, base_dir).map_err(error)?,
         };
         if data.len() < buffer.length() {
             return Err(error(format!(
@@ -69,6 +50,30 @@ pub(super) fn load_buffers(
         buffers.push(data);
     }
     Ok(buffers)
+}
+
+/// The bytes a buffer's or an image's URI names: a base64 data URI, or a file in the
+/// document's folder `base_dir` (none when the document was given as bytes).
+pub(super) fn read_uri(uri: &str, base_dir: Option<&Path>) -> Result<Vec<u8>, String> {
+    if uri.starts_with("data:") {
+        let Some((_, payload)) = uri.split_once(";base64,") else {
+            return Err("data URI is not base64-encoded".into());
+        };
+        return base64::engine::general_purpose::STANDARD
+            .decode(payload)
+            .map_err(|e| format!("bad base64 in data URI: {e}"));
+    }
+    let Some(base) = base_dir else {
+        return Err(format!(
+            "refers to the external file {uri:?}, but the document was given as bytes"
+        ));
+    };
+    let decoded = percent_decode(uri);
+    if Path::new(&decoded).is_absolute() || decoded.split(['/', '\\']).any(|part| part == "..") {
+        return Err(format!("refers to {uri:?} outside the document's folder"));
+    }
+    let path = base.join(&decoded);
+    std::fs::read(&path).map_err(|e| format!("cannot read {}: {e}", path.display()))
 }
 
 /// Decodes `%XX` escapes in a relative URI.

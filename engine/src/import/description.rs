@@ -4,10 +4,12 @@
 
 use std::path::PathBuf;
 
-use glam::Affine3A;
+use std::sync::Arc;
+
+use glam::{Affine3A, Vec2};
 
 use crate::geometry::Mesh;
-use crate::scene::{Camera, DirectionalLight, KeyframeAnimation, Material, Transform};
+use crate::scene::{Camera, DirectionalLight, KeyframeAnimation, Material, Texture, Transform};
 
 /// A triangle mesh read from one glTF primitive.
 #[derive(Clone, Debug)]
@@ -16,6 +18,9 @@ pub struct MeshDescription {
     pub origin: String,
     /// The geometry.
     pub mesh: Mesh,
+    /// Per triangle of `mesh`, the texture coordinates of its corners in the set its
+    /// material's base-colour texture reads, if it has one.
+    pub corner_uvs: Option<Arc<[[Vec2; 3]]>>,
 }
 
 /// A material and how it was mapped.
@@ -27,6 +32,8 @@ pub struct MaterialDescription {
     pub material: Material,
     /// How the glTF parameters were mapped, in words.
     pub mapping: String,
+    /// The base-colour texture, which scales a diffuse albedo or a metal's reflectance.
+    pub base_color_texture: Option<Arc<Texture>>,
 }
 
 /// What an object is.

@@ -1,20 +1,24 @@
-//! Walks a glTF document (default scene, node hierarchy, meshes, materials, cameras,
-//! `KHR_lights_punctual` directional lights) into a [`SceneDescription`].
+//! Walks a glTF document (default scene, node hierarchy, meshes, materials and their
+//! base-colour textures, cameras, `KHR_lights_punctual` directional lights) into a
+//! [`SceneDescription`].
 
 use std::collections::HashMap;
-use std::path::Path;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
-use glam::{Affine3A, Mat4, Quat, Vec3};
+use glam::{Affine3A, Mat4, Quat, Vec2, Vec3};
 use gltf::mesh::Mode;
+use gltf::texture::{MagFilter, WrappingMode};
 
-use super::accessor::{read_indices, read_vec3};
+use super::accessor::{read_indices, read_texcoords, read_vec3};
 use super::animation::read_animations;
-use super::buffers::load_buffers;
+use super::buffers::{load_buffers, read_uri};
 use super::description::{MaterialDescription, MeshDescription, ObjectDescription, ObjectKind, SceneDescription};
+use super::images::decode_image;
 use super::{ImportError, MAX_NODE_DEPTH, MAX_SCENE_TRIANGLES};
 use crate::geometry::Mesh;
 use crate::optics::absorption_from_attenuation;
-use crate::scene::{Camera, DirectionalLight, Material, Transform};
+use crate::scene::{Camera, DirectionalLight, Filter, Material, Texture, Transform, Wrap};
 
 /// Metallic factor from which a material counts as metal.
 const METAL_MIN_METALLIC: f32 = 0.5;
@@ -48,6 +52,7 @@ pub fn import_gltf_slice(
     let buffers = load_buffers(&document, blob, base_dir, &file)?;
     let mut importer = Importer {
         file: file.clone(),
+        base_dir: base_dir.map(Path::to_owned),
         buffers,
         description: SceneDescription {
             source: source.to_owned(),
@@ -55,12 +60,19 @@ pub fn import_gltf_slice(
         },
         mesh_lookup: HashMap::new(),
         material_lookup: HashMap::new(),
+        texture_lookup: HashMap::new(),
         skipped_modes: 0,
         degenerate_triangles: 0,
         skipped_lights: 0,
         skipped_cameras: 0,
         node_objects: HashMap::new(),
     };
+    if document.extensions_used().any(|e| e == "KHR_texture_transform") {
+        importer
+            .description
+            .warnings
+            .push("KHR_texture_transform is not applied: textures are read at their untransformed coordinates".into());
+    }
     let roots: Vec<gltf::Node> = match document.default_scene().or_else(|| document.scenes().next()) {
         Some(scene) => scene.nodes().collect(),
         None => {
@@ -141,12 +153,16 @@ fn check_position_accessors(bytes: &[u8]) -> Result<(), String> {
 
 struct Importer {
     file: String,
+    /// The folder external images are read from (none for a document given as bytes).
+    base_dir: Option<PathBuf>,
     buffers: Vec<Vec<u8>>,
     description: SceneDescription,
     /// (mesh index, primitive index) -> index into `description.meshes`.
     mesh_lookup: HashMap<(usize, usize), usize>,
     /// glTF material index (None: the default material) -> index into `description.materials`.
     material_lookup: HashMap<Option<usize>, usize>,
+    /// glTF texture index -> the decoded texture, or `None` when it could not be read.
+    texture_lookup: HashMap<usize, Option<Arc<Texture>>>,
     skipped_modes: usize,
     degenerate_triangles: usize,
     skipped_lights: usize,
@@ -291,8 +307,9 @@ impl Importer {
             primitive: primitive.index(),
             message,
         };
+        let file = self.file.clone();
         let mesh_error = |source| ImportError::Mesh {
-            file: self.file.clone(),
+            file: file.clone(),
             mesh: mesh.index(),
             primitive: primitive.index(),
             source,
@@ -343,6 +360,7 @@ impl Importer {
             Err(e) => return Err(mesh_error(e)),
         }
         self.degenerate_triangles += geometry.remove_degenerate_triangles();
+        let corner_uvs = self.corner_uvs(mesh, primitive, &geometry)?;
         match normals {
             Some(normals) => geometry.normals = normals,
             None => geometry = flat_shaded(geometry),
@@ -363,7 +381,11 @@ impl Importer {
                 limit: MAX_SCENE_TRIANGLES,
             });
         }
-        self.description.meshes.push(MeshDescription { origin, mesh: geometry });
+        self.description.meshes.push(MeshDescription {
+            origin,
+            mesh: geometry,
+            corner_uvs,
+        });
         let index = self.description.meshes.len() - 1;
         self.mesh_lookup.insert(key, index);
         Ok(Some(index))
@@ -373,15 +395,134 @@ impl Importer {
         if let Some(&index) = self.material_lookup.get(&material.index()) {
             return Ok(index);
         }
-        let description = map_material(material).map_err(|message| ImportError::Material {
+        let mut description = map_material(material).map_err(|message| ImportError::Material {
             file: self.file.clone(),
             material: material.index().unwrap_or(usize::MAX),
             message,
         })?;
+        if let Some(info) = material.pbr_metallic_roughness().base_color_texture() {
+            let texture = self.texture_for(&info.texture(), &description.origin);
+            if let Some(texture) = &texture {
+                let (width, height) = texture.size();
+                description.mapping += &format!(
+                    ", base colour texture {} ({width}x{height}, TEXCOORD_{})",
+                    info.texture().index(),
+                    info.tex_coord()
+                );
+            }
+            description.base_color_texture = texture;
+        }
         self.description.materials.push(description);
         let index = self.description.materials.len() - 1;
         self.material_lookup.insert(material.index(), index);
         Ok(index)
+    }
+
+    /// The decoded texture `texture`, read the first time it is asked for; `None`, with a
+    /// warning naming `material`, when its image cannot be read.
+    fn texture_for(&mut self, texture: &gltf::Texture, material: &str) -> Option<Arc<Texture>> {
+        if let Some(known) = self.texture_lookup.get(&texture.index()) {
+            return known.clone();
+        }
+        let decoded = match self.read_texture(texture) {
+            Ok(decoded) => Some(Arc::new(decoded)),
+            Err(message) => {
+                let image = texture.source();
+                self.description.warnings.push(format!(
+                    "texture {} ({}) {message}: {material} uses its base colour factor alone",
+                    texture.index(),
+                    label("image", image.index(), image.name()),
+                ));
+                None
+            }
+        };
+        self.texture_lookup.insert(texture.index(), decoded.clone());
+        decoded
+    }
+
+    fn read_texture(&self, texture: &gltf::Texture) -> Result<Texture, String> {
+        let bytes = match texture.source().source() {
+            gltf::image::Source::View { view, .. } => {
+                let buffer = self
+                    .buffers
+                    .get(view.buffer().index())
+                    .ok_or("refers to a missing buffer")?;
+                let end = view.offset().checked_add(view.length());
+                let range = end.filter(|&end| end <= buffer.len()).map(|end| view.offset()..end);
+                let range = range.ok_or_else(|| {
+                    format!(
+                        "is in buffer view {}, which runs past the end of its buffer",
+                        view.index()
+                    )
+                })?;
+                std::borrow::Cow::Borrowed(&buffer[range])
+            }
+            gltf::image::Source::Uri { uri, .. } => {
+                let bytes = read_uri(uri, self.base_dir.as_deref()).map_err(|e| format!("image URI {e}"))?;
+                std::borrow::Cow::Owned(bytes)
+            }
+        };
+        let image = decode_image(&bytes)?;
+        let sampler = texture.sampler();
+        let wrap = [sampler.wrap_s(), sampler.wrap_t()].map(|mode| match mode {
+            WrappingMode::ClampToEdge => Wrap::ClampToEdge,
+            WrappingMode::MirroredRepeat => Wrap::MirroredRepeat,
+            WrappingMode::Repeat => Wrap::Repeat,
+        });
+        let filter = match sampler.mag_filter() {
+            Some(MagFilter::Nearest) => Filter::Nearest,
+            _ => Filter::Linear,
+        };
+        Texture::new(image.width, image.height, image.texels, wrap, filter).map_err(|e| format!("is {e}"))
+    }
+
+    /// Per triangle of `geometry` (the primitive's triangles, before any flat shading
+    /// gives them their own vertices), the texture coordinates of its corners in the set
+    /// its material's base-colour texture reads; `None` without such a texture, or with a
+    /// warning when the primitive lacks that set.
+    fn corner_uvs(
+        &mut self,
+        mesh: &gltf::Mesh,
+        primitive: &gltf::Primitive,
+        geometry: &Mesh,
+    ) -> Result<Option<Arc<[[Vec2; 3]]>>, ImportError> {
+        let Some(info) = primitive.material().pbr_metallic_roughness().base_color_texture() else {
+            return Ok(None);
+        };
+        let set = info.tex_coord();
+        let primitive_label = format!(
+            "{} primitive {}",
+            label("mesh", mesh.index(), mesh.name()),
+            primitive.index()
+        );
+        let Some(accessor) = primitive.get(&gltf::Semantic::TexCoords(set)) else {
+            self.description.warnings.push(format!(
+                "{primitive_label} has no TEXCOORD_{set}, which its material's base colour texture reads: drawn with the base colour factor alone"
+            ));
+            return Ok(None);
+        };
+        let uvs = read_texcoords(&accessor, &self.buffers).map_err(|message| ImportError::Accessor {
+            file: self.file.clone(),
+            accessor: accessor.index(),
+            role: "TEXCOORD",
+            mesh: mesh.index(),
+            primitive: primitive.index(),
+            message,
+        })?;
+        if uvs.len() != geometry.positions.len() {
+            self.description.warnings.push(format!(
+                "{primitive_label} has {} TEXCOORD_{set} values for {} vertices: drawn with the base colour factor alone",
+                uvs.len(),
+                geometry.positions.len()
+            ));
+            return Ok(None);
+        }
+        let corners: Vec<[Vec2; 3]> = geometry
+            .triangles
+            .iter()
+            .map(|triangle| triangle.map(|vertex| uvs[vertex as usize]))
+            .collect();
+        Ok(Some(Arc::from(corners)))
     }
 
     fn finish(mut self) -> Result<SceneDescription, ImportError> {
@@ -588,6 +729,7 @@ fn map_material(material: &gltf::Material) -> Result<MaterialDescription, String
         origin,
         material,
         mapping,
+        base_color_texture: None,
     })
 }
 

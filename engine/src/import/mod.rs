@@ -6,7 +6,10 @@
 //! Material mapping: `KHR_materials_transmission` > 0 gives a dielectric with the
 //! `KHR_materials_ior` index (default 1.5) and `KHR_materials_volume` absorption;
 //! metallic >= 0.5 with roughness <= 0.3 gives a mirror metal reflecting the base
-//! colour; everything else is Lambertian with the base colour as albedo.
+//! colour; everything else is Lambertian with the base colour as albedo. A
+//! `baseColorTexture` (PNG or JPEG, in a buffer view, a data URI or a file next to the
+//! `.gltf`) scales that colour; an image that cannot be read is a warning, and the
+//! factor alone is used.
 
 mod accessor;
 mod animation;
@@ -14,6 +17,7 @@ mod buffers;
 mod description;
 mod error;
 mod gltf_scene;
+mod images;
 
 pub use description::{MaterialDescription, MeshDescription, ObjectDescription, ObjectKind, SceneDescription};
 pub use error::ImportError;

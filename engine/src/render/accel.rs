@@ -21,7 +21,8 @@ use super::triangle_packet::TrianglePacket;
 use super::wide_bvh::{TraceRay, WideBvh};
 use crate::geometry::Mesh;
 use crate::scene::{
-    Camera, DirectionalLight, GlobalTransform, MainCamera, Material, MeshId, MeshRef, MeshStore, SunDisk,
+    BaseColorTexture, Camera, DirectionalLight, GlobalTransform, MainCamera, Material, MeshId, MeshRef, MeshStore,
+    SunDisk,
 };
 
 /// A ray for BVH traversal along `origin + t * direction`, `t` in `[t_min, t_max]`.
@@ -259,7 +260,7 @@ pub fn update_acceleration(
     mut blas: ResMut<BlasCache>,
     mut merge_cache: ResMut<MergedObjectsCache>,
     mut scene: ResMut<RenderScene>,
-    objects: Query<(Entity, &GlobalTransform, &MeshRef, &Material)>,
+    objects: Query<(Entity, &GlobalTransform, &MeshRef, &Material, Option<&BaseColorTexture>)>,
     cameras: Query<(&GlobalTransform, &Camera), With<MainCamera>>,
     lights: Query<(&GlobalTransform, &DirectionalLight, Option<&SunDisk>)>,
 ) {
@@ -267,7 +268,7 @@ pub fn update_acceleration(
     let mut skipped = 0;
     let mut sorted: Vec<_> = objects.iter().collect();
     sorted.sort_by_key(|(entity, ..)| *entity);
-    for (entity, global, mesh_ref, material) in sorted {
+    for (entity, global, mesh_ref, material, base_color) in sorted {
         let world_from_local = global.0;
         let determinant = world_from_local.matrix3.determinant();
         if !world_from_local.is_finite() || determinant.abs() < 1e-12 {
@@ -287,6 +288,7 @@ pub fn update_acceleration(
             world_from_local,
             world_bounds,
             material: *material,
+            base_color: base_color.cloned(),
             blas: bvh,
         });
     }

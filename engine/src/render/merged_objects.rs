@@ -14,7 +14,7 @@ use std::collections::HashMap;
 use std::sync::Arc;
 
 use bevy_ecs::prelude::*;
-use glam::{Affine3A, Vec3};
+use glam::{Affine3A, Vec2, Vec3};
 use obvhs::aabb::Aabb;
 
 use super::accel::MeshBvh;
@@ -37,6 +37,9 @@ pub struct MergedObjects {
     pub(crate) parts: Vec<Entity>,
     /// For each triangle of the merged mesh, its index in `parts`.
     pub(crate) triangle_part: Vec<u32>,
+    /// For each part, the index of its first triangle in the merged mesh, and whether
+    /// its winding was flipped (which swaps a hit's second and third corners).
+    part_triangles: Vec<(u32, bool)>,
     /// World bounds of all parts.
     pub(crate) bounds: Aabb,
 }
@@ -108,6 +111,20 @@ impl MergedObjectsCache {
     }
 }
 
+impl MergedObjects {
+    /// A hit on merged triangle `triangle` of part `part` with `barycentric` weights, as
+    /// the triangle and weights of the part's own mesh.
+    pub(crate) fn triangle_in_part(&self, part: u32, triangle: u32, barycentric: Vec2) -> (u32, Vec2) {
+        let (first, flipped) = self.part_triangles[part as usize];
+        let weights = if flipped {
+            Vec2::new(barycentric.y, barycentric.x)
+        } else {
+            barycentric
+        };
+        (triangle - first, weights)
+    }
+}
+
 /// Whether two boxes overlap by at least [`MERGE_OVERLAP`] of the smaller's area.
 fn overlap_enough(a: &Aabb, b: &Aabb) -> bool {
     let inside = Aabb::new(a.min.max(b.min), a.max.min(b.max));
@@ -154,10 +171,12 @@ fn merge(parts: &[&Instance]) -> MergedObjects {
         ..Mesh::default()
     };
     let mut triangle_part = Vec::new();
+    let mut part_triangles = Vec::new();
     for (part, instance) in parts.iter().enumerate() {
         let local = instance.blas.mesh();
         let base = mesh.positions.len() as u32;
         let mirrored = instance.world_from_local.matrix3.determinant() < 0.0;
+        part_triangles.push((mesh.triangles.len() as u32, mirrored));
         mesh.positions.extend(
             local
                 .positions
@@ -183,6 +202,7 @@ fn merge(parts: &[&Instance]) -> MergedObjects {
         bvh: MeshBvh::build(Arc::new(mesh)),
         parts: parts.iter().map(|i| i.entity).collect(),
         triangle_part,
+        part_triangles,
         bounds: parts.iter().fold(Aabb::empty(), |acc, i| acc.union(&i.world_bounds)),
     }
 }

@@ -7,14 +7,14 @@ use std::cell::RefCell;
 use std::sync::Arc;
 
 use bevy_ecs::prelude::*;
-use glam::{Affine3A, Mat3A, Vec3, Vec3A};
+use glam::{Affine3A, Mat3A, Vec2, Vec3, Vec3A};
 use obvhs::aabb::Aabb;
 
 use super::accel::{LocalHit, MeshBvh, traversal_ray};
 use super::camera::PreparedCamera;
 use super::merged_objects::MergedObjects;
 use super::wide_bvh::{MAX_PACKET_RAYS, TraceRay, WideBvh};
-use crate::scene::Material;
+use crate::scene::{BaseColorTexture, Material};
 
 /// One placed object.
 #[derive(Debug, Clone)]
@@ -33,6 +33,8 @@ pub struct Instance {
     pub world_bounds: Aabb,
     /// Surface material.
     pub material: Material,
+    /// The texture that scales the material's base colour, if it has one.
+    pub base_color: Option<BaseColorTexture>,
     /// How a ray gets from the world into its frame.
     pub frame_change: FrameChange,
 }
@@ -162,6 +164,10 @@ pub struct SurfaceHit {
     pub shading_normal: Vec3A,
     /// Index into [`RenderScene::instances`].
     pub instance: u32,
+    /// The triangle hit, by its index in the instance's mesh.
+    pub triangle: u32,
+    /// Weights of that triangle's second and third corners at the hit.
+    pub barycentric: Vec2,
 }
 
 /// The top-level BVH: a [`WideBvh`] whose leaves are ranges of `entries`, each an
@@ -296,16 +302,18 @@ impl RenderScene {
     /// The world-space hit of a ray at `local`, a hit on top-level entry `entry`.
     #[inline]
     fn surface_hit(&self, origin: Vec3A, direction: Vec3A, entry: u32, local: LocalHit) -> SurfaceHit {
-        let (index, geometric_normal, shading) = if entry & TopLevel::MERGED != 0 {
+        let (index, geometric_normal, shading, (triangle, barycentric)) = if entry & TopLevel::MERGED != 0 {
             let group = &self.merged[(entry & !TopLevel::MERGED) as usize];
             let (geometric, shading) = group.objects.bvh.normals(&local);
             let part = group.objects.triangle_part[local.triangle as usize];
-            (group.part_instance[part as usize], geometric, shading)
+            let in_part = group.objects.triangle_in_part(part, local.triangle, local.barycentric);
+            (group.part_instance[part as usize], geometric, shading, in_part)
         } else {
             let instance = &self.instances[entry as usize];
             let (geometric, shading) = instance.blas.unnormalised_normals(&local);
             let geometric_normal = (instance.normal_to_world * geometric).normalize_or(Vec3A::Y);
-            (entry, geometric_normal, instance.normal_to_world * shading)
+            let in_mesh = (local.triangle, local.barycentric);
+            (entry, geometric_normal, instance.normal_to_world * shading, in_mesh)
         };
         let mut shading_normal = shading.normalize_or(geometric_normal);
         if shading_normal.dot(geometric_normal) <= 0.0 {
@@ -317,6 +325,8 @@ impl RenderScene {
             geometric_normal,
             shading_normal,
             instance: index,
+            triangle,
+            barycentric,
         }
     }
 
@@ -387,9 +397,22 @@ impl RenderScene {
         self.merged.iter().map(|group| group.part_instance.len()).sum()
     }
 
-    /// The material of a hit.
+    /// The material of a hit: a base-colour texture scales a diffuse albedo and a
+    /// metal's reflectance where it is hit.
     #[inline]
     pub fn material(&self, hit: &SurfaceHit) -> Material {
-        self.instances[hit.instance as usize].material
+        let instance = &self.instances[hit.instance as usize];
+        let Some(texture) = &instance.base_color else {
+            return instance.material;
+        };
+        match instance.material {
+            Material::Diffuse { albedo } => Material::Diffuse {
+                albedo: albedo * texture.sample(hit.triangle, hit.barycentric),
+            },
+            Material::Metal { reflectance } => Material::Metal {
+                reflectance: reflectance * texture.sample(hit.triangle, hit.barycentric),
+            },
+            dielectric @ Material::Dielectric { .. } => dielectric,
+        }
     }
 }

@@ -1,5 +1,5 @@
 //! The scene as ECS data: transforms and their propagation, what an entity renders
-//! as (mesh and material), cameras, directional lights, motion (procedural and keyframed), and the resources that
+//! as (mesh, material and base-colour texture), cameras, directional lights, motion (procedural and keyframed), and the resources that
 //! hold meshes, settings, the frame clock and the framebuffer.
 
 mod components;
@@ -7,6 +7,7 @@ mod keyframes;
 mod motion;
 mod resources;
 mod spawn;
+mod texture;
 mod transform;
 
 pub use components::{Camera, DirectionalLight, MainCamera, Material, MeshRef, SourceElement, SunDisk};
@@ -16,4 +17,5 @@ pub use keyframes::{
 pub use motion::{Orbit, Spin, advance_clock, apply_motion};
 pub use resources::{FrameClock, Framebuffer, MeshId, MeshStore, RenderSettings};
 pub use spawn::{SpawnedScene, spawn_scene};
+pub use texture::{BaseColorTexture, Filter, Texture, TextureError, Wrap};
 pub use transform::{GlobalTransform, Transform, propagate_transforms};

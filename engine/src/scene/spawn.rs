@@ -1,9 +1,9 @@
 //! Turns a [`SceneDescription`] into entities: one per object, parented as in the
-//! file, with meshes added to the [`MeshStore`].
+//! file, with meshes added to the [`MeshStore`] and base-colour textures attached.
 
 use bevy_ecs::prelude::*;
 
-use super::{MainCamera, MeshRef, MeshStore, SourceElement};
+use super::{BaseColorTexture, MainCamera, MeshRef, MeshStore, SourceElement};
 use crate::import::{ObjectKind, SceneDescription};
 
 /// The entities a scene spawned, in the description's object order.
@@ -44,7 +44,16 @@ pub fn spawn_scene(world: &mut World, description: &SceneDescription) -> Spawned
         match &object.kind {
             ObjectKind::Group => {}
             ObjectKind::Mesh { mesh, material } => {
-                entity.insert((MeshRef(mesh_ids[*mesh]), description.materials[*material].material));
+                let material = &description.materials[*material];
+                entity.insert((MeshRef(mesh_ids[*mesh]), material.material));
+                if let (Some(texture), Some(corner_uvs)) =
+                    (&material.base_color_texture, &description.meshes[*mesh].corner_uvs)
+                {
+                    entity.insert(BaseColorTexture {
+                        texture: texture.clone(),
+                        corner_uvs: corner_uvs.clone(),
+                    });
+                }
             }
             ObjectKind::Camera(camera) => {
                 entity.insert(*camera);

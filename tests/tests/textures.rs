@@ -1,0 +1,276 @@
+//! Base-colour textures through the real importer and frame schedule: the radiance of
+//! a textured Lambertian floor is `factor * texel / pi * E cos(theta)` at each texel,
+//! unreadable images and missing texture coordinates are warnings that leave the
+//! factor alone, and hits on merged (flattened) static objects read the same texels
+//! as before the merge, mirrored parts included.
+
+use std::f32::consts::PI;
+use std::path::Path;
+use std::sync::Arc;
+
+use base64::Engine as _;
+use engine::geometry::{Mesh, shapes};
+use engine::import::import_gltf_slice;
+use engine::prelude::*;
+use engine::render::integrators::{Integrator, WhittedIntegrator};
+use engine::scene::{BaseColorTexture, Filter, Texture, Wrap};
+use glam::{Vec2, Vec3, Vec3A};
+use serde_json::{Value, json};
+use system_tests::{add_light, add_mesh, diffuse, runtime};
+
+/// Linear value of an 8-bit sRGB code.
+fn linear(code: u8) -> f32 {
+    let v = f32::from(code) / 255.0;
+    if v <= 0.04045 {
+        v / 12.92
+    } else {
+        ((v + 0.055) / 1.055).powf(2.4)
+    }
+}
+
+/// 2 x 2 texels, rows from the top: red, green / blue, grey 188.
+const TEXELS: [[u8; 3]; 4] = [[255, 0, 0], [0, 255, 0], [0, 0, 255], [188, 188, 188]];
+
+fn png_2x2() -> Vec<u8> {
+    let mut out = Vec::new();
+    let mut encoder = png::Encoder::new(&mut out, 2, 2);
+    encoder.set_color(png::ColorType::Rgb);
+    encoder.set_depth(png::BitDepth::Eight);
+    let mut writer = encoder.write_header().expect("header");
+    writer.write_image_data(TEXELS.as_flattened()).expect("pixels");
+    writer.finish().expect("finish");
+    out
+}
+
+fn data_uri(mime: &str, bytes: &[u8]) -> String {
+    format!(
+        "data:{mime};base64,{}",
+        base64::engine::general_purpose::STANDARD.encode(bytes)
+    )
+}
+
+/// A 2 m square floor at y = 0 whose texture coordinates are `u = (x + 1) / 2`,
+/// `v = (z + 1) / 2`, with a material of base colour factor 0.5 and a texture whose
+/// image is `image_uri`, read with nearest filtering. `with_uvs: false` leaves out
+/// TEXCOORD_0.
+fn textured_floor(image_uri: &str, with_uvs: bool) -> Value {
+    let mut bytes = Vec::new();
+    let corners = [[-1.0f32, 1.0], [1.0, 1.0], [1.0, -1.0], [-1.0, -1.0]];
+    for [x, z] in corners {
+        for c in [x, 0.0, z] {
+            bytes.extend_from_slice(&c.to_le_bytes());
+        }
+    }
+    for _ in corners {
+        for c in [0.0f32, 1.0, 0.0] {
+            bytes.extend_from_slice(&c.to_le_bytes());
+        }
+    }
+    for [x, z] in corners {
+        for c in [(x + 1.0) / 2.0, (z + 1.0) / 2.0] {
+            bytes.extend_from_slice(&c.to_le_bytes());
+        }
+    }
+    for i in [0u16, 1, 2, 0, 2, 3] {
+        bytes.extend_from_slice(&i.to_le_bytes());
+    }
+    let mut attributes = json!({"POSITION": 0, "NORMAL": 1});
+    if with_uvs {
+        attributes["TEXCOORD_0"] = json!(2);
+    }
+    json!({
+        "asset": {"version": "2.0"},
+        "scene": 0,
+        "scenes": [{"nodes": [0, 1]}],
+        // A light of 2 W/m^2 shining straight down: its node turns -Z to -Y.
+        "nodes": [
+            {"mesh": 0},
+            {"rotation": [-std::f32::consts::FRAC_1_SQRT_2, 0.0, 0.0, std::f32::consts::FRAC_1_SQRT_2],
+             "extensions": {"KHR_lights_punctual": {"light": 0}}}
+        ],
+        "extensionsUsed": ["KHR_lights_punctual"],
+        "extensions": {"KHR_lights_punctual": {"lights": [{"type": "directional", "intensity": 2.0}]}},
+        "meshes": [{"primitives": [{"attributes": attributes, "indices": 3, "material": 0}]}],
+        "materials": [{"pbrMetallicRoughness": {
+            "baseColorFactor": [0.5, 0.5, 0.5, 1.0],
+            "baseColorTexture": {"index": 0},
+            "metallicFactor": 0.0
+        }}],
+        "textures": [{"source": 0, "sampler": 0}],
+        "samplers": [{"magFilter": 9728, "wrapS": 33071, "wrapT": 33071}],
+        "images": [{"uri": image_uri}],
+        "accessors": [
+            {"bufferView": 0, "componentType": 5126, "count": 4, "type": "VEC3", "min": [-1.0, 0.0, -1.0], "max": [1.0, 0.0, 1.0]},
+            {"bufferView": 1, "componentType": 5126, "count": 4, "type": "VEC3"},
+            {"bufferView": 2, "componentType": 5126, "count": 4, "type": "VEC2"},
+            {"bufferView": 3, "componentType": 5123, "count": 6, "type": "SCALAR"}
+        ],
+        "bufferViews": [
+            {"buffer": 0, "byteOffset": 0, "byteLength": 48},
+            {"buffer": 0, "byteOffset": 48, "byteLength": 48},
+            {"buffer": 0, "byteOffset": 96, "byteLength": 32},
+            {"buffer": 0, "byteOffset": 128, "byteLength": 12}
+        ],
+        "buffers": [{"byteLength": 140, "uri": data_uri("application/octet-stream", &bytes)}]
+    })
+}
+
+/// Imports `document` into a runtime and runs a frame; returns the runtime and the
+/// import's warnings.
+fn render(document: &Value) -> (Runtime, Vec<String>) {
+    let description =
+        import_gltf_slice(document.to_string().as_bytes(), None, Path::new("floor.gltf")).expect("import");
+    let mut rt = runtime(16, 16);
+    rt.spawn(&description);
+    rt.run_frame();
+    (rt, description.warnings)
+}
+
+/// Radiance seen straight down onto the floor at `(x, z)`.
+fn radiance_at(rt: &Runtime, x: f32, z: f32) -> Vec3 {
+    let whitted = WhittedIntegrator {
+        max_depth: 4,
+        background: Vec3::ZERO,
+        photon_map: None,
+    };
+    let scene = rt.world.resource::<RenderScene>();
+    whitted.radiance(scene, Vec3A::new(x, 2.0, z), Vec3A::NEG_Y)
+}
+
+fn assert_close(got: Vec3, expected: Vec3, what: &str) {
+    assert!(
+        (got - expected).abs().max_element() <= 1e-4 * expected.max_element().max(1.0),
+        "{what}: radiance {got}, expected {expected}"
+    );
+}
+
+/// Each texel's quarter of the floor has radiance `0.5 * texel / pi * E`.
+#[test]
+fn an_imported_texture_scales_the_albedo_where_its_coordinates_say() {
+    let (rt, warnings) = render(&textured_floor(&data_uri("image/png", &png_2x2()), true));
+    assert!(
+        !warnings.iter().any(|w| w.contains("texture") || w.contains("TEXCOORD")),
+        "{warnings:?}"
+    );
+    // Texel centres: u = (x + 1) / 2 = 0.25 or 0.75, v likewise from z.
+    for (texel, (x, z)) in TEXELS.iter().zip([(-0.5, -0.5), (0.5, -0.5), (-0.5, 0.5), (0.5, 0.5)]) {
+        let expected = Vec3::from_array(texel.map(linear)) * (0.5 / PI * 2.0);
+        assert_close(
+            radiance_at(&rt, x, z),
+            expected,
+            &format!("texel {texel:?} at ({x}, {z})"),
+        );
+    }
+}
+
+/// An image that is not PNG or JPEG, or a primitive without the coordinates the
+/// texture reads, is a warning, and the floor takes the factor alone (0.5 / pi * E).
+#[test]
+fn unreadable_textures_and_missing_coordinates_leave_the_factor() {
+    let factor_only = Vec3::splat(0.5 / PI * 2.0);
+    let cases = [
+        (
+            textured_floor(&data_uri("image/png", b"GIF89a not a png"), true),
+            "neither PNG nor JPEG",
+        ),
+        (
+            textured_floor(&data_uri("image/png", &png_2x2()[..40]), true),
+            "not a readable PNG",
+        ),
+        (textured_floor("missing.png", true), "given as bytes"),
+        (
+            textured_floor(&data_uri("image/png", &png_2x2()), false),
+            "no TEXCOORD_0",
+        ),
+    ];
+    for (document, said) in cases {
+        let (rt, warnings) = render(&document);
+        assert!(
+            warnings.iter().any(|w| w.contains(said)),
+            "expected {said:?} in {warnings:?}"
+        );
+        for (x, z) in [(-0.5, -0.5), (0.5, 0.5)] {
+            assert_close(radiance_at(&rt, x, z), factor_only, &format!("{said}: at ({x}, {z})"));
+        }
+    }
+    let mut transformed = textured_floor(&data_uri("image/png", &png_2x2()), true);
+    transformed["extensionsUsed"] = json!(["KHR_lights_punctual", "KHR_texture_transform"]);
+    let (_, warnings) = render(&transformed);
+    assert!(
+        warnings.iter().any(|w| w.contains("KHR_texture_transform")),
+        "{warnings:?}"
+    );
+}
+
+/// Texture coordinates `(x, z)` mapped from the floor's square `[-1, 1]^2` to `[0, 1]^2`.
+fn planar_uvs(mesh: &Mesh) -> Arc<[[Vec2; 3]]> {
+    mesh.triangles
+        .iter()
+        .map(|t| t.map(|v| (Vec2::new(mesh.positions[v as usize].x, mesh.positions[v as usize].z) + 1.0) / 2.0))
+        .collect()
+}
+
+/// Two interleaved halves of a checkerboard, one mirrored in x, both textured in their
+/// own frame, merge from the second frame on: every point reads the same texel before
+/// and after, the one its own frame's coordinates name. The texels are finer than the
+/// tiles, so a hit's corner weights read in the wrong order would read another texel.
+#[test]
+fn merged_and_mirrored_objects_read_their_own_texels() {
+    const SIDE: usize = 16;
+    let texels: Vec<[u8; 3]> = (0..SIDE * SIDE)
+        .map(|i| [i as u8, 255 - i as u8, (i * 7 % 256) as u8])
+        .collect();
+    let texture = Texture::new(
+        SIDE as u32,
+        SIDE as u32,
+        texels.clone(),
+        [Wrap::Repeat; 2],
+        Filter::Nearest,
+    );
+    let texture = Arc::new(texture.expect("texture"));
+    let mut rt = runtime(8, 8);
+    for mirrored in [false, true] {
+        let mesh = shapes::checker_floor("half", 1.0, 4, 0);
+        let corner_uvs = planar_uvs(&mesh);
+        let scale = if mirrored { Vec3::new(-1.0, 1.0, 1.0) } else { Vec3::ONE };
+        let entity = add_mesh(
+            &mut rt,
+            mesh,
+            diffuse(1.0),
+            Transform {
+                scale,
+                ..Transform::IDENTITY
+            },
+        );
+        rt.world.entity_mut(entity).insert(BaseColorTexture {
+            texture: texture.clone(),
+            corner_uvs,
+        });
+    }
+    add_light(&mut rt, Vec3::Y, 2.0);
+    let expected = |x: f32, z: f32| {
+        // Parity-0 tiles of 0.5 m are the first object's; the mirrored one covers the others.
+        let (column, row) = (((x + 1.0) * 2.0) as u32, ((z + 1.0) * 2.0) as u32);
+        let local_x = if (column + row) % 2 == 0 { x } else { -x };
+        let texel = |c: f32| ((c + 1.0) / 2.0 * SIDE as f32) as usize;
+        Vec3::from_array(texels[texel(z) * SIDE + texel(local_x)].map(linear)) * (2.0 / PI)
+    };
+    // In every tile, points off its diagonal on both of its triangles.
+    let points: Vec<(f32, f32)> = [-0.75f32, -0.25, 0.25, 0.75]
+        .into_iter()
+        .flat_map(|x| [-0.75f32, -0.25, 0.25, 0.75].map(|z| (x, z)))
+        .flat_map(|(x, z)| [(x + 0.17, z + 0.06), (x - 0.08, z - 0.19)])
+        .collect();
+    for frame in 0..2 {
+        rt.run_frame();
+        let merged = rt.world.resource::<RenderScene>().merged_instance_count();
+        assert_eq!(merged, if frame == 0 { 0 } else { 2 }, "frame {frame}");
+        for &(x, z) in &points {
+            assert_close(
+                radiance_at(&rt, x, z),
+                expected(x, z),
+                &format!("frame {frame}, ({x}, {z})"),
+            );
+        }
+    }
+}
