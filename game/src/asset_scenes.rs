@@ -2,18 +2,21 @@
 //! a glass sphere, a glass cube, a glass triangular prism, a polished metal ring and
 //! the Stanford bunny in glass (Loop-subdivided twice to 58,784 triangles), each on a
 //! checkered diffuse floor with a camera and a directional light; a glass ball over a
-//! fractal terrain; a showcase of several moving emitters at once; and a building
-//! (colonnade, wall, fountain) like the paper's fourth scene. Objects float 1 cm
-//! above the floor: a face lying exactly in the floor plane would z-fight with it.
+//! fractal terrain; a showcase of several moving emitters at once; a building
+//! (colonnade, wall, fountain) like the paper's fourth scene; and the glass sphere on a
+//! floor of textured flagstones (a PNG base-colour texture). Objects float 1 cm above
+//! the floor: a face lying exactly in the floor plane would z-fight with it.
 
 use std::f32::consts::PI;
 use std::path::Path;
 
 use anyhow::{Context, Result};
-use engine::export::{ExportObject, ExportScene, write_glb};
+use engine::export::{ExportObject, ExportScene, ExportTexture, write_glb};
 use engine::geometry::{Mesh, TerrainSettings, heightfield, loop_subdivide, parse_obj, shapes, terrain_height};
 use engine::scene::{DirectionalLight, KeyframeAnimation, KeyframeInterpolation, KeyframeTrack, Material, Transform};
-use glam::{Quat, Vec3};
+use glam::{Quat, Vec2, Vec3};
+
+use crate::tile_texture::tile_texture_png;
 
 /// Clear glass, index 1.5.
 const GLASS: Material = Material::Dielectric {
@@ -36,6 +39,7 @@ fn staged(object: ExportObject, eye: Vec3, target: Vec3, to_light: Vec3) -> Expo
         },
         transform: Transform::IDENTITY,
         animation: None,
+        base_color_texture: None,
     };
     let object = ExportObject {
         transform: Transform {
@@ -64,6 +68,7 @@ fn object(name: &str, mesh: Mesh, material: Material, transform: Transform) -> E
         material,
         transform,
         animation: None,
+        base_color_texture: None,
     }
 }
 
@@ -167,7 +172,53 @@ pub fn asset_scenes(bunny_source: &Path) -> Result<Vec<(&'static str, ExportScen
         ("terrain", terrain(sun)),
         ("showcase", showcase(Vec3::new(1.0, 0.55, 0.35))),
         ("building", building()),
+        ("tiles", tiles(eye, target)?),
     ])
+}
+
+/// Metres of floor one repeat of the flagstone texture covers.
+const TILE_TEXTURE_METRES: f32 = 2.5;
+
+/// The sphere's glass ball on a floor of textured flagstones, lit from behind so its
+/// caustic falls on the stones in view. The ball is the sphere asset's mesh and
+/// material, so with the same sidecar it shares that asset's baked volume.
+fn tiles(eye: Vec3, target: Vec3) -> Result<ExportScene> {
+    let floor_mesh = shapes::floor("Flagstones", 10.0);
+    let uvs = floor_mesh
+        .positions
+        .iter()
+        .map(|p| Vec2::new(p.x, p.z) / TILE_TEXTURE_METRES)
+        .collect();
+    let floor = ExportObject {
+        base_color_texture: Some(ExportTexture {
+            png: tile_texture_png()?,
+            uvs,
+        }),
+        ..object(
+            "Flagstones",
+            floor_mesh,
+            Material::Diffuse { albedo: Vec3::ONE },
+            Transform::IDENTITY,
+        )
+    };
+    let ball = object(
+        "Glass sphere",
+        shapes::icosphere("Glass sphere", 1.0, 5),
+        GLASS,
+        Transform::from_translation(Vec3::Y * (1.0 + LIFT)),
+    );
+    let to_light = Vec3::new(-0.3, 1.0, -0.9).normalize();
+    Ok(ExportScene {
+        objects: vec![floor, ball],
+        camera: Some((Transform::looking_at(eye, target, Vec3::Y), 40f32.to_radians())),
+        lights: vec![(
+            Transform::looking_at(to_light, Vec3::ZERO, Vec3::Y),
+            DirectionalLight {
+                irradiance: SUN_IRRADIANCE,
+                color: Vec3::ONE,
+            },
+        )],
+    })
 }
 
 /// `parts` placed by their transforms and merged into one mesh.

@@ -15,6 +15,7 @@ mod quality;
 mod scaling;
 mod strip;
 mod table1;
+mod tile_texture;
 mod timing;
 
 use std::process::ExitCode;

@@ -108,7 +108,7 @@ fn render_with_threads(threads: usize, scene: &str) -> Vec<Vec3> {
 /// The same frame is bit-identical on 1 and 2 threads.
 #[test]
 fn images_are_identical_for_one_and_two_threads() {
-    for scene in ["sphere.glb", "ring.glb"] {
+    for scene in ["sphere.glb", "ring.glb", "tiles.glb"] {
         let one = render_with_threads(1, scene);
         let two = render_with_threads(2, scene);
         assert_eq!(one.len(), two.len());

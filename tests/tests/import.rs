@@ -63,6 +63,7 @@ fn round_trip_scene() -> ExportScene {
             scale: Vec3::splat(2.0),
         },
         animation: None,
+        base_color_texture: None,
     };
     let mirror = ExportObject {
         name: "Mirror".into(),
@@ -72,6 +73,7 @@ fn round_trip_scene() -> ExportScene {
         },
         transform: Transform::from_translation(Vec3::new(-2.0, 0.5, 0.0)),
         animation: Some(mirror_motion()),
+        base_color_texture: None,
     };
     ExportScene {
         objects: vec![glass, mirror],

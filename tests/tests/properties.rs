@@ -134,11 +134,29 @@ proptest! {
     }
 }
 
-/// A small valid GLB (one glass cube on a floor, camera and light).
+/// A small valid GLB (one glass cube on a floor with a 2 x 2 PNG texture, camera and
+/// light).
 fn small_glb() -> Vec<u8> {
-    use engine::export::{ExportObject, ExportScene};
+    use engine::export::{ExportObject, ExportScene, ExportTexture};
     use engine::geometry::shapes;
     use engine::prelude::*;
+    let floor = shapes::floor("Floor", 2.0);
+    let mut png = Vec::new();
+    let mut encoder = png::Encoder::new(&mut png, 2, 2);
+    encoder.set_color(png::ColorType::Rgb);
+    let mut writer = encoder.write_header().expect("header");
+    writer
+        .write_image_data(&[200, 10, 10, 10, 200, 10, 10, 10, 200, 90, 90, 90])
+        .expect("pixels");
+    writer.finish().expect("finish");
+    let texture = ExportTexture {
+        uvs: floor
+            .positions
+            .iter()
+            .map(|p| glam::Vec2::new(p.x, p.z) / 4.0 + 0.5)
+            .collect(),
+        png,
+    };
     write_glb(&ExportScene {
         objects: vec![
             ExportObject {
@@ -147,13 +165,15 @@ fn small_glb() -> Vec<u8> {
                 material: system_tests::GLASS,
                 transform: Transform::from_translation(glam::Vec3::Y),
                 animation: None,
+                base_color_texture: None,
             },
             ExportObject {
                 name: "Floor".into(),
-                mesh: shapes::floor("Floor", 2.0),
+                mesh: floor,
                 material: system_tests::diffuse(0.5),
                 transform: Transform::IDENTITY,
                 animation: None,
+                base_color_texture: Some(texture),
             },
         ],
         camera: Some((Transform::from_translation(glam::Vec3::new(0.0, 1.0, 4.0)), 0.8)),

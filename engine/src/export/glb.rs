@@ -1,8 +1,9 @@
-//! A `.glb` writer for meshes with our materials and keyframed motion (one glTF
-//! animation), one perspective camera and directional lights (`KHR_lights_punctual`), with glass as
-//! `KHR_materials_transmission` + `KHR_materials_ior` + `KHR_materials_volume`.
+//! A `.glb` writer for meshes with our materials (and PNG base-colour textures) and
+//! keyframed motion (one glTF animation), one perspective camera and directional lights
+//! (`KHR_lights_punctual`), with glass as `KHR_materials_transmission` +
+//! `KHR_materials_ior` + `KHR_materials_volume`.
 
-use glam::Vec3;
+use glam::{Vec2, Vec3};
 use gltf::json::Value;
 use serde_json::json;
 
@@ -22,6 +23,17 @@ pub struct ExportObject {
     pub transform: Transform,
     /// Keyframed motion, written as channels of the file's one animation.
     pub animation: Option<KeyframeAnimation>,
+    /// A base-colour texture, written into the binary chunk.
+    pub base_color_texture: Option<ExportTexture>,
+}
+
+/// A PNG image a material's base colour is multiplied by, repeated over the surface.
+#[derive(Clone, Debug)]
+pub struct ExportTexture {
+    /// The PNG file's bytes.
+    pub png: Vec<u8>,
+    /// Texture coordinates (`TEXCOORD_0`), one per vertex of the object's mesh.
+    pub uvs: Vec<Vec2>,
 }
 
 /// A scene to write.
@@ -93,6 +105,7 @@ pub fn write_glb(scene: &ExportScene) -> Vec<u8> {
     };
     let (mut meshes, mut materials, mut nodes) = (Vec::new(), Vec::new(), Vec::new());
     let (mut samplers, mut channels) = (Vec::new(), Vec::new());
+    let (mut textures, mut images) = (Vec::new(), Vec::new());
     for object in &scene.objects {
         let mesh = &object.mesh;
         let floats = |v: &[Vec3]| {
@@ -111,10 +124,29 @@ pub fn write_glb(scene: &ExportScene) -> Vec<u8> {
         accessors.push(json!({"bufferView": normal_view, "componentType": 5126, "count": count, "type": "VEC3"}));
         accessors.push(json!({"bufferView": index_view, "componentType": 5125, "count": mesh.triangles.len() * 3, "type": "SCALAR"}));
         let first = accessors.len() - 3;
-        materials.push(material_json(&object.name, &object.material));
+        let mut attributes = json!({"POSITION": first, "NORMAL": first + 1});
+        let mut material = material_json(&object.name, &object.material);
+        if let Some(texture) = &object.base_color_texture {
+            let uv_bytes: Vec<u8> = texture
+                .uvs
+                .iter()
+                .flat_map(|uv| uv.to_array())
+                .flat_map(f32::to_le_bytes)
+                .collect();
+            let uv_view = push_view(&mut bin, &uv_bytes, 34962);
+            accessors.push(
+                json!({"bufferView": uv_view, "componentType": 5126, "count": texture.uvs.len(), "type": "VEC2"}),
+            );
+            attributes["TEXCOORD_0"] = json!(accessors.len() - 1);
+            let image_view = push_view(&mut bin, &texture.png, 0);
+            images.push(json!({"bufferView": image_view, "mimeType": "image/png"}));
+            textures.push(json!({"source": images.len() - 1}));
+            material["pbrMetallicRoughness"]["baseColorTexture"] = json!({"index": textures.len() - 1});
+        }
+        materials.push(material);
         meshes.push(json!({
             "name": object.name,
-            "primitives": [{"attributes": {"POSITION": first, "NORMAL": first + 1}, "indices": first + 2, "material": materials.len() - 1, "mode": 4}],
+            "primitives": [{"attributes": attributes, "indices": first + 2, "material": materials.len() - 1, "mode": 4}],
         }));
         let mut node = transform_json(&object.transform);
         node["name"] = json!(object.name);
@@ -202,6 +234,10 @@ pub fn write_glb(scene: &ExportScene) -> Vec<u8> {
     root["nodes"] = Value::Array(nodes);
     root["meshes"] = Value::Array(meshes);
     root["materials"] = Value::Array(materials);
+    if !textures.is_empty() {
+        root["textures"] = Value::Array(textures);
+        root["images"] = Value::Array(images);
+    }
     root["accessors"] = Value::Array(accessors);
     root["bufferViews"] = Value::Array(views);
     root["buffers"] = json!([{"byteLength": bin.len()}]);

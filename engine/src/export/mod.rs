@@ -4,4 +4,4 @@
 
 mod glb;
 
-pub use glb::{ExportObject, ExportScene, write_glb};
+pub use glb::{ExportObject, ExportScene, ExportTexture, write_glb};

@@ -23,8 +23,8 @@ use glam::Vec3;
 use super::camera_rig::CameraRig;
 
 /// The scenes of the picker (and the number keys), in order.
-pub const SCENES: [&str; 8] = [
-    "sphere", "cube", "prism", "ring", "bunny", "building", "terrain", "showcase",
+pub const SCENES: [&str; 9] = [
+    "sphere", "cube", "prism", "ring", "bunny", "building", "terrain", "showcase", "tiles",
 ];
 
 /// Frame times kept for the panel's graph.
