@@ -202,6 +202,30 @@ fn unreadable_textures_and_missing_coordinates_leave_the_factor() {
     );
 }
 
+/// An image file next to the `.gltf` is read; one outside its folder is refused with
+/// a warning.
+#[test]
+fn image_files_next_to_the_document_are_read() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    std::fs::write(dir.path().join("stones.png"), png_2x2()).expect("write image");
+    for (uri, texture_read) in [("stones.png", true), ("../stones.png", false)] {
+        let path = dir.path().join("floor.gltf");
+        std::fs::write(&path, textured_floor(uri, true).to_string()).expect("write document");
+        let description = engine::import::import_gltf(&path).expect("import");
+        let mapping = &description.materials[0].mapping;
+        assert_eq!(
+            mapping.contains("base colour texture"),
+            texture_read,
+            "{uri}: {mapping}"
+        );
+        let refused = description
+            .warnings
+            .iter()
+            .any(|w| w.contains("outside the document's folder"));
+        assert_eq!(refused, !texture_read, "{uri}: {:?}", description.warnings);
+    }
+}
+
 /// Texture coordinates `(x, z)` mapped from the floor's square `[-1, 1]^2` to `[0, 1]^2`.
 fn planar_uvs(mesh: &Mesh) -> Arc<[[Vec2; 3]]> {
     mesh.triangles

@@ -133,6 +133,24 @@ mod tests {
         assert_eq!(decode_image(&grey).expect("grey").texels, vec![[77; 3]]);
     }
 
+    /// 16 x 8 JPEGs (quality 95, no chroma subsampling): red (220, 40, 30) on the left
+    /// half and blue (30, 60, 200) on the right; and the same in grey.
+    #[test]
+    fn jpegs_in_colour_and_grey_decode_to_rgb() {
+        let image = decode_image(include_bytes!("testdata/two_halves.jpg")).expect("colour JPEG");
+        assert_eq!((image.width, image.height), (16, 8));
+        let near = |got: [u8; 3], want: [u8; 3]| got.iter().zip(want).all(|(&g, w)| g.abs_diff(w) <= 6);
+        for (i, texel) in image.texels.iter().enumerate() {
+            let want = if i % 16 < 8 { [220, 40, 30] } else { [30, 60, 200] };
+            assert!(near(*texel, want), "texel {i}: {texel:?}, expected about {want:?}");
+        }
+        let grey = decode_image(include_bytes!("testdata/grey.jpg")).expect("grey JPEG");
+        assert!(
+            grey.texels.iter().all(|t| t[0] == t[1] && t[1] == t[2]),
+            "grey stays grey"
+        );
+    }
+
     #[test]
     fn bad_images_are_errors() {
         let rgb = png_bytes(2, 2, 3, &[9; 12]);
