@@ -43,23 +43,12 @@ fn elements<'a>(
         return Err(format!("count {count} is above the limit of {MAX_ACCESSOR_ELEMENTS}"));
     }
     let view = accessor.view().ok_or("has no buffer view")?;
-    let buffer = buffers.get(view.buffer().index()).ok_or("refers to a missing buffer")?;
+    let view_bytes = view_bytes(&view, buffers)?;
     let element_size = accessor.data_type().size() * dimensions.multiplicity();
     let stride = view.stride().unwrap_or(element_size);
     if stride < element_size {
         return Err(format!(
             "byte stride {stride} is smaller than the element size {element_size}"
-        ));
-    }
-    let view_end = view
-        .offset()
-        .checked_add(view.length())
-        .ok_or("buffer view range overflows")?;
-    if view_end > buffer.len() {
-        return Err(format!(
-            "buffer view {} ends at byte {view_end}, past the end of its {}-byte buffer",
-            view.index(),
-            buffer.len()
         ));
     }
     let span = match count {
@@ -77,12 +66,30 @@ fn elements<'a>(
             view.length()
         ));
     }
-    let start = view.offset() + accessor.offset();
+    let start = accessor.offset();
     Ok(Elements {
-        bytes: &buffer[start..start + span],
+        bytes: &view_bytes[start..start + span],
         stride,
         count,
     })
+}
+
+/// The bytes of buffer view `view` (an accessor's, or an image's), checked against
+/// its buffer.
+pub(super) fn view_bytes<'a>(view: &gltf::buffer::View, buffers: &'a [Vec<u8>]) -> Result<&'a [u8], String> {
+    let buffer = buffers.get(view.buffer().index()).ok_or("refers to a missing buffer")?;
+    let view_end = view
+        .offset()
+        .checked_add(view.length())
+        .ok_or("buffer view range overflows")?;
+    if view_end > buffer.len() {
+        return Err(format!(
+            "buffer view {} ends at byte {view_end}, past the end of its {}-byte buffer",
+            view.index(),
+            buffer.len()
+        ));
+    }
+    Ok(&buffer[view.offset()..view_end])
 }
 
 fn f32_at(bytes: &[u8], offset: usize) -> f32 {

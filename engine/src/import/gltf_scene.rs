@@ -10,7 +10,7 @@ use glam::{Affine3A, Mat4, Quat, Vec2, Vec3};
 use gltf::mesh::Mode;
 use gltf::texture::{MagFilter, WrappingMode};
 
-use super::accessor::{read_indices, read_texcoords, read_vec3};
+use super::accessor::{read_indices, read_texcoords, read_vec3, view_bytes};
 use super::animation::read_animations;
 use super::buffers::{load_buffers, read_uri};
 use super::description::{MaterialDescription, MeshDescription, ObjectDescription, ObjectKind, SceneDescription};
@@ -443,19 +443,8 @@ impl Importer {
     fn read_texture(&self, texture: &gltf::Texture) -> Result<Texture, String> {
         let bytes = match texture.source().source() {
             gltf::image::Source::View { view, .. } => {
-                let buffer = self
-                    .buffers
-                    .get(view.buffer().index())
-                    .ok_or("refers to a missing buffer")?;
-                let end = view.offset().checked_add(view.length());
-                let range = end.filter(|&end| end <= buffer.len()).map(|end| view.offset()..end);
-                let range = range.ok_or_else(|| {
-                    format!(
-                        "is in buffer view {}, which runs past the end of its buffer",
-                        view.index()
-                    )
-                })?;
-                std::borrow::Cow::Borrowed(&buffer[range])
+                let bytes = view_bytes(&view, &self.buffers).map_err(|e| format!("image data: {e}"))?;
+                std::borrow::Cow::Borrowed(bytes)
             }
             gltf::image::Source::Uri { uri, .. } => {
                 let bytes = read_uri(uri, self.base_dir.as_deref()).map_err(|e| format!("image URI {e}"))?;
