@@ -193,13 +193,29 @@ fn unreadable_textures_and_missing_coordinates_leave_the_factor() {
             assert_close(radiance_at(&rt, x, z), factor_only, &format!("{said}: at ({x}, {z})"));
         }
     }
-    let mut transformed = textured_floor(&data_uri("image/png", &png_2x2()), true);
-    transformed["extensionsUsed"] = json!(["KHR_lights_punctual", "KHR_texture_transform"]);
-    let (_, warnings) = render(&transformed);
+}
+
+/// `KHR_texture_transform` turns the coordinates a quarter turn counter-clockwise,
+/// `(u, v) -> (v, -u)`, then moves them by (0, 1): each quarter of the floor reads
+/// the texel its turned coordinates name.
+#[test]
+fn texture_transforms_move_the_coordinates() {
+    let mut document = textured_floor(&data_uri("image/png", &png_2x2()), true);
+    document["extensionsUsed"] = json!(["KHR_lights_punctual", "KHR_texture_transform"]);
+    document["materials"][0]["pbrMetallicRoughness"]["baseColorTexture"]["extensions"] = json!({
+        "KHR_texture_transform": {"offset": [0.0, 1.0], "rotation": std::f32::consts::FRAC_PI_2}
+    });
+    let (rt, warnings) = render(&document);
     assert!(
-        warnings.iter().any(|w| w.contains("KHR_texture_transform")),
+        !warnings.iter().any(|w| w.contains("texture") || w.contains("TEXCOORD")),
         "{warnings:?}"
     );
+    // (x, z) -> (u, v) = ((x + 1) / 2, (z + 1) / 2) -> (v, 1 - u): the texel there.
+    let seen = [((-0.5, -0.5), 2), ((0.5, -0.5), 0), ((-0.5, 0.5), 3), ((0.5, 0.5), 1)];
+    for ((x, z), texel) in seen {
+        let expected = Vec3::from_array(TEXELS[texel].map(linear)) * (0.5 / PI * 2.0);
+        assert_close(radiance_at(&rt, x, z), expected, &format!("turned, at ({x}, {z})"));
+    }
 }
 
 /// An image file next to the `.gltf` is read; one outside its folder is refused with

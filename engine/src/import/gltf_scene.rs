@@ -6,7 +6,7 @@ use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-use glam::{Affine3A, Mat4, Quat, Vec2, Vec3};
+use glam::{Affine2, Affine3A, Mat2, Mat4, Quat, Vec2, Vec3};
 use gltf::mesh::Mode;
 use gltf::texture::{MagFilter, WrappingMode};
 
@@ -67,12 +67,6 @@ pub fn import_gltf_slice(
         skipped_cameras: 0,
         node_objects: HashMap::new(),
     };
-    if document.extensions_used().any(|e| e == "KHR_texture_transform") {
-        importer
-            .description
-            .warnings
-            .push("KHR_texture_transform is not applied: textures are read at their untransformed coordinates".into());
-    }
     let roots: Vec<gltf::Node> = match document.default_scene().or_else(|| document.scenes().next()) {
         Some(scene) => scene.nodes().collect(),
         None => {
@@ -404,10 +398,15 @@ impl Importer {
             let texture = self.texture_for(&info.texture(), &description.origin);
             if let Some(texture) = &texture {
                 let (width, height) = texture.size();
+                let transformed = if info.texture_transform().is_some() {
+                    ", KHR_texture_transform"
+                } else {
+                    ""
+                };
                 description.mapping += &format!(
-                    ", base colour texture {} ({width}x{height}, TEXCOORD_{})",
+                    ", base colour texture {} ({width}x{height}, TEXCOORD_{}{transformed})",
                     info.texture().index(),
-                    info.tex_coord()
+                    texture_coordinate_set(&info)
                 );
             }
             description.base_color_texture = texture;
@@ -467,7 +466,8 @@ impl Importer {
 
     /// Per triangle of `geometry` (the primitive's triangles, before any flat shading
     /// gives them their own vertices), the texture coordinates of its corners in the set
-    /// its material's base-colour texture reads; `None` without such a texture, or with a
+    /// its material's base-colour texture reads, through the texture's
+    /// `KHR_texture_transform` if it has one; `None` without such a texture, or with a
     /// warning when the primitive lacks that set.
     fn corner_uvs(
         &mut self,
@@ -478,7 +478,7 @@ impl Importer {
         let Some(info) = primitive.material().pbr_metallic_roughness().base_color_texture() else {
             return Ok(None);
         };
-        let set = info.tex_coord();
+        let set = texture_coordinate_set(&info);
         let primitive_label = format!(
             "{} primitive {}",
             label("mesh", mesh.index(), mesh.name()),
@@ -506,6 +506,11 @@ impl Importer {
             ));
             return Ok(None);
         }
+        let transform = info.texture_transform().map(|t| uv_transform(&t));
+        let uvs: Vec<Vec2> = match transform {
+            Some(transform) => uvs.into_iter().map(|uv| transform.transform_point2(uv)).collect(),
+            None => uvs,
+        };
         let corners: Vec<[Vec2; 3]> = geometry
             .triangles
             .iter()
@@ -669,6 +674,24 @@ fn flat_shaded(mesh: Mesh) -> Mesh {
         flat.triangles.push([base, base + 1, base + 2]);
     }
     flat
+}
+
+/// The texture coordinate set a texture reads: its `KHR_texture_transform`'s
+/// `texCoord` where given, else its own.
+fn texture_coordinate_set(info: &gltf::texture::Info) -> u32 {
+    info.texture_transform()
+        .and_then(|transform| transform.tex_coord())
+        .unwrap_or(info.tex_coord())
+}
+
+/// `KHR_texture_transform`'s matrix, translation * rotation * scale, where the rotation
+/// turns coordinates counter-clockwise by `rotation` radians (the image clockwise).
+fn uv_transform(transform: &gltf::texture::TextureTransform) -> Affine2 {
+    let (sin, cos) = transform.rotation().sin_cos();
+    let rotation = Mat2::from_cols(Vec2::new(cos, -sin), Vec2::new(sin, cos));
+    Affine2::from_translation(Vec2::from(transform.offset()))
+        * Affine2::from_mat2(rotation)
+        * Affine2::from_scale(Vec2::from(transform.scale()))
 }
 
 fn map_material(material: &gltf::Material) -> Result<MaterialDescription, String> {

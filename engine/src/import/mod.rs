@@ -8,8 +8,8 @@
 //! metallic >= 0.5 with roughness <= 0.3 gives a mirror metal reflecting the base
 //! colour; everything else is Lambertian with the base colour as albedo. A
 //! `baseColorTexture` (PNG or JPEG, in a buffer view, a data URI or a file next to the
-//! `.gltf`) scales that colour; an image that cannot be read is a warning, and the
-//! factor alone is used.
+//! `.gltf`) scales that colour, read at coordinates moved by `KHR_texture_transform`
+//! where given; an image that cannot be read is a warning, and the factor alone is used.
 
 mod accessor;
 mod animation;
