@@ -1,5 +1,6 @@
-//! Base-colour textures through the real importer and frame schedule: the radiance of
-//! a textured Lambertian floor is `factor * texel / pi * E cos(theta)` at each texel,
+//! Base-colour textures and vertex colours through the real importer and frame
+//! schedule: the radiance of a textured Lambertian floor is
+//! `factor * texel / pi * E cos(theta)` at each texel,
 //! unreadable images and missing texture coordinates are warnings that leave the
 //! factor alone, and hits on merged (flattened) static objects read the same texels
 //! as before the merge, mirrored parts included.
@@ -216,6 +217,41 @@ fn texture_transforms_move_the_coordinates() {
         let expected = Vec3::from_array(TEXELS[texel].map(linear)) * (0.5 / PI * 2.0);
         assert_close(radiance_at(&rt, x, z), expected, &format!("turned, at ({x}, {z})"));
     }
+}
+
+/// `COLOR_0` (normalised u8 RGBA here: red, green, blue, white at the four corners)
+/// scales the factor, interpolated across each triangle: at `(x, z) = (0, 0.5)`, a
+/// quarter of the way along both edges of the first triangle from its red corner.
+#[test]
+fn vertex_colours_scale_the_albedo() {
+    let mut document = textured_floor(&data_uri("image/png", &png_2x2()), false);
+    document["materials"][0]["pbrMetallicRoughness"]
+        .as_object_mut()
+        .expect("pbr")
+        .remove("baseColorTexture");
+    let colours: [u8; 16] = [255, 0, 0, 255, 0, 255, 0, 255, 0, 0, 255, 255, 255, 255, 255, 255];
+    document["buffers"].as_array_mut().expect("buffers").push(json!({
+        "byteLength": 16, "uri": data_uri("application/octet-stream", &colours)
+    }));
+    document["bufferViews"]
+        .as_array_mut()
+        .expect("views")
+        .push(json!({"buffer": 1, "byteLength": 16}));
+    document["accessors"].as_array_mut().expect("accessors").push(json!({
+        "bufferView": 4, "componentType": 5121, "normalized": true, "count": 4, "type": "VEC4"
+    }));
+    document["meshes"][0]["primitives"][0]["attributes"]["COLOR_0"] = json!(4);
+    let (rt, warnings) = render(&document);
+    assert!(!warnings.iter().any(|w| w.contains("COLOR_0")), "{warnings:?}");
+    let expected = Vec3::new(0.5, 0.25, 0.25) * (0.5 / PI * 2.0);
+    assert_close(radiance_at(&rt, 0.0, 0.5), expected, "between the corners");
+    // Near the white corner (-1, -1) of the second triangle (red, blue, white corners):
+    // weights 0.0005 red, 0.0005 blue, 0.999 white.
+    assert_close(
+        radiance_at(&rt, -0.999, -0.999),
+        Vec3::new(0.9995, 0.999, 0.9995) * (0.5 / PI * 2.0),
+        "near the white corner",
+    );
 }
 
 /// An image file next to the `.gltf` is read; one outside its folder is refused with

@@ -138,6 +138,38 @@ pub(super) fn read_texcoords(accessor: &gltf::Accessor, buffers: &[Vec<u8>]) -> 
         .collect())
 }
 
+/// Reads a VEC3 or VEC4 accessor of vertex colours (f32, or normalised u8 or u16) as
+/// linear RGB; alpha is dropped.
+pub(super) fn read_colors(accessor: &gltf::Accessor, buffers: &[Vec<u8>]) -> Result<Vec<Vec3>, String> {
+    let dimensions = accessor.dimensions();
+    if !matches!(dimensions, Dimensions::Vec3 | Dimensions::Vec4) {
+        return Err(format!("holds {dimensions:?} colours, expected Vec3 or Vec4"));
+    }
+    let elements = elements(
+        accessor,
+        buffers,
+        &[DataType::F32, DataType::U8, DataType::U16],
+        dimensions,
+    )?;
+    let data_type = accessor.data_type();
+    if data_type != DataType::F32 && !accessor.normalized() {
+        return Err(format!("holds {data_type:?} colours that are not normalised"));
+    }
+    Ok((0..elements.count)
+        .map(|i| {
+            let e = elements.element(i);
+            match data_type {
+                DataType::U8 => Vec3::new(f32::from(e[0]), f32::from(e[1]), f32::from(e[2])) / 255.0,
+                DataType::U16 => {
+                    let channel = |c: usize| f32::from(u16::from_le_bytes([e[2 * c], e[2 * c + 1]]));
+                    Vec3::new(channel(0), channel(1), channel(2)) / 65535.0
+                }
+                _ => Vec3::new(f32_at(e, 0), f32_at(e, 4), f32_at(e, 8)),
+            }
+        })
+        .collect())
+}
+
 /// Reads a SCALAR accessor of f32 (keyframe times).
 pub(super) fn read_scalars(accessor: &gltf::Accessor, buffers: &[Vec<u8>]) -> Result<Vec<f32>, String> {
     let elements = elements(accessor, buffers, &[DataType::F32], Dimensions::Scalar)?;

@@ -6,7 +6,7 @@ use std::path::PathBuf;
 
 use std::sync::Arc;
 
-use glam::{Affine3A, Vec2};
+use glam::{Affine3A, Vec2, Vec3};
 
 use crate::geometry::Mesh;
 use crate::scene::{Camera, DirectionalLight, KeyframeAnimation, Material, Texture, Transform};
@@ -21,6 +21,9 @@ pub struct MeshDescription {
     /// Per triangle of `mesh`, the texture coordinates of its corners in the set its
     /// material's base-colour texture reads, if it has one.
     pub corner_uvs: Option<Arc<[[Vec2; 3]]>>,
+    /// Per triangle of `mesh`, the linear `COLOR_0` of its corners, if the primitive
+    /// has vertex colours.
+    pub corner_colors: Option<Arc<[[Vec3; 3]]>>,
 }
 
 /// A material and how it was mapped.

@@ -10,7 +10,7 @@ use glam::{Affine2, Affine3A, Mat2, Mat4, Quat, Vec2, Vec3};
 use gltf::mesh::Mode;
 use gltf::texture::{MagFilter, WrappingMode};
 
-use super::accessor::{read_indices, read_texcoords, read_vec3, view_bytes};
+use super::accessor::{read_colors, read_indices, read_texcoords, read_vec3, view_bytes};
 use super::animation::read_animations;
 use super::buffers::{load_buffers, read_uri};
 use super::description::{MaterialDescription, MeshDescription, ObjectDescription, ObjectKind, SceneDescription};
@@ -355,6 +355,7 @@ impl Importer {
         }
         self.degenerate_triangles += geometry.remove_degenerate_triangles();
         let corner_uvs = self.corner_uvs(mesh, primitive, &geometry)?;
+        let corner_colors = self.corner_colors(mesh, primitive, &geometry)?;
         match normals {
             Some(normals) => geometry.normals = normals,
             None => geometry = flat_shaded(geometry),
@@ -379,6 +380,7 @@ impl Importer {
             origin,
             mesh: geometry,
             corner_uvs,
+            corner_colors,
         });
         let index = self.description.meshes.len() - 1;
         self.mesh_lookup.insert(key, index);
@@ -515,6 +517,44 @@ impl Importer {
             .triangles
             .iter()
             .map(|triangle| triangle.map(|vertex| uvs[vertex as usize]))
+            .collect();
+        Ok(Some(Arc::from(corners)))
+    }
+
+    /// Per triangle of `geometry` (before any flat shading), the linear `COLOR_0` of
+    /// its corners; `None` without vertex colours, or with a warning when their count
+    /// is not the vertex count.
+    fn corner_colors(
+        &mut self,
+        mesh: &gltf::Mesh,
+        primitive: &gltf::Primitive,
+        geometry: &Mesh,
+    ) -> Result<Option<Arc<[[Vec3; 3]]>>, ImportError> {
+        let Some(accessor) = primitive.get(&gltf::Semantic::Colors(0)) else {
+            return Ok(None);
+        };
+        let colors = read_colors(&accessor, &self.buffers).map_err(|message| ImportError::Accessor {
+            file: self.file.clone(),
+            accessor: accessor.index(),
+            role: "COLOR_0",
+            mesh: mesh.index(),
+            primitive: primitive.index(),
+            message,
+        })?;
+        if colors.len() != geometry.positions.len() {
+            self.description.warnings.push(format!(
+                "{} primitive {} has {} COLOR_0 values for {} vertices: drawn without vertex colours",
+                label("mesh", mesh.index(), mesh.name()),
+                primitive.index(),
+                colors.len(),
+                geometry.positions.len()
+            ));
+            return Ok(None);
+        }
+        let corners: Vec<[Vec3; 3]> = geometry
+            .triangles
+            .iter()
+            .map(|triangle| triangle.map(|vertex| colors[vertex as usize]))
             .collect();
         Ok(Some(Arc::from(corners)))
     }

@@ -16,13 +16,13 @@ use obvhs::triangle::Triangle;
 
 use super::camera::PreparedCamera;
 use super::merged_objects::MergedObjectsCache;
-use super::scene::{FrameChange, Instance, MergedGroup, PreparedLight, RenderScene, TopLevel};
+use super::scene::{BaseColorScale, FrameChange, Instance, MergedGroup, PreparedLight, RenderScene, TopLevel};
 use super::triangle_packet::TrianglePacket;
 use super::wide_bvh::{TraceRay, WideBvh};
 use crate::geometry::Mesh;
 use crate::scene::{
     BaseColorTexture, Camera, DirectionalLight, GlobalTransform, MainCamera, Material, MeshId, MeshRef, MeshStore,
-    SunDisk,
+    SunDisk, VertexColors,
 };
 
 /// A ray for BVH traversal along `origin + t * direction`, `t` in `[t_min, t_max]`.
@@ -260,7 +260,14 @@ pub fn update_acceleration(
     mut blas: ResMut<BlasCache>,
     mut merge_cache: ResMut<MergedObjectsCache>,
     mut scene: ResMut<RenderScene>,
-    objects: Query<(Entity, &GlobalTransform, &MeshRef, &Material, Option<&BaseColorTexture>)>,
+    objects: Query<(
+        Entity,
+        &GlobalTransform,
+        &MeshRef,
+        &Material,
+        Option<&BaseColorTexture>,
+        Option<&VertexColors>,
+    )>,
     cameras: Query<(&GlobalTransform, &Camera), With<MainCamera>>,
     lights: Query<(&GlobalTransform, &DirectionalLight, Option<&SunDisk>)>,
 ) {
@@ -268,7 +275,7 @@ pub fn update_acceleration(
     let mut skipped = 0;
     let mut sorted: Vec<_> = objects.iter().collect();
     sorted.sort_by_key(|(entity, ..)| *entity);
-    for (entity, global, mesh_ref, material, base_color) in sorted {
+    for (entity, global, mesh_ref, material, base_color, vertex_colors) in sorted {
         let world_from_local = global.0;
         let determinant = world_from_local.matrix3.determinant();
         if !world_from_local.is_finite() || determinant.abs() < 1e-12 {
@@ -288,7 +295,7 @@ pub fn update_acceleration(
             world_from_local,
             world_bounds,
             material: *material,
-            base_color: base_color.cloned(),
+            base_color_scale: BaseColorScale::of(base_color, vertex_colors),
             blas: bvh,
         });
     }

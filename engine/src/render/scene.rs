@@ -14,7 +14,7 @@ use super::accel::{LocalHit, MeshBvh, traversal_ray};
 use super::camera::PreparedCamera;
 use super::merged_objects::MergedObjects;
 use super::wide_bvh::{MAX_PACKET_RAYS, TraceRay, WideBvh};
-use crate::scene::{BaseColorTexture, Material};
+use crate::scene::{BaseColorTexture, Material, VertexColors};
 
 /// One placed object.
 #[derive(Debug, Clone)]
@@ -33,10 +33,42 @@ pub struct Instance {
     pub world_bounds: Aabb,
     /// Surface material.
     pub material: Material,
-    /// The texture that scales the material's base colour, if it has one.
-    pub base_color: Option<BaseColorTexture>,
+    /// What scales the material's base colour where it is hit, if anything does.
+    pub base_color_scale: Option<BaseColorScale>,
     /// How a ray gets from the world into its frame.
     pub frame_change: FrameChange,
+}
+
+/// A base-colour texture, vertex colours, or both: at least one is there.
+#[derive(Debug, Clone)]
+pub struct BaseColorScale {
+    /// The texture, if the material has one.
+    pub texture: Option<BaseColorTexture>,
+    /// The vertex colours, if the mesh has them.
+    pub vertex_colors: Option<VertexColors>,
+}
+
+impl BaseColorScale {
+    /// The two, or `None` when neither is there.
+    pub fn of(texture: Option<&BaseColorTexture>, vertex_colors: Option<&VertexColors>) -> Option<Self> {
+        (texture.is_some() || vertex_colors.is_some()).then(|| Self {
+            texture: texture.cloned(),
+            vertex_colors: vertex_colors.cloned(),
+        })
+    }
+
+    /// The factor at a point of triangle `triangle` with corner weights `barycentric`.
+    fn at(&self, triangle: u32, barycentric: Vec2) -> Vec3 {
+        let texel = self
+            .texture
+            .as_ref()
+            .map_or(Vec3::ONE, |texture| texture.sample(triangle, barycentric));
+        let vertex = self
+            .vertex_colors
+            .as_ref()
+            .map_or(Vec3::ONE, |colors| colors.at(triangle, barycentric));
+        texel * vertex
+    }
 }
 
 /// How rays get from the world into an object's frame. Most placed objects are moved
@@ -397,20 +429,20 @@ impl RenderScene {
         self.merged.iter().map(|group| group.part_instance.len()).sum()
     }
 
-    /// The material of a hit: a base-colour texture scales a diffuse albedo and a
-    /// metal's reflectance where it is hit.
+    /// The material of a hit: a base-colour texture and vertex colours scale a diffuse
+    /// albedo and a metal's reflectance where they are hit.
     #[inline]
     pub fn material(&self, hit: &SurfaceHit) -> Material {
         let instance = &self.instances[hit.instance as usize];
-        let Some(texture) = &instance.base_color else {
+        let Some(scale) = &instance.base_color_scale else {
             return instance.material;
         };
         match instance.material {
             Material::Diffuse { albedo } => Material::Diffuse {
-                albedo: albedo * texture.sample(hit.triangle, hit.barycentric),
+                albedo: albedo * scale.at(hit.triangle, hit.barycentric),
             },
             Material::Metal { reflectance } => Material::Metal {
-                reflectance: reflectance * texture.sample(hit.triangle, hit.barycentric),
+                reflectance: reflectance * scale.at(hit.triangle, hit.barycentric),
             },
             dielectric @ Material::Dielectric { .. } => dielectric,
         }

@@ -1,9 +1,10 @@
 //! Turns a [`SceneDescription`] into entities: one per object, parented as in the
-//! file, with meshes added to the [`MeshStore`] and base-colour textures attached.
+//! file, with meshes added to the [`MeshStore`] and base-colour textures and vertex
+//! colours attached.
 
 use bevy_ecs::prelude::*;
 
-use super::{BaseColorTexture, MainCamera, MeshRef, MeshStore, SourceElement};
+use super::{BaseColorTexture, MainCamera, MeshRef, MeshStore, SourceElement, VertexColors};
 use crate::import::{ObjectKind, SceneDescription};
 
 /// The entities a scene spawned, in the description's object order.
@@ -52,6 +53,11 @@ pub fn spawn_scene(world: &mut World, description: &SceneDescription) -> Spawned
                     entity.insert(BaseColorTexture {
                         texture: texture.clone(),
                         corner_uvs: corner_uvs.clone(),
+                    });
+                }
+                if let Some(corner_colors) = &description.meshes[*mesh].corner_colors {
+                    entity.insert(VertexColors {
+                        corner_colors: corner_colors.clone(),
                     });
                 }
             }

@@ -1,7 +1,9 @@
-//! Base-colour textures (glTF `pbrMetallicRoughness.baseColorTexture`): an sRGB image
-//! and its sampler, read at a hit's texture coordinates. The texel, decoded to linear,
-//! scales a diffuse surface's albedo or a mirror metal's reflectance, as the glTF
-//! specification multiplies `baseColorFactor` by the texture.
+//! What scales a surface's base colour beyond its material's factor, as the glTF
+//! specification multiplies `baseColorFactor` by them: a base-colour texture
+//! (`pbrMetallicRoughness.baseColorTexture`), an sRGB image and its sampler read at a
+//! hit's texture coordinates; and vertex colours (`COLOR_0`), linear RGB interpolated
+//! across each triangle. Both scale a diffuse surface's albedo or a mirror metal's
+//! reflectance.
 //!
 //! Sampling follows glTF's sampler: `REPEAT`, `CLAMP_TO_EDGE` or `MIRRORED_REPEAT` per
 //! axis, and bilinear filtering unless the magnification filter asks for `NEAREST`.
@@ -190,6 +192,25 @@ impl BaseColorTexture {
     }
 }
 
+/// Linear RGB colours of a mesh's triangle corners, in the mesh's triangle order.
+#[derive(Component, Clone, Debug)]
+pub struct VertexColors {
+    /// Per triangle, the colours of its three corners.
+    pub corner_colors: Arc<[[Vec3; 3]]>,
+}
+
+impl VertexColors {
+    /// The colour at a point of triangle `triangle` with weights `barycentric` of its
+    /// second and third corners; white for a triangle the list does not have.
+    pub fn at(&self, triangle: u32, barycentric: Vec2) -> Vec3 {
+        let Some(&[a, b, c]) = self.corner_colors.get(triangle as usize) else {
+            return Vec3::ONE;
+        };
+        let Vec2 { x: u, y: v } = barycentric;
+        a * (1.0 - u - v) + b * u + c * v
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -270,5 +291,15 @@ mod tests {
         assert_eq!(texture.sample(0, Vec2::X), Vec3::ONE);
         assert_eq!(texture.sample(0, Vec2::Y), Vec3::X);
         assert_eq!(texture.sample(1, Vec2::ZERO), Vec3::ONE, "a triangle past the list");
+    }
+
+    #[test]
+    fn vertex_colours_interpolate_across_the_triangle() {
+        let colors = VertexColors {
+            corner_colors: Arc::from(vec![[Vec3::X, Vec3::Y, Vec3::Z]]),
+        };
+        assert_eq!(colors.at(0, Vec2::ZERO), Vec3::X);
+        assert_eq!(colors.at(0, Vec2::new(0.5, 0.25)), Vec3::new(0.25, 0.5, 0.25));
+        assert_eq!(colors.at(3, Vec2::ZERO), Vec3::ONE, "a triangle past the list");
     }
 }
