@@ -12,7 +12,7 @@ use glam::Vec3A;
 use rayon::prelude::*;
 
 use crate::cli::{BenchArgs, CompareArgs, IntegratorArg, InterpolationArg, OutsideArg, RenderArgs, Switch};
-use crate::metrics::{ErrorMetrics, metrics};
+use crate::metrics::{CausticRegion, ErrorMetrics, metrics};
 use crate::overrides::{set_camera, set_light, set_light_size};
 use crate::timing::{median_frame_seconds, median_frame_seconds_turning_lights, median_run_seconds};
 
@@ -437,6 +437,15 @@ pub fn compare(args: &CompareArgs) -> Result<()> {
         );
         let caustic = |i: usize| (reference.pixels[i] - base.pixels[i]).element_sum() / 3.0 > args.threshold;
         print("caustic region", &metrics(&test.pixels, &reference.pixels, caustic));
+        let region = CausticRegion::new(&reference.pixels, &base.pixels, args.threshold);
+        if !region.pixels.is_empty() {
+            println!(
+                "caustic alone (image minus the caustics-off image), in the caustic region: relative L1 {:.3}, \
+                 energy / reference {:.3}",
+                region.relative_l1(&test.pixels, &reference.pixels),
+                region.energy(&test.pixels, &base.pixels)
+            );
+        }
     }
     Ok(())
 }

@@ -21,6 +21,7 @@ use std::fmt::Write as _;
 use crate::chart::{Chart, PALETTE, Series, write_charts};
 use crate::cli::QualityArgs;
 use crate::floor_map::{FloorMap, FloorScore};
+use crate::metrics::CausticRegion;
 use crate::strip::{Source, render};
 use crate::timing::median_frame_seconds;
 
@@ -280,12 +281,8 @@ pub fn quality(args: &QualityArgs) -> Result<()> {
     let sidecar = BakeSettings::for_model(&args.scene)?;
     let reference = render(&args.view, &description, &Source::PhotonMap)?;
     let off = render(&args.view, &description, &Source::Off)?;
-    let caustic = |i: usize| (reference[i] - off[i]).element_sum() / 3.0;
-    let region: Vec<usize> = (0..reference.len())
-        .filter(|&i| caustic(i) > args.view.threshold)
-        .collect();
-    anyhow::ensure!(!region.is_empty(), "no caustic above --threshold in this view");
-    let caustic_sum: f64 = region.iter().map(|&i| f64::from(caustic(i))).sum();
+    let region = CausticRegion::new(&reference, &off, args.view.threshold);
+    anyhow::ensure!(!region.pixels.is_empty(), "no caustic above --threshold in this view");
     let mut rows = Vec::new();
     // Placed under the first baked object, so made with the first row.
     let mut floor_map: Option<FloorMap> = None;
@@ -341,16 +338,8 @@ pub fn quality(args: &QualityArgs) -> Result<()> {
             &description,
             &Source::Baked(&emitters, LightInterpolation::Blend),
         )?;
-        let error = region
-            .iter()
-            .map(|&i| f64::from((image[i] - reference[i]).abs().element_sum() / 3.0))
-            .sum::<f64>()
-            / caustic_sum;
-        let energy = region
-            .iter()
-            .map(|&i| f64::from((image[i] - off[i]).element_sum() / 3.0))
-            .sum::<f64>()
-            / caustic_sum;
+        let error = region.relative_l1(&image, &reference);
+        let energy = region.energy(&image, &off);
         let floor_map = match floor_map.take() {
             Some(map) => floor_map.insert(map),
             None => floor_map.insert(FloorMap::reference(args, &description, &emitters)?),
@@ -379,7 +368,7 @@ pub fn quality(args: &QualityArgs) -> Result<()> {
         args.view.light_dir,
         args.view.photons,
         args.view.photon_radius,
-        region.len(),
+        region.pixels.len(),
         size = args.view.size
     )?;
     if let Some(map) = &floor_map {

@@ -14,7 +14,7 @@ use engine::render::film::to_srgb8;
 use glam::Vec3;
 
 use crate::cli::{StripArgs, ViewArgs};
-use crate::metrics::metrics;
+use crate::metrics::{CausticRegion, metrics};
 use crate::overrides::{set_camera, set_light, set_light_size};
 
 /// Gap between panels, pixels.
@@ -141,20 +141,18 @@ pub fn strip(args: &StripArgs) -> Result<()> {
 
     // The caustic region: where the reference exceeds the caustics-off image.
     let caustic_of = |i: usize| (reference[i] - off[i]).element_sum() / 3.0;
-    let region: Vec<bool> = (0..reference.len())
-        .map(|i| caustic_of(i) > args.view.threshold)
-        .collect();
-    let region_pixels = region.iter().filter(|&&r| r).count();
+    let caustic_region = CausticRegion::new(&reference, &off, args.view.threshold);
+    let mut region = vec![false; reference.len()];
+    for &i in &caustic_region.pixels {
+        region[i] = true;
+    }
+    let region_pixels = caustic_region.pixels.len();
     anyhow::ensure!(
         region_pixels > 0,
         "no pixel of the reference has caustic light above --threshold {}: nothing to compare",
         args.view.threshold
     );
-    let caustic_sum: f64 = (0..reference.len())
-        .filter(|&i| region[i])
-        .map(|i| f64::from(caustic_of(i)))
-        .sum();
-    let heat_scale = (caustic_sum / region_pixels as f64) as f32;
+    let heat_scale = (caustic_region.caustic_sum / region_pixels as f64) as f32;
 
     let size = args.view.size;
     let columns = 1 + panels.len() as u32;
@@ -188,16 +186,8 @@ pub fn strip(args: &StripArgs) -> Result<()> {
     for (column, (label, image)) in panels.iter().enumerate() {
         let in_region = metrics(image, &reference, |i| region[i]);
         let whole = metrics(image, &reference, |_| true);
-        let caustic_l1: f64 = (0..reference.len())
-            .filter(|&i| region[i])
-            .map(|i| f64::from((image[i] - reference[i]).abs().element_sum() / 3.0))
-            .sum::<f64>()
-            / caustic_sum;
-        let energy: f64 = (0..reference.len())
-            .filter(|&i| region[i])
-            .map(|i| f64::from((image[i] - off[i]).element_sum() / 3.0))
-            .sum::<f64>()
-            / caustic_sum;
+        let caustic_l1 = caustic_region.relative_l1(image, &reference);
+        let energy = caustic_region.energy(image, &off);
         println!(
             "| {label} | {caustic_l1:.3} | {:.3} | {:.2} | {:.3} | {energy:.3} |",
             in_region.relative_mae, in_region.psnr, whole.relative_mae
