@@ -165,11 +165,14 @@ fn an_imported_texture_scales_the_albedo_where_its_coordinates_say() {
 }
 
 /// An image that is not PNG or JPEG, or a primitive without the coordinates the
-/// texture reads, is a warning, and the floor takes the factor alone (0.5 / pi * E).
+/// texture reads or with too few of them, is a warning, and the floor takes the factor alone (0.5 / pi * E).
 #[test]
 fn unreadable_textures_and_missing_coordinates_leave_the_factor() {
     let factor_only = Vec3::splat(0.5 / PI * 2.0);
+    let mut short_uvs = textured_floor(&data_uri("image/png", &png_2x2()), true);
+    short_uvs["accessors"][2]["count"] = json!(3);
     let cases = [
+        (short_uvs, "TEXCOORD_0 has 3 values for 4 vertices"),
         (
             textured_floor(&data_uri("image/png", b"GIF89a not a png"), true),
             "neither PNG nor JPEG",

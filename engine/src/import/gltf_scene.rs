@@ -492,33 +492,14 @@ impl Importer {
             ));
             return Ok(None);
         };
-        let uvs = read_texcoords(&accessor, &self.buffers).map_err(|message| ImportError::Accessor {
-            file: self.file.clone(),
-            accessor: accessor.index(),
-            role: "TEXCOORD",
-            mesh: mesh.index(),
-            primitive: primitive.index(),
-            message,
-        })?;
-        if uvs.len() != geometry.positions.len() {
-            self.description.warnings.push(format!(
-                "{primitive_label} has {} TEXCOORD_{set} values for {} vertices: drawn with the base colour factor alone",
-                uvs.len(),
-                geometry.positions.len()
-            ));
-            return Ok(None);
-        }
-        let transform = info.texture_transform().map(|t| uv_transform(&t));
-        let uvs: Vec<Vec2> = match transform {
+        let uvs = read_texcoords(&accessor, &self.buffers)
+            .map_err(|message| self.attribute_error(&accessor, "TEXCOORD", (mesh, primitive), message))?;
+        let uvs = match info.texture_transform().map(|t| uv_transform(&t)) {
             Some(transform) => uvs.into_iter().map(|uv| transform.transform_point2(uv)).collect(),
             None => uvs,
         };
-        let corners: Vec<[Vec2; 3]> = geometry
-            .triangles
-            .iter()
-            .map(|triangle| triangle.map(|vertex| uvs[vertex as usize]))
-            .collect();
-        Ok(Some(Arc::from(corners)))
+        let attribute = format!("{primitive_label} TEXCOORD_{set}");
+        Ok(self.per_corner(&uvs, geometry, &attribute, "drawn with the base colour factor alone"))
     }
 
     /// Per triangle of `geometry` (before any flat shading), the linear `COLOR_0` of
@@ -533,30 +514,59 @@ impl Importer {
         let Some(accessor) = primitive.get(&gltf::Semantic::Colors(0)) else {
             return Ok(None);
         };
-        let colors = read_colors(&accessor, &self.buffers).map_err(|message| ImportError::Accessor {
+        let colors = read_colors(&accessor, &self.buffers)
+            .map_err(|message| self.attribute_error(&accessor, "COLOR_0", (mesh, primitive), message))?;
+        let primitive_label = format!(
+            "{} primitive {}",
+            label("mesh", mesh.index(), mesh.name()),
+            primitive.index()
+        );
+        let attribute = format!("{primitive_label} COLOR_0");
+        Ok(self.per_corner(&colors, geometry, &attribute, "drawn without vertex colours"))
+    }
+
+    /// The error of a vertex attribute's accessor that cannot be read.
+    fn attribute_error(
+        &self,
+        accessor: &gltf::Accessor,
+        role: &'static str,
+        (mesh, primitive): (&gltf::Mesh, &gltf::Primitive),
+        message: String,
+    ) -> ImportError {
+        ImportError::Accessor {
             file: self.file.clone(),
             accessor: accessor.index(),
-            role: "COLOR_0",
+            role,
             mesh: mesh.index(),
             primitive: primitive.index(),
             message,
-        })?;
-        if colors.len() != geometry.positions.len() {
+        }
+    }
+
+    /// Per triangle of `geometry`, the values of vertex attribute `attribute` at its
+    /// three corners; `None`, with a warning that says what is done `instead`, when
+    /// there is not one value per vertex.
+    fn per_corner<T: Copy>(
+        &mut self,
+        values: &[T],
+        geometry: &Mesh,
+        attribute: &str,
+        instead: &str,
+    ) -> Option<Arc<[[T; 3]]>> {
+        if values.len() != geometry.positions.len() {
             self.description.warnings.push(format!(
-                "{} primitive {} has {} COLOR_0 values for {} vertices: drawn without vertex colours",
-                label("mesh", mesh.index(), mesh.name()),
-                primitive.index(),
-                colors.len(),
+                "{attribute} has {} values for {} vertices: {instead}",
+                values.len(),
                 geometry.positions.len()
             ));
-            return Ok(None);
+            return None;
         }
-        let corners: Vec<[Vec3; 3]> = geometry
+        let corners: Vec<[T; 3]> = geometry
             .triangles
             .iter()
-            .map(|triangle| triangle.map(|vertex| colors[vertex as usize]))
+            .map(|triangle| triangle.map(|vertex| values[vertex as usize]))
             .collect();
-        Ok(Some(Arc::from(corners)))
+        Some(Arc::from(corners))
     }
 
     fn finish(mut self) -> Result<SceneDescription, ImportError> {
