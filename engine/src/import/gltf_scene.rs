@@ -165,6 +165,15 @@ struct Importer {
     node_objects: HashMap<usize, usize>,
 }
 
+/// "mesh 3 'Name' primitive 1": where a primitive's mesh and warnings came from.
+fn primitive_label(mesh: &gltf::Mesh, primitive: &gltf::Primitive) -> String {
+    format!(
+        "{} primitive {}",
+        label("mesh", mesh.index(), mesh.name()),
+        primitive.index()
+    )
+}
+
 fn label(kind: &str, index: usize, name: Option<&str>) -> String {
     match name {
         Some(name) => format!("{kind} {index} '{name}'"),
@@ -336,11 +345,7 @@ impl Importer {
             }
             None => None,
         };
-        let origin = format!(
-            "{} primitive {}",
-            label("mesh", mesh.index(), mesh.name()),
-            primitive.index()
-        );
+        let origin = primitive_label(mesh, primitive);
         let mut geometry = Mesh {
             name: origin.clone(),
             positions,
@@ -481,11 +486,7 @@ impl Importer {
             return Ok(None);
         };
         let set = texture_coordinate_set(&info);
-        let primitive_label = format!(
-            "{} primitive {}",
-            label("mesh", mesh.index(), mesh.name()),
-            primitive.index()
-        );
+        let primitive_label = primitive_label(mesh, primitive);
         let Some(accessor) = primitive.get(&gltf::Semantic::TexCoords(set)) else {
             self.description.warnings.push(format!(
                 "{primitive_label} has no TEXCOORD_{set}, which its material's base colour texture reads: drawn with the base colour factor alone"
@@ -516,11 +517,7 @@ impl Importer {
         };
         let colors = read_colors(&accessor, &self.buffers)
             .map_err(|message| self.attribute_error(&accessor, "COLOR_0", (mesh, primitive), message))?;
-        let primitive_label = format!(
-            "{} primitive {}",
-            label("mesh", mesh.index(), mesh.name()),
-            primitive.index()
-        );
+        let primitive_label = primitive_label(mesh, primitive);
         let attribute = format!("{primitive_label} COLOR_0");
         Ok(self.per_corner(&colors, geometry, &attribute, "drawn without vertex colours"))
     }
