@@ -321,6 +321,26 @@ fn import_json(document: &Value, base_dir: Option<&Path>) -> Result<SceneDescrip
     import_gltf_slice(document.to_string().as_bytes(), base_dir, Path::new("test.gltf"))
 }
 
+/// A camera whose type names a projection the file does not give is skipped with
+/// the other unusable cameras; the `gltf` crate's `Camera::projection` would panic.
+#[test]
+fn a_camera_missing_its_declared_projection_is_skipped() {
+    let mut document = triangle_document([0, 1, 2]);
+    document["scenes"][0]["nodes"] = json!([0, 1]);
+    document["nodes"]
+        .as_array_mut()
+        .expect("nodes")
+        .push(json!({"camera": 0}));
+    document["cameras"] =
+        json!([{"type": "perspective", "orthographic": {"xmag": 1.0, "ymag": 1.0, "znear": 0.1, "zfar": 10.0}}]);
+    let description = import_json(&document, None).expect("imports");
+    assert!(
+        description.warnings.iter().any(|w| w.contains("camera")),
+        "{:?}",
+        description.warnings
+    );
+}
+
 #[test]
 fn valid_triangle_document_imports_with_defaults_announced() {
     let description = import_json(&triangle_document([0, 1, 2]), None).expect("valid");

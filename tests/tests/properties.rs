@@ -1,6 +1,7 @@
 //! Property tests (proptest): the geodesic queries against brute force, the caustic
 //! volume's encode/decode round trip, and the two loaders (volume decoder, glTF
 //! importer) returning an error, never panicking, on arbitrary and mutated bytes.
+//! The inputs come from a fixed seed; see [`config`] for exploring others.
 
 use std::path::Path;
 
@@ -12,6 +13,7 @@ use engine::export::write_glb;
 use engine::import::import_gltf_slice;
 use glam::Vec3A;
 use proptest::prelude::*;
+use proptest::test_runner::RngSeed;
 
 /// A unit direction from two uniform numbers (uniform on the sphere).
 fn direction(u: f32, v: f32) -> Vec3A {
@@ -25,8 +27,27 @@ fn spheres() -> Vec<GeodesicSphere> {
     (0..=4).map(GeodesicSphere::new).collect()
 }
 
+/// 512 cases from a fixed seed, so every run (CI's included) tries the same inputs;
+/// `PROPTEST_RNG_SEED=N` and `PROPTEST_CASES=N` explore others.
+fn config() -> ProptestConfig {
+    let from_environment = ProptestConfig::default();
+    ProptestConfig {
+        cases: if std::env::var_os("PROPTEST_CASES").is_some() {
+            from_environment.cases
+        } else {
+            512
+        },
+        rng_seed: match from_environment.rng_seed {
+            RngSeed::Random => RngSeed::Fixed(2004),
+            chosen => chosen,
+        },
+        failure_persistence: None,
+        ..from_environment
+    }
+}
+
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 512, failure_persistence: None, ..ProptestConfig::default() })]
+    #![proptest_config(config())]
 
     /// The containing triangle's weights are a partition of unity whose blend of the
     /// vertices points along the direction (gnomonic barycentrics), and the walk from

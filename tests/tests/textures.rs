@@ -153,15 +153,54 @@ fn an_imported_texture_scales_the_albedo_where_its_coordinates_say() {
         !warnings.iter().any(|w| w.contains("texture") || w.contains("TEXCOORD")),
         "{warnings:?}"
     );
+    assert_each_texel(&rt, "data URI");
+}
+
+/// Each quarter of the floor shows its texel: `0.5 * texel / pi * E`.
+fn assert_each_texel(rt: &Runtime, what: &str) {
     // Texel centres: u = (x + 1) / 2 = 0.25 or 0.75, v likewise from z.
     for (texel, (x, z)) in TEXELS.iter().zip([(-0.5, -0.5), (0.5, -0.5), (-0.5, 0.5), (0.5, 0.5)]) {
         let expected = Vec3::from_array(texel.map(linear)) * (0.5 / PI * 2.0);
         assert_close(
-            radiance_at(&rt, x, z),
+            radiance_at(rt, x, z),
             expected,
-            &format!("texel {texel:?} at ({x}, {z})"),
+            &format!("{what}: texel {texel:?} at ({x}, {z})"),
         );
     }
+}
+
+/// An image in a buffer view is read even without the `mimeType` the specification
+/// asks for (the decoder knows PNG by its signature), and an image with neither a
+/// `uri` nor a `bufferView` is a warning that leaves the factor. The `gltf` crate
+/// panics on both (found by the mutation property test).
+#[test]
+fn images_in_buffer_views_need_no_mime_type_and_sourceless_images_warn() {
+    let png = png_2x2();
+    let mut in_view = textured_floor("unused.png", true);
+    in_view["images"][0] = json!({"bufferView": 4});
+    in_view["bufferViews"]
+        .as_array_mut()
+        .expect("views")
+        .push(json!({"buffer": 1, "byteLength": png.len()}));
+    in_view["buffers"].as_array_mut().expect("buffers").push(json!({
+        "byteLength": png.len(), "uri": data_uri("application/octet-stream", &png)
+    }));
+    let (rt, warnings) = render(&in_view);
+    assert!(!warnings.iter().any(|w| w.contains("texture")), "{warnings:?}");
+    assert_each_texel(&rt, "buffer view without mimeType");
+
+    let mut sourceless = textured_floor("unused.png", true);
+    sourceless["images"][0] = json!({"name": "nothing"});
+    let (rt, warnings) = render(&sourceless);
+    assert!(
+        warnings.iter().any(|w| w.contains("neither a uri nor a bufferView")),
+        "{warnings:?}"
+    );
+    assert_close(
+        radiance_at(&rt, 0.5, 0.5),
+        Vec3::splat(0.5 / PI * 2.0),
+        "sourceless image",
+    );
 }
 
 /// An image that is not PNG or JPEG, or a primitive without the coordinates the

@@ -51,6 +51,7 @@ pub fn import_gltf_slice(
     let gltf::Gltf { document, blob } = gltf::Gltf::from_slice(bytes).map_err(|e| document_error(e.to_string()))?;
     let buffers = load_buffers(&document, blob, base_dir, &file)?;
     let mut importer = Importer {
+        document: &document,
         file: file.clone(),
         base_dir: base_dir.map(Path::to_owned),
         buffers,
@@ -145,7 +146,10 @@ fn check_position_accessors(bytes: &[u8]) -> Result<(), String> {
     Ok(())
 }
 
-struct Importer {
+struct Importer<'a> {
+    /// The parsed document, for the JSON fields the `gltf` crate reads with an unchecked
+    /// `unwrap` (an image's source, a camera's projection).
+    document: &'a gltf::Document,
     file: String,
     /// The folder external images are read from (none for a document given as bytes).
     base_dir: Option<PathBuf>,
@@ -181,7 +185,7 @@ fn label(kind: &str, index: usize, name: Option<&str>) -> String {
     }
 }
 
-impl Importer {
+impl Importer<'_> {
     fn push_object(&mut self, object: ObjectDescription) -> usize {
         self.description.objects.push(object);
         self.description.objects.len() - 1
@@ -241,8 +245,8 @@ impl Importer {
             }
         }
         if let Some(camera) = node.camera() {
-            match camera.projection() {
-                gltf::camera::Projection::Perspective(p)
+            match self.has_perspective(&camera).then(|| camera.projection()) {
+                Some(gltf::camera::Projection::Perspective(p))
                     if p.yfov().is_finite() && p.yfov() > 0.0 && p.yfov() < 3.1 =>
                 {
                     self.push_object(ObjectDescription {
@@ -446,17 +450,44 @@ impl Importer {
         decoded
     }
 
+    /// Whether `camera` is a perspective camera with its parameters present. The `gltf`
+    /// crate's validation only asks for one of the two projections, and
+    /// `Camera::projection` panics when the declared type's object is missing.
+    fn has_perspective(&self, camera: &gltf::Camera) -> bool {
+        self.document.as_json().cameras.get(camera.index()).is_some_and(|json| {
+            json.perspective.is_some()
+                && json.type_ == gltf::json::validation::Checked::Valid(gltf::json::camera::Type::Perspective)
+        })
+    }
+
+    /// The encoded bytes of `texture`'s image. Read from the JSON because the `gltf`
+    /// crate's `Image::source` panics on an image with no `uri` and no `bufferView`, and
+    /// on a `bufferView` without a `mimeType` (the decoder tells formats apart by their
+    /// signature, so the MIME type is not needed).
+    fn image_bytes(&self, texture: &gltf::Texture) -> Result<std::borrow::Cow<'_, [u8]>, String> {
+        let json = self.document.as_json();
+        let image = json
+            .images
+            .get(texture.source().index())
+            .ok_or("refers to a missing image")?;
+        if let Some(view_index) = image.buffer_view {
+            let view = self
+                .document
+                .views()
+                .nth(view_index.value())
+                .ok_or("refers to a missing buffer view")?;
+            let bytes = view_bytes(&view, &self.buffers).map_err(|e| format!("image data: {e}"))?;
+            Ok(std::borrow::Cow::Borrowed(bytes))
+        } else if let Some(uri) = &image.uri {
+            let bytes = read_uri(uri, self.base_dir.as_deref()).map_err(|e| format!("image URI {e}"))?;
+            Ok(std::borrow::Cow::Owned(bytes))
+        } else {
+            Err("has neither a uri nor a bufferView".into())
+        }
+    }
+
     fn read_texture(&self, texture: &gltf::Texture) -> Result<Texture, String> {
-        let bytes = match texture.source().source() {
-            gltf::image::Source::View { view, .. } => {
-                let bytes = view_bytes(&view, &self.buffers).map_err(|e| format!("image data: {e}"))?;
-                std::borrow::Cow::Borrowed(bytes)
-            }
-            gltf::image::Source::Uri { uri, .. } => {
-                let bytes = read_uri(uri, self.base_dir.as_deref()).map_err(|e| format!("image URI {e}"))?;
-                std::borrow::Cow::Owned(bytes)
-            }
-        };
+        let bytes = self.image_bytes(texture)?;
         let image = decode_image(&bytes)?;
         let sampler = texture.sampler();
         let wrap = [sampler.wrap_s(), sampler.wrap_t()].map(|mode| match mode {
