@@ -143,7 +143,9 @@ proptest! {
         let _ = CausticVolume::decode(&bytes);
     }
 
-    /// A valid scene with bytes overwritten anywhere imports or fails with an error.
+    /// A valid scene with bytes overwritten anywhere imports or fails with an error,
+    /// and what imports spawns and renders a frame (animation included) without a
+    /// panic.
     #[test]
     fn the_importer_survives_mutated_files(edits in proptest::collection::vec((any::<prop::sample::Index>(), any::<u8>()), 1..8)) {
         let mut bytes = small_glb();
@@ -151,16 +153,22 @@ proptest! {
             let i = at.index(bytes.len());
             bytes[i] = value;
         }
-        let _ = import_gltf_slice(&bytes, None, Path::new("mutated.glb"));
+        if let Ok(description) = import_gltf_slice(&bytes, None, Path::new("mutated.glb")) {
+            let mut runtime = system_tests::runtime(8, 8);
+            runtime.spawn(&description);
+            runtime.run_frame();
+            runtime.run_frame();
+        }
     }
 }
 
-/// A small valid GLB (one glass cube on a floor with a 2 x 2 PNG texture, camera and
-/// light).
+/// A small valid GLB (one glass cube moving on a keyframed path over a floor with a
+/// 2 x 2 PNG texture, camera and light).
 fn small_glb() -> Vec<u8> {
     use engine::export::{ExportObject, ExportScene, ExportTexture};
     use engine::geometry::shapes;
     use engine::prelude::*;
+    use engine::scene::{KeyframeInterpolation, KeyframeTrack};
     let floor = shapes::floor("Floor", 2.0);
     let mut png = Vec::new();
     let mut encoder = png::Encoder::new(&mut png, 2, 2);
@@ -185,7 +193,19 @@ fn small_glb() -> Vec<u8> {
                 mesh: shapes::cuboid("Cube", glam::Vec3::splat(0.5)),
                 material: system_tests::GLASS,
                 transform: Transform::from_translation(glam::Vec3::Y),
-                animation: None,
+                animation: Some(KeyframeAnimation {
+                    translation: Some(
+                        KeyframeTrack::new(
+                            vec![0.0, 1.0],
+                            vec![glam::Vec3::Y, glam::Vec3::new(0.5, 1.0, 0.0)],
+                            KeyframeInterpolation::Linear,
+                        )
+                        .expect("valid track"),
+                    ),
+                    rotation: None,
+                    scale: None,
+                    duration: 1.0,
+                }),
                 base_color_texture: None,
             },
             ExportObject {
