@@ -212,7 +212,7 @@ fn receiver_points(scene: &RenderScene, centre: Vec3A, half: f32) -> Vec<(usize,
             let mut origin = Vec3A::new(x, top, z);
             for _ in 0..MAX_PASSES {
                 let hit = scene.intersect(origin, -Vec3A::Y, f32::INFINITY)?;
-                if let Material::Diffuse { .. } = scene.material(&hit) {
+                if let Material::Diffuse { .. } = scene.material(&hit, 0.0) {
                     let normal = hit.shading_normal;
                     return Some((k, (hit.position, if normal.y < 0.0 { -normal } else { normal })));
                 }

@@ -115,6 +115,7 @@ fn the_caustic_fills_the_shadow_of_a_glass_ball() {
         max_depth: 4,
         background: Vec3::ZERO,
         photon_map: None,
+        pixel_spread: 0.0,
     };
     let under = |rt: &Runtime, x: f32| {
         let target = Vec3A::new(x, 0.0, 0.0);
@@ -476,6 +477,7 @@ fn several_emitters_and_lights_add_up() {
             max_depth: 4,
             background: Vec3::ZERO,
             photon_map: None,
+            pixel_spread: 0.0,
         };
         let scene = rt.world.resource::<RenderScene>();
         assert_eq!(scene.caustics.len(), if caustics { 2 } else { 0 });

@@ -56,6 +56,7 @@ fn opaque_sphere_casts_a_shadow() {
         max_depth: 4,
         background: Vec3::ZERO,
         photon_map: None,
+        pixel_spread: 0.0,
     };
     // Grazing rays from the side that reach the floor without touching the ball.
     let look = |target: Vec3A| {

@@ -133,6 +133,7 @@ fn radiance_at(rt: &Runtime, x: f32, z: f32) -> Vec3 {
         max_depth: 4,
         background: Vec3::ZERO,
         photon_map: None,
+        pixel_spread: 0.0,
     };
     let scene = rt.world.resource::<RenderScene>();
     whitted.radiance(scene, Vec3A::new(x, 2.0, z), Vec3A::NEG_Y)
@@ -353,17 +354,16 @@ fn merged_and_mirrored_objects_read_their_own_texels() {
         let scale = if mirrored { Vec3::new(-1.0, 1.0, 1.0) } else { Vec3::ONE };
         let entity = add_mesh(
             &mut rt,
-            mesh,
+            mesh.clone(),
             diffuse(1.0),
             Transform {
                 scale,
                 ..Transform::IDENTITY
             },
         );
-        rt.world.entity_mut(entity).insert(BaseColorTexture {
-            texture: texture.clone(),
-            corner_uvs,
-        });
+        rt.world
+            .entity_mut(entity)
+            .insert(BaseColorTexture::new(texture.clone(), corner_uvs, &mesh));
     }
     add_light(&mut rt, Vec3::Y, 2.0);
     let expected = |x: f32, z: f32| {
@@ -390,5 +390,85 @@ fn merged_and_mirrored_objects_read_their_own_texels() {
                 &format!("frame {frame}, ({x}, {z})"),
             );
         }
+    }
+}
+
+/// A floor 2 m wide under a 256 x 256 texture of one-texel black and white squares,
+/// read nearest-texel when magnified, lit by 2 W/m^2 from straight above, rendered
+/// through the frame schedule (16 x 16 pixels, camera straight down from `height` m).
+fn fine_checker_frame(height: f32, fov_degrees: f32) -> Vec<Vec3> {
+    const SIDE: usize = 256;
+    let texels = (0..SIDE * SIDE)
+        .map(|i| {
+            if (i % SIDE + i / SIDE).is_multiple_of(2) {
+                [0; 3]
+            } else {
+                [255; 3]
+            }
+        })
+        .collect();
+    let texture = Texture::new(SIDE as u32, SIDE as u32, texels, [Wrap::Repeat; 2], Filter::Nearest);
+    let mut rt = runtime(16, 16);
+    let mesh = shapes::floor("floor", 1.0);
+    let corner_uvs = planar_uvs(&mesh);
+    let floor = add_mesh(&mut rt, mesh.clone(), diffuse(1.0), Transform::IDENTITY);
+    rt.world.entity_mut(floor).insert(BaseColorTexture::new(
+        Arc::new(texture.expect("texture")),
+        corner_uvs,
+        &mesh,
+    ));
+    add_light(&mut rt, Vec3::Y, 2.0);
+    system_tests::add_camera(&mut rt, Vec3::new(0.0, height, 0.0), Vec3::ZERO, fov_degrees);
+    rt.run_frame();
+    rt.world.resource::<Framebuffer>().pixels.clone()
+}
+
+/// Seen from far away (a pixel spans about 15 texels), each pixel of the fine
+/// checker reads its mip pyramid's mean (sRGB 188, linear 0.5029) instead of aliasing
+/// to single black or white texels; seen from close by (a pixel spans a third of a
+/// texel), the same frame path reads the full-size texels.
+#[test]
+fn distant_textures_read_their_mip_pyramid_and_close_ones_the_texels() {
+    let white = 2.0 / PI;
+    // 1.5 m of floor across 16 pixels: 12 texels per pixel at the centre.
+    let far = fine_checker_frame(10.0, 2.0 * (0.75f32 / 10.0).atan().to_degrees());
+    for (i, pixel) in far.iter().enumerate() {
+        let expected = 0.5029 * white;
+        assert!(
+            (pixel.x - expected).abs() <= 0.01 * expected,
+            "far pixel {i}: {pixel}, expected {expected}"
+        );
+    }
+    // 4 cm across 16 pixels: a pixel spans a third of a texel.
+    let near = fine_checker_frame(0.2, 2.0 * (0.02f32 / 0.2).atan().to_degrees());
+    for (i, pixel) in near.iter().enumerate() {
+        assert!(
+            pixel.x.abs() < 1e-6 || (pixel.x - white).abs() < 1e-4 * white,
+            "near pixel {i}: {pixel} is not one texel"
+        );
+    }
+    assert!(near.iter().any(|p| p.x > 0.5) && near.iter().any(|p| p.x < 0.1));
+}
+
+/// The sampler's minification filter says whether the pyramid is built: none given or
+/// a `*_MIPMAP_*` filter builds it (a 2 x 2 image has two levels), `NEAREST` or
+/// `LINEAR` reads the full-size image at every distance.
+#[test]
+fn the_minification_filter_decides_the_mip_pyramid() {
+    for (min_filter, levels) in [
+        (None, 2),
+        (Some(9987), 2),
+        (Some(9984), 2),
+        (Some(9728), 1),
+        (Some(9729), 1),
+    ] {
+        let mut document = textured_floor(&data_uri("image/png", &png_2x2()), true);
+        if let Some(filter) = min_filter {
+            document["samplers"][0]["minFilter"] = json!(filter);
+        }
+        let description =
+            import_gltf_slice(document.to_string().as_bytes(), None, Path::new("floor.gltf")).expect("import");
+        let texture = description.materials[0].base_color_texture.as_ref().expect("texture");
+        assert_eq!(texture.level_count(), levels, "minFilter {min_filter:?}");
     }
 }

@@ -8,7 +8,7 @@ use std::sync::Arc;
 
 use glam::{Affine2, Affine3A, Mat2, Mat4, Quat, Vec2, Vec3};
 use gltf::mesh::Mode;
-use gltf::texture::{MagFilter, WrappingMode};
+use gltf::texture::{MagFilter, MinFilter, WrappingMode};
 
 use super::accessor::{read_colors, read_indices, read_texcoords, read_vec3, view_bytes};
 use super::animation::read_animations;
@@ -499,7 +499,13 @@ impl Importer<'_> {
             Some(MagFilter::Nearest) => Filter::Nearest,
             _ => Filter::Linear,
         };
-        Texture::new(image.width, image.height, image.texels, wrap, filter).map_err(|e| format!("is {e}"))
+        let texture =
+            Texture::new(image.width, image.height, image.texels, wrap, filter).map_err(|e| format!("is {e}"))?;
+        // Minification without mipmaps: the full-size image at every distance.
+        Ok(match sampler.min_filter() {
+            Some(MinFilter::Nearest | MinFilter::Linear) => texture.without_mipmaps(),
+            _ => texture,
+        })
     }
 
     /// Per triangle of `geometry` (the primitive's triangles, before any flat shading

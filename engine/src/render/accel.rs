@@ -295,7 +295,7 @@ pub fn update_acceleration(
             world_from_local,
             world_bounds,
             material: *material,
-            base_color_scale: BaseColorScale::of(base_color, vertex_colors),
+            base_color_scale: BaseColorScale::of(base_color, vertex_colors, determinant),
             blas: bvh,
         });
     }

@@ -185,7 +185,7 @@ fn trace_photon(
     for bounce in 0..=max_bounces {
         let hit = scene.intersect(origin, direction, f32::INFINITY)?;
         let (front, geometric, normal) = orient_normals(direction, hit.geometric_normal, hit.shading_normal);
-        match scene.material(&hit) {
+        match scene.material(&hit, 0.0) {
             Material::Diffuse { .. } => {
                 return (bounce > 0).then_some(StoredPhoton {
                     position: hit.position,

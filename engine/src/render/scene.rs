@@ -46,23 +46,33 @@ pub struct BaseColorScale {
     pub texture: Option<BaseColorTexture>,
     /// The vertex colours, if the mesh has them.
     pub vertex_colors: Option<VertexColors>,
+    /// Lengths in the mesh's frame per world length, by the transform's mean scale
+    /// (`|det|^(-1/3)`), for texture footprints.
+    pub local_per_world: f32,
 }
 
 impl BaseColorScale {
-    /// The two, or `None` when neither is there.
-    pub fn of(texture: Option<&BaseColorTexture>, vertex_colors: Option<&VertexColors>) -> Option<Self> {
+    /// The two on an object whose world-from-local transform has determinant
+    /// `determinant` (not zero), or `None` when neither is there.
+    pub fn of(
+        texture: Option<&BaseColorTexture>,
+        vertex_colors: Option<&VertexColors>,
+        determinant: f32,
+    ) -> Option<Self> {
         (texture.is_some() || vertex_colors.is_some()).then(|| Self {
             texture: texture.cloned(),
             vertex_colors: vertex_colors.cloned(),
+            local_per_world: determinant.abs().cbrt().recip(),
         })
     }
 
-    /// The factor at a point of triangle `triangle` with corner weights `barycentric`.
-    fn at(&self, triangle: u32, barycentric: Vec2) -> Vec3 {
+    /// The factor at a point of triangle `triangle` with corner weights `barycentric`,
+    /// for a texture footprint `footprint` m wide in the mesh's frame.
+    fn at(&self, triangle: u32, barycentric: Vec2, footprint: f32) -> Vec3 {
         let texel = self
             .texture
             .as_ref()
-            .map_or(Vec3::ONE, |texture| texture.sample(triangle, barycentric));
+            .map_or(Vec3::ONE, |texture| texture.sample(triangle, barycentric, footprint));
         let vertex = self
             .vertex_colors
             .as_ref()
@@ -430,19 +440,23 @@ impl RenderScene {
     }
 
     /// The material of a hit: a base-colour texture and vertex colours scale a diffuse
-    /// albedo and a metal's reflectance where they are hit.
+    /// albedo and a metal's reflectance where they are hit. `footprint` is the width
+    /// (m, in the world) of the surface the hit's pixel sees, which picks the
+    /// texture's mip level; 0 reads the full-size image.
     #[inline]
-    pub fn material(&self, hit: &SurfaceHit) -> Material {
+    pub fn material(&self, hit: &SurfaceHit, footprint: f32) -> Material {
         let instance = &self.instances[hit.instance as usize];
         let Some(scale) = &instance.base_color_scale else {
             return instance.material;
         };
+        let footprint = footprint * scale.local_per_world;
+        let factor = || scale.at(hit.triangle, hit.barycentric, footprint);
         match instance.material {
             Material::Diffuse { albedo } => Material::Diffuse {
-                albedo: albedo * scale.at(hit.triangle, hit.barycentric),
+                albedo: albedo * factor(),
             },
             Material::Metal { reflectance } => Material::Metal {
-                reflectance: reflectance * scale.at(hit.triangle, hit.barycentric),
+                reflectance: reflectance * factor(),
             },
             dielectric @ Material::Dielectric { .. } => dielectric,
         }

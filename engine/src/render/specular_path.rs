@@ -39,7 +39,7 @@ pub fn follow_specular_path(
         let Some(hit) = scene.intersect(origin, direction, f32::INFINITY) else {
             break;
         };
-        let material = scene.material(&hit);
+        let material = scene.material(&hit, 0.0);
         let (front, geometric, normal) = orient_normals(direction, hit.geometric_normal, hit.shading_normal);
         let (outgoing, reflected) = match material {
             Material::Diffuse { .. } => {

@@ -89,6 +89,15 @@ pub fn render_image<I: Integrator>(
     pixels
 }
 
+/// Angle (radians) between neighbouring camera samples of an image `height` pixels
+/// tall with `samples_per_axis^2` samples per pixel, at the image centre; 0 without a
+/// camera.
+pub fn pixel_spread(scene: &RenderScene, height: u32, samples_per_axis: u32) -> f32 {
+    scene.camera.map_or(0.0, |camera| {
+        2.0 * camera.tan_half_fov / (height.max(1) * samples_per_axis.max(1)) as f32
+    })
+}
+
 /// Traces the frame into the [`Framebuffer`] with the integrator the settings select.
 pub fn trace_frame(
     scene: Res<RenderScene>,
@@ -97,12 +106,14 @@ pub fn trace_frame(
     mut framebuffer: ResMut<Framebuffer>,
 ) {
     let (w, h, n) = (settings.width, settings.height, settings.samples_per_axis);
+    let pixel_spread = pixel_spread(&scene, h, n);
     let pixels = match settings.integrator {
         IntegratorKind::Whitted => {
             let integrator = WhittedIntegrator {
                 max_depth: settings.max_depth,
                 background: settings.background,
                 photon_map: None,
+                pixel_spread,
             };
             render_image(&integrator, &scene, w, h, n)
         }
@@ -112,6 +123,7 @@ pub fn trace_frame(
                 max_depth: settings.max_depth,
                 background: settings.background,
                 photon_map: Some(&map),
+                pixel_spread,
             };
             render_image(&integrator, &scene, w, h, n)
         }

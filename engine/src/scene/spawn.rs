@@ -50,10 +50,11 @@ pub fn spawn_scene(world: &mut World, description: &SceneDescription) -> Spawned
                 if let (Some(texture), Some(corner_uvs)) =
                     (&material.base_color_texture, &description.meshes[*mesh].corner_uvs)
                 {
-                    entity.insert(BaseColorTexture {
-                        texture: texture.clone(),
-                        corner_uvs: corner_uvs.clone(),
-                    });
+                    entity.insert(BaseColorTexture::new(
+                        texture.clone(),
+                        corner_uvs.clone(),
+                        &description.meshes[*mesh].mesh,
+                    ));
                 }
                 if let Some(corner_colors) = &description.meshes[*mesh].corner_colors {
                     entity.insert(VertexColors {

@@ -37,6 +37,11 @@ pub struct WhittedIntegrator<'a> {
     pub background: Vec3,
     /// Where caustics come from: `None` for the baked volumes of the scene's emitters.
     pub photon_map: Option<&'a CausticPhotonMap>,
+    /// Angle (radians) between neighbouring camera rays: each ray carries a cone that
+    /// widens by this much per metre travelled, whose width at a hit picks the
+    /// texture's mip level (ray cones; specular bounces keep the width and the
+    /// spread, ignoring the surface's curvature). 0 reads full-size textures.
+    pub pixel_spread: f32,
 }
 
 /// A ray of a wavefront: where it goes, the pixel it adds to, and the factor its
@@ -54,6 +59,8 @@ struct PathRay {
     depth: u32,
     /// Index of the camera ray (in the packet) it descends from.
     pixel: u32,
+    /// Width (m) of the ray's cone at its origin.
+    cone_width: f32,
 }
 
 /// A diffuse hit waiting for its shadow rays.
@@ -105,6 +112,7 @@ impl WhittedIntegrator<'_> {
                 weight: 1.0,
                 depth: 0,
                 pixel: pixel as u32,
+                cone_width: 0.0,
             }));
         let mut hits = [None; MAX_PACKET_RAYS];
         // Filled in place for each packet (collected into a new one, it was copied).
@@ -143,6 +151,7 @@ impl WhittedIntegrator<'_> {
         let direction = ray.direction;
         // Normals facing the side the ray arrives from.
         let (front, geometric, shading) = orient_normals(direction, hit.geometric_normal, hit.shading_normal);
+        let cone_width = ray.cone_width + self.pixel_spread * hit.t;
         let spawn = |origin: Vec3A, direction: Vec3A, factor: Vec3, weight: f32| PathRay {
             origin,
             direction,
@@ -150,8 +159,11 @@ impl WhittedIntegrator<'_> {
             weight,
             depth: ray.depth + 1,
             pixel: ray.pixel,
+            cone_width,
         };
-        match scene.material(&hit) {
+        // The cone's footprint stretches as the surface turns away from the ray.
+        let footprint = cone_width / (-direction).dot(geometric).max(1e-3);
+        match scene.material(&hit, footprint) {
             Material::Diffuse { albedo } => {
                 let caustic = match self.photon_map {
                     Some(map) => map.irradiance(hit.position, shading),
