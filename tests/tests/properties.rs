@@ -143,6 +143,24 @@ proptest! {
         let _ = CausticVolume::decode(&bytes);
     }
 
+    /// The same scene as `.gltf` text, with bytes overwritten anywhere in it by
+    /// characters of numbers, so that most edits keep the JSON valid and change
+    /// indices, counts, offsets and values instead.
+    #[test]
+    fn the_importer_survives_mutated_documents(edits in proptest::collection::vec((any::<prop::sample::Index>(), prop::sample::select(b"0123456789-.e".to_vec())), 1..8)) {
+        let mut bytes = small_gltf_text();
+        for (at, value) in edits {
+            let i = at.index(bytes.len());
+            bytes[i] = value;
+        }
+        if let Ok(description) = import_gltf_slice(&bytes, None, Path::new("mutated.gltf")) {
+            let mut runtime = system_tests::runtime(8, 8);
+            runtime.spawn(&description);
+            runtime.run_frame();
+            runtime.run_frame();
+        }
+    }
+
     /// A valid scene with bytes overwritten anywhere imports or fails with an error,
     /// and what imports spawns and renders a frame (animation included) without a
     /// panic.
@@ -160,6 +178,25 @@ proptest! {
             runtime.run_frame();
         }
     }
+}
+
+/// [`small_glb`] as a `.gltf` text: its JSON with the binary chunk as a base64 data
+/// URI, so that mutations land in the document's structure, keys and numbers.
+fn small_gltf_text() -> Vec<u8> {
+    use base64::Engine as _;
+    let glb = small_glb();
+    let chunk = |at: usize| {
+        let length = u32::from_le_bytes(glb[at..at + 4].try_into().expect("4 bytes")) as usize;
+        (&glb[at + 8..at + 8 + length], at + 8 + length)
+    };
+    let (json, next) = chunk(12);
+    let (binary, _) = chunk(next);
+    let mut document: serde_json::Value = serde_json::from_slice(json).expect("the GLB's JSON");
+    document["buffers"][0]["uri"] = serde_json::Value::String(format!(
+        "data:application/octet-stream;base64,{}",
+        base64::engine::general_purpose::STANDARD.encode(binary)
+    ));
+    serde_json::to_vec_pretty(&document).expect("serialise")
 }
 
 /// A small valid GLB (one glass cube moving on a keyframed path over a floor with a
