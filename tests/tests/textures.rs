@@ -396,7 +396,8 @@ fn merged_and_mirrored_objects_read_their_own_texels() {
 /// A floor 2 m wide under a 256 x 256 texture of one-texel black and white squares,
 /// read nearest-texel when magnified, lit by 2 W/m^2 from straight above, rendered
 /// through the frame schedule (16 x 16 pixels, camera straight down from `height` m).
-fn fine_checker_frame(height: f32, fov_degrees: f32) -> Vec<Vec3> {
+/// `scaled` makes the floor a 1 m mesh scaled by 2, which must look the same.
+fn fine_checker_frame(height: f32, fov_degrees: f32, scaled: bool) -> Vec<Vec3> {
     const SIDE: usize = 256;
     let texels = (0..SIDE * SIDE)
         .map(|i| {
@@ -409,9 +410,22 @@ fn fine_checker_frame(height: f32, fov_degrees: f32) -> Vec<Vec3> {
         .collect();
     let texture = Texture::new(SIDE as u32, SIDE as u32, texels, [Wrap::Repeat; 2], Filter::Nearest);
     let mut rt = runtime(16, 16);
-    let mesh = shapes::floor("floor", 1.0);
-    let corner_uvs = planar_uvs(&mesh);
-    let floor = add_mesh(&mut rt, mesh.clone(), diffuse(1.0), Transform::IDENTITY);
+    // The same triangles and texture coordinates either way.
+    let unit = shapes::floor("floor", 1.0);
+    let corner_uvs = planar_uvs(&unit);
+    let (mesh, transform) = if scaled {
+        let scale = Vec3::splat(2.0);
+        (
+            shapes::floor("floor", 0.5),
+            Transform {
+                scale,
+                ..Transform::IDENTITY
+            },
+        )
+    } else {
+        (unit, Transform::IDENTITY)
+    };
+    let floor = add_mesh(&mut rt, mesh.clone(), diffuse(1.0), transform);
     rt.world.entity_mut(floor).insert(BaseColorTexture::new(
         Arc::new(texture.expect("texture")),
         corner_uvs,
@@ -431,7 +445,7 @@ fn fine_checker_frame(height: f32, fov_degrees: f32) -> Vec<Vec3> {
 fn distant_textures_read_their_mip_pyramid_and_close_ones_the_texels() {
     let white = 2.0 / PI;
     // 1.5 m of floor across 16 pixels: 12 texels per pixel at the centre.
-    let far = fine_checker_frame(10.0, 2.0 * (0.75f32 / 10.0).atan().to_degrees());
+    let far = fine_checker_frame(10.0, 2.0 * (0.75f32 / 10.0).atan().to_degrees(), false);
     for (i, pixel) in far.iter().enumerate() {
         let expected = 0.5029 * white;
         assert!(
@@ -439,15 +453,19 @@ fn distant_textures_read_their_mip_pyramid_and_close_ones_the_texels() {
             "far pixel {i}: {pixel}, expected {expected}"
         );
     }
-    // 4 cm across 16 pixels: a pixel spans a third of a texel.
-    let near = fine_checker_frame(0.2, 2.0 * (0.02f32 / 0.2).atan().to_degrees());
-    for (i, pixel) in near.iter().enumerate() {
-        assert!(
-            pixel.x.abs() < 1e-6 || (pixel.x - white).abs() < 1e-4 * white,
-            "near pixel {i}: {pixel} is not one texel"
-        );
+    // 4 cm across 16 pixels: a pixel spans a third of a texel, also on a floor whose
+    // transform scales it by 2 (a footprint taken into its frame the wrong way would
+    // read a level 2 deeper, past the full-size image).
+    for scaled in [false, true] {
+        let near = fine_checker_frame(0.2, 2.0 * (0.02f32 / 0.2).atan().to_degrees(), scaled);
+        for (i, pixel) in near.iter().enumerate() {
+            assert!(
+                pixel.x.abs() < 1e-6 || (pixel.x - white).abs() < 1e-4 * white,
+                "near pixel {i} (scaled: {scaled}): {pixel} is not one texel"
+            );
+        }
+        assert!(near.iter().any(|p| p.x > 0.5) && near.iter().any(|p| p.x < 0.1));
     }
-    assert!(near.iter().any(|p| p.x > 0.5) && near.iter().any(|p| p.x < 0.1));
 }
 
 /// The sampler's minification filter says whether the pyramid is built: none given or
