@@ -491,3 +491,86 @@ fn garbage_bytes_are_a_document_error() {
         assert!(matches!(err, ImportError::Document { .. }), "{err}");
     }
 }
+
+/// A triangle written as gltfpack writes meshes under `KHR_mesh_quantization` (a
+/// required extension): unnormalised u16 positions that the node scales by 1/1000,
+/// normalised i8 normals and normalised i16 texture coordinates, each attribute
+/// padded to a 4-byte stride. It imports with the float values glTF defines.
+#[test]
+fn quantized_attributes_import_as_their_float_values() {
+    let mut bytes = Vec::new();
+    for p in [[0u16, 0, 0], [1000, 0, 0], [0, 1000, 0]] {
+        for c in p {
+            bytes.extend_from_slice(&c.to_le_bytes());
+        }
+        bytes.extend_from_slice(&[0, 0]);
+    }
+    for _ in 0..3 {
+        bytes.extend_from_slice(&[0, 0, 127, 0]);
+    }
+    for uv in [[0i16, 0], [32767, 0], [0, -32768]] {
+        for c in uv {
+            bytes.extend_from_slice(&c.to_le_bytes());
+        }
+    }
+    for i in [0u16, 1, 2, 0] {
+        bytes.extend_from_slice(&i.to_le_bytes());
+    }
+    let mut png = Vec::new();
+    let mut encoder = png::Encoder::new(&mut png, 1, 1);
+    encoder.set_color(png::ColorType::Rgb);
+    let mut writer = encoder.write_header().expect("header");
+    writer.write_image_data(&[255, 255, 255]).expect("pixel");
+    writer.finish().expect("finish");
+    let data = |mime: &str, bytes: &[u8]| {
+        format!(
+            "data:{mime};base64,{}",
+            base64::engine::general_purpose::STANDARD.encode(bytes)
+        )
+    };
+    let document = json!({
+        "asset": {"version": "2.0"},
+        "extensionsUsed": ["KHR_mesh_quantization"],
+        "extensionsRequired": ["KHR_mesh_quantization"],
+        "scene": 0,
+        "scenes": [{"nodes": [0]}],
+        "nodes": [{"mesh": 0, "scale": [0.001, 0.001, 0.001]}],
+        "meshes": [{"primitives": [{"attributes": {"POSITION": 0, "NORMAL": 1, "TEXCOORD_0": 2}, "indices": 3, "material": 0}]}],
+        "materials": [{"pbrMetallicRoughness": {"baseColorTexture": {"index": 0}, "metallicFactor": 0.0}}],
+        "textures": [{"source": 0}],
+        "images": [{"uri": data("image/png", &png)}],
+        "accessors": [
+            {"bufferView": 0, "componentType": 5123, "count": 3, "type": "VEC3", "min": [0, 0, 0], "max": [1000, 1000, 0]},
+            {"bufferView": 1, "componentType": 5120, "normalized": true, "count": 3, "type": "VEC3"},
+            {"bufferView": 2, "componentType": 5122, "normalized": true, "count": 3, "type": "VEC2"},
+            {"bufferView": 3, "componentType": 5123, "count": 3, "type": "SCALAR"}
+        ],
+        "bufferViews": [
+            {"buffer": 0, "byteOffset": 0, "byteLength": 24, "byteStride": 8},
+            {"buffer": 0, "byteOffset": 24, "byteLength": 12, "byteStride": 4},
+            {"buffer": 0, "byteOffset": 36, "byteLength": 12, "byteStride": 4},
+            {"buffer": 0, "byteOffset": 48, "byteLength": 6}
+        ],
+        "buffers": [{"byteLength": bytes.len(), "uri": data("application/octet-stream", &bytes)}]
+    });
+    let description = import_json(&document, None).expect("a quantised mesh imports");
+    let mesh = &description.meshes[0];
+    assert_eq!(
+        mesh.mesh.positions,
+        vec![Vec3::ZERO, Vec3::new(1000.0, 0.0, 0.0), Vec3::new(0.0, 1000.0, 0.0)]
+    );
+    assert!(
+        mesh.mesh.normals.iter().all(|n| (*n - Vec3::Z).length() < 1e-6),
+        "{:?}",
+        mesh.mesh.normals
+    );
+    let uvs = mesh.corner_uvs.as_ref().expect("texture coordinates");
+    assert_eq!(uvs[0], [glam::Vec2::ZERO, glam::Vec2::X, glam::Vec2::NEG_Y]);
+    let object = description
+        .objects
+        .iter()
+        .find(|o| matches!(o.kind, ObjectKind::Mesh { .. }))
+        .expect("the mesh object");
+    let corner = object.world.transform_point3(Vec3::new(1000.0, 0.0, 0.0));
+    assert!((corner - Vec3::X).length() < 1e-5, "{corner}");
+}

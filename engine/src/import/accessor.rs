@@ -96,7 +96,26 @@ fn f32_at(bytes: &[u8], offset: usize) -> f32 {
     f32::from_le_bytes([bytes[offset], bytes[offset + 1], bytes[offset + 2], bytes[offset + 3]])
 }
 
-/// Reads a VEC3 of f32 accessor (positions, normals).
+/// The float, signed or unsigned 8- and 16-bit component types of vertex attributes
+/// (`KHR_mesh_quantization` allows the integer ones for positions, normals and
+/// texture coordinates).
+const ATTRIBUTE_TYPES: [DataType; 5] = [DataType::F32, DataType::I8, DataType::U8, DataType::I16, DataType::U16];
+
+/// Component `c` of an element of `data_type` (one of [`ATTRIBUTE_TYPES`]) as a
+/// float: normalised integers map to `[0, 1]` (unsigned) or `[-1, 1]` (signed, with
+/// `max(c / (2^(n-1) - 1), -1)`) as glTF defines; other integers keep their value.
+fn attribute_component(e: &[u8], c: usize, data_type: DataType, normalized: bool) -> f32 {
+    let (value, scale) = match data_type {
+        DataType::I8 => (f32::from(e[c] as i8), 127.0),
+        DataType::U8 => (f32::from(e[c]), 255.0),
+        DataType::I16 => (f32::from(i16::from_le_bytes([e[2 * c], e[2 * c + 1]])), 32767.0),
+        DataType::U16 => (f32::from(u16::from_le_bytes([e[2 * c], e[2 * c + 1]])), 65535.0),
+        _ => return f32_at(e, 4 * c),
+    };
+    if normalized { (value / scale).max(-1.0) } else { value }
+}
+
+/// Reads a VEC3 of f32 accessor (keyframed translations and scales).
 pub(super) fn read_vec3(accessor: &gltf::Accessor, buffers: &[Vec<u8>]) -> Result<Vec<Vec3>, String> {
     let elements = elements(accessor, buffers, &[DataType::F32], Dimensions::Vec3)?;
     Ok((0..elements.count)
@@ -107,33 +126,30 @@ pub(super) fn read_vec3(accessor: &gltf::Accessor, buffers: &[Vec<u8>]) -> Resul
         .collect())
 }
 
-/// Reads a VEC2 accessor of texture coordinates: f32, or normalised u8 or u16.
-pub(super) fn read_texcoords(accessor: &gltf::Accessor, buffers: &[Vec<u8>]) -> Result<Vec<Vec2>, String> {
-    let elements = elements(
-        accessor,
-        buffers,
-        &[DataType::F32, DataType::U8, DataType::U16],
-        Dimensions::Vec2,
-    )?;
-    let data_type = accessor.data_type();
-    if data_type != DataType::F32 && !accessor.normalized() {
-        return Err(format!(
-            "holds {data_type:?} texture coordinates that are not normalised"
-        ));
-    }
+/// Reads a VEC3 vertex attribute (positions, normals): f32, or 8- or 16-bit integers,
+/// normalised or not, as `KHR_mesh_quantization` allows.
+pub(super) fn read_attribute_vec3(accessor: &gltf::Accessor, buffers: &[Vec<u8>]) -> Result<Vec<Vec3>, String> {
+    let elements = elements(accessor, buffers, &ATTRIBUTE_TYPES, Dimensions::Vec3)?;
+    let (data_type, normalized) = (accessor.data_type(), accessor.normalized());
     Ok((0..elements.count)
         .map(|i| {
             let e = elements.element(i);
-            match data_type {
-                DataType::U8 => Vec2::new(f32::from(e[0]), f32::from(e[1])) / 255.0,
-                DataType::U16 => {
-                    Vec2::new(
-                        f32::from(u16::from_le_bytes([e[0], e[1]])),
-                        f32::from(u16::from_le_bytes([e[2], e[3]])),
-                    ) / 65535.0
-                }
-                _ => Vec2::new(f32_at(e, 0), f32_at(e, 4)),
-            }
+            let c = |c| attribute_component(e, c, data_type, normalized);
+            Vec3::new(c(0), c(1), c(2))
+        })
+        .collect())
+}
+
+/// Reads a VEC2 accessor of texture coordinates: f32, normalised u8 or u16 (core
+/// glTF), or any 8- or 16-bit integers (`KHR_mesh_quantization`).
+pub(super) fn read_texcoords(accessor: &gltf::Accessor, buffers: &[Vec<u8>]) -> Result<Vec<Vec2>, String> {
+    let elements = elements(accessor, buffers, &ATTRIBUTE_TYPES, Dimensions::Vec2)?;
+    let (data_type, normalized) = (accessor.data_type(), accessor.normalized());
+    Ok((0..elements.count)
+        .map(|i| {
+            let e = elements.element(i);
+            let c = |c| attribute_component(e, c, data_type, normalized);
+            Vec2::new(c(0), c(1))
         })
         .collect())
 }
@@ -158,14 +174,8 @@ pub(super) fn read_colors(accessor: &gltf::Accessor, buffers: &[Vec<u8>]) -> Res
     Ok((0..elements.count)
         .map(|i| {
             let e = elements.element(i);
-            match data_type {
-                DataType::U8 => Vec3::new(f32::from(e[0]), f32::from(e[1]), f32::from(e[2])) / 255.0,
-                DataType::U16 => {
-                    let channel = |c: usize| f32::from(u16::from_le_bytes([e[2 * c], e[2 * c + 1]]));
-                    Vec3::new(channel(0), channel(1), channel(2)) / 65535.0
-                }
-                _ => Vec3::new(f32_at(e, 0), f32_at(e, 4), f32_at(e, 8)),
-            }
+            let c = |c| attribute_component(e, c, data_type, true);
+            Vec3::new(c(0), c(1), c(2))
         })
         .collect())
 }

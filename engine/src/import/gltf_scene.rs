@@ -10,7 +10,7 @@ use glam::{Affine2, Affine3A, Mat2, Mat4, Quat, Vec2, Vec3};
 use gltf::mesh::Mode;
 use gltf::texture::{MagFilter, MinFilter, WrappingMode};
 
-use super::accessor::{read_colors, read_indices, read_texcoords, read_vec3, view_bytes};
+use super::accessor::{read_attribute_vec3, read_colors, read_indices, read_texcoords, view_bytes};
 use super::animation::read_animations;
 use super::buffers::{load_buffers, read_uri};
 use super::description::{MaterialDescription, MeshDescription, ObjectDescription, ObjectKind, SceneDescription};
@@ -48,7 +48,14 @@ pub fn import_gltf_slice(
     };
     check_glb_header(bytes).map_err(document_error)?;
     check_position_accessors(bytes).map_err(document_error)?;
-    let gltf::Gltf { document, blob } = gltf::Gltf::from_slice(bytes).map_err(|e| document_error(e.to_string()))?;
+    let gltf::Gltf { document, blob } =
+        gltf::Gltf::from_slice_without_validation(bytes).map_err(|e| document_error(e.to_string()))?;
+    // The `gltf` crate refuses every required extension it does not know, and it does
+    // not know KHR_mesh_quantization, which is a matter of reading attributes (the
+    // accessor readers do it): take it off the list, then validate.
+    let mut root = document.into_json();
+    root.extensions_required.retain(|name| name != MESH_QUANTIZATION);
+    let document = gltf::Document::from_json(root).map_err(|e| document_error(e.to_string()))?;
     let buffers = load_buffers(&document, blob, base_dir, &file)?;
     let mut importer = Importer {
         document: &document,
@@ -97,6 +104,9 @@ pub fn import_gltf_slice(
     }
     importer.finish()
 }
+
+/// The extension that lets vertex attributes be 8- or 16-bit integers.
+const MESH_QUANTIZATION: &str = "KHR_mesh_quantization";
 
 /// Rejects GLB headers whose declared length is impossible before the parser sees them.
 fn check_glb_header(bytes: &[u8]) -> Result<(), String> {
@@ -331,7 +341,7 @@ impl Importer<'_> {
                 ),
             });
         };
-        let positions = read_vec3(&position_accessor, &self.buffers)
+        let positions = read_attribute_vec3(&position_accessor, &self.buffers)
             .map_err(|m| accessor_error(&position_accessor, "POSITION", m))?;
         let corners = match primitive.indices() {
             Some(accessor) => {
@@ -342,8 +352,8 @@ impl Importer<'_> {
         let triangles = assemble_triangles(&corners, primitive.mode());
         let normals = match primitive.get(&gltf::Semantic::Normals) {
             Some(accessor) => {
-                let normals =
-                    read_vec3(&accessor, &self.buffers).map_err(|m| accessor_error(&accessor, "NORMAL", m))?;
+                let normals = read_attribute_vec3(&accessor, &self.buffers)
+                    .map_err(|m| accessor_error(&accessor, "NORMAL", m))?;
                 (normals.len() == positions.len() && normals.iter().all(|n| n.is_finite() && n.length_squared() > 0.0))
                     .then(|| normals.into_iter().map(Vec3::normalize).collect::<Vec<_>>())
             }
