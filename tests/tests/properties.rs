@@ -148,17 +148,7 @@ proptest! {
     /// indices, counts, offsets and values instead.
     #[test]
     fn the_importer_survives_mutated_documents(edits in proptest::collection::vec((any::<prop::sample::Index>(), prop::sample::select(b"0123456789-.e".to_vec())), 1..8)) {
-        let mut bytes = small_gltf_text();
-        for (at, value) in edits {
-            let i = at.index(bytes.len());
-            bytes[i] = value;
-        }
-        if let Ok(description) = import_gltf_slice(&bytes, None, Path::new("mutated.gltf")) {
-            let mut runtime = system_tests::runtime(8, 8);
-            runtime.spawn(&description);
-            runtime.run_frame();
-            runtime.run_frame();
-        }
+        import_edited_and_render(small_gltf_text(), &edits, "mutated.gltf");
     }
 
     /// A valid scene with bytes overwritten anywhere imports or fails with an error,
@@ -166,17 +156,22 @@ proptest! {
     /// panic.
     #[test]
     fn the_importer_survives_mutated_files(edits in proptest::collection::vec((any::<prop::sample::Index>(), any::<u8>()), 1..8)) {
-        let mut bytes = small_glb();
-        for (at, value) in edits {
-            let i = at.index(bytes.len());
-            bytes[i] = value;
-        }
-        if let Ok(description) = import_gltf_slice(&bytes, None, Path::new("mutated.glb")) {
-            let mut runtime = system_tests::runtime(8, 8);
-            runtime.spawn(&description);
-            runtime.run_frame();
-            runtime.run_frame();
-        }
+        import_edited_and_render(small_glb(), &edits, "mutated.glb");
+    }
+}
+
+/// Overwrites `bytes` at each edit's index with its value, imports the result and,
+/// when it imports, spawns it and renders two frames.
+fn import_edited_and_render(mut bytes: Vec<u8>, edits: &[(prop::sample::Index, u8)], name: &str) {
+    for (at, value) in edits {
+        let i = at.index(bytes.len());
+        bytes[i] = *value;
+    }
+    if let Ok(description) = import_gltf_slice(&bytes, None, Path::new(name)) {
+        let mut runtime = system_tests::runtime(8, 8);
+        runtime.spawn(&description);
+        runtime.run_frame();
+        runtime.run_frame();
     }
 }
 

@@ -126,32 +126,34 @@ pub(super) fn read_vec3(accessor: &gltf::Accessor, buffers: &[Vec<u8>]) -> Resul
         .collect())
 }
 
-/// Reads a VEC3 vertex attribute (positions, normals): f32, or 8- or 16-bit integers,
-/// normalised or not, as `KHR_mesh_quantization` allows.
-pub(super) fn read_attribute_vec3(accessor: &gltf::Accessor, buffers: &[Vec<u8>]) -> Result<Vec<Vec3>, String> {
-    let elements = elements(accessor, buffers, &ATTRIBUTE_TYPES, Dimensions::Vec3)?;
+/// Reads a vertex attribute of `N` components (`dimensions`): f32, or 8- or 16-bit
+/// integers, normalised or not, as `KHR_mesh_quantization` allows.
+fn read_attribute<const N: usize>(
+    accessor: &gltf::Accessor,
+    buffers: &[Vec<u8>],
+    dimensions: Dimensions,
+) -> Result<Vec<[f32; N]>, String> {
+    let elements = elements(accessor, buffers, &ATTRIBUTE_TYPES, dimensions)?;
     let (data_type, normalized) = (accessor.data_type(), accessor.normalized());
     Ok((0..elements.count)
         .map(|i| {
             let e = elements.element(i);
-            let c = |c| attribute_component(e, c, data_type, normalized);
-            Vec3::new(c(0), c(1), c(2))
+            std::array::from_fn(|c| attribute_component(e, c, data_type, normalized))
         })
         .collect())
+}
+
+/// Reads a VEC3 vertex attribute (positions, normals): see [`read_attribute`].
+pub(super) fn read_attribute_vec3(accessor: &gltf::Accessor, buffers: &[Vec<u8>]) -> Result<Vec<Vec3>, String> {
+    let values = read_attribute::<3>(accessor, buffers, Dimensions::Vec3)?;
+    Ok(values.into_iter().map(Vec3::from_array).collect())
 }
 
 /// Reads a VEC2 accessor of texture coordinates: f32, normalised u8 or u16 (core
 /// glTF), or any 8- or 16-bit integers (`KHR_mesh_quantization`).
 pub(super) fn read_texcoords(accessor: &gltf::Accessor, buffers: &[Vec<u8>]) -> Result<Vec<Vec2>, String> {
-    let elements = elements(accessor, buffers, &ATTRIBUTE_TYPES, Dimensions::Vec2)?;
-    let (data_type, normalized) = (accessor.data_type(), accessor.normalized());
-    Ok((0..elements.count)
-        .map(|i| {
-            let e = elements.element(i);
-            let c = |c| attribute_component(e, c, data_type, normalized);
-            Vec2::new(c(0), c(1))
-        })
-        .collect())
+    let values = read_attribute::<2>(accessor, buffers, Dimensions::Vec2)?;
+    Ok(values.into_iter().map(Vec2::from_array).collect())
 }
 
 /// Reads a VEC3 or VEC4 accessor of vertex colours (f32, or normalised u8 or u16) as
