@@ -574,3 +574,28 @@ fn quantized_attributes_import_as_their_float_values() {
     let corner = object.world.transform_point3(Vec3::new(1000.0, 0.0, 0.0));
     assert!((corner - Vec3::X).length() < 1e-5, "{corner}");
 }
+
+/// Material features the renderer does not read are named in one warning per
+/// material, with what is drawn instead.
+#[test]
+fn unread_material_features_are_named() {
+    let mut document = triangle_document([0, 1, 2]);
+    document["meshes"][0]["primitives"][0]["material"] = json!(0);
+    document["materials"] = json!([{"name": "Leaves", "alphaMode": "MASK", "emissiveFactor": [1.0, 0.5, 0.0]}]);
+    let description = import_json(&document, None).expect("imports");
+    let warning = description
+        .warnings
+        .iter()
+        .find(|w| w.contains("does not read"))
+        .unwrap_or_else(|| panic!("no warning in {:?}", description.warnings));
+    assert!(
+        warning.contains("Leaves") && warning.contains("alphaMode Mask (drawn opaque)") && warning.contains("emission"),
+        "{warning}"
+    );
+    let plain = import_json(&triangle_document([0, 1, 2]), None).expect("imports");
+    assert!(
+        !plain.warnings.iter().any(|w| w.contains("does not read")),
+        "{:?}",
+        plain.warnings
+    );
+}

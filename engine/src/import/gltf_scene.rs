@@ -432,6 +432,14 @@ impl Importer<'_> {
             }
             description.base_color_texture = texture;
         }
+        let ignored = ignored_material_features(material);
+        if !ignored.is_empty() {
+            self.description.warnings.push(format!(
+                "{} uses what the renderer does not read: {}",
+                description.origin,
+                ignored.join(", ")
+            ));
+        }
         self.description.materials.push(description);
         let index = self.description.materials.len() - 1;
         self.material_lookup.insert(material.index(), index);
@@ -786,6 +794,29 @@ fn uv_transform(transform: &gltf::texture::TextureTransform) -> Affine2 {
     Affine2::from_translation(Vec2::from(transform.offset()))
         * Affine2::from_mat2(rotation)
         * Affine2::from_scale(Vec2::from(transform.scale()))
+}
+
+/// The parts of `material` that change its look in other renderers but are not read
+/// here, each named with what is drawn instead.
+fn ignored_material_features(material: &gltf::Material) -> Vec<String> {
+    let mut ignored = Vec::new();
+    match material.alpha_mode() {
+        gltf::material::AlphaMode::Opaque => {}
+        mode => ignored.push(format!("alphaMode {mode:?} (drawn opaque)")),
+    }
+    if material.emissive_factor() != [0.0; 3] || material.emissive_texture().is_some() {
+        ignored.push("emission (not drawn)".to_owned());
+    }
+    if material.normal_texture().is_some() {
+        ignored.push("normalTexture (the mesh's normals are used)".to_owned());
+    }
+    if material.occlusion_texture().is_some() {
+        ignored.push("occlusionTexture".to_owned());
+    }
+    if material.pbr_metallic_roughness().metallic_roughness_texture().is_some() {
+        ignored.push("metallicRoughnessTexture (the factors decide)".to_owned());
+    }
+    ignored
 }
 
 fn map_material(material: &gltf::Material) -> Result<MaterialDescription, String> {
