@@ -599,3 +599,44 @@ fn unread_material_features_are_named() {
         plain.warnings
     );
 }
+
+/// `emissiveFactor` times `KHR_materials_emissive_strength` is radiance the surface
+/// gives off: a black emissive triangle seen straight on has exactly that radiance,
+/// and a negative strength is refused by name.
+#[test]
+fn emission_is_seen_as_the_factor_times_the_strength() {
+    use engine::render::integrators::{Integrator, WhittedIntegrator};
+    use glam::Vec3A;
+    let mut document = triangle_document([0, 1, 2]);
+    document["extensionsUsed"] = json!(["KHR_materials_emissive_strength"]);
+    document["meshes"][0]["primitives"][0]["material"] = json!(0);
+    document["materials"] = json!([{
+        "pbrMetallicRoughness": {"baseColorFactor": [0.0, 0.0, 0.0, 1.0], "metallicFactor": 0.0},
+        "emissiveFactor": [0.2, 0.4, 0.8],
+        "extensions": {"KHR_materials_emissive_strength": {"emissiveStrength": 5.0}}
+    }]);
+    let description = import_json(&document, None).expect("imports");
+    assert!(
+        description.materials[0].mapping.contains("emission"),
+        "{}",
+        description.materials[0].mapping
+    );
+    let mut rt = runtime(8, 8);
+    rt.spawn(&description);
+    rt.run_frame();
+    let whitted = WhittedIntegrator {
+        max_depth: 4,
+        background: Vec3::ZERO,
+        photon_map: None,
+        pixel_spread: 0.0,
+    };
+    let scene = rt.world.resource::<RenderScene>();
+    let seen = whitted.radiance(scene, Vec3A::new(0.25, 0.25, 1.0), Vec3A::NEG_Z);
+    assert!((seen - Vec3::new(1.0, 2.0, 4.0)).abs().max_element() < 1e-6, "{seen}");
+    let missed = whitted.radiance(scene, Vec3A::new(2.0, 2.0, 1.0), Vec3A::NEG_Z);
+    assert_eq!(missed, Vec3::ZERO);
+
+    document["materials"][0]["extensions"]["KHR_materials_emissive_strength"]["emissiveStrength"] = json!(-1.0);
+    let message = import_json(&document, None).expect_err("negative strength").to_string();
+    assert!(message.contains("emission"), "{message}");
+}

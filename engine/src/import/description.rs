@@ -37,6 +37,8 @@ pub struct MaterialDescription {
     pub mapping: String,
     /// The base-colour texture, which scales a diffuse albedo or a metal's reflectance.
     pub base_color_texture: Option<Arc<Texture>>,
+    /// Emitted radiance (W/m^2/sr), zero for most materials.
+    pub emission: Vec3,
 }
 
 /// What an object is.

@@ -804,8 +804,8 @@ fn ignored_material_features(material: &gltf::Material) -> Vec<String> {
         gltf::material::AlphaMode::Opaque => {}
         mode => ignored.push(format!("alphaMode {mode:?} (drawn opaque)")),
     }
-    if material.emissive_factor() != [0.0; 3] || material.emissive_texture().is_some() {
-        ignored.push("emission (not drawn)".to_owned());
+    if material.emissive_texture().is_some() {
+        ignored.push("emissiveTexture (the factor alone is drawn)".to_owned());
     }
     if material.normal_texture().is_some() {
         ignored.push("normalTexture (the mesh's normals are used)".to_owned());
@@ -831,6 +831,10 @@ fn map_material(material: &gltf::Material) -> Result<MaterialDescription, String
         return Err("baseColorFactor is not finite".into());
     }
     let base_color = base_color.clamp(Vec3::ZERO, Vec3::ONE);
+    let emission = Vec3::from(material.emissive_factor()) * material.emissive_strength().unwrap_or(1.0);
+    if !emission.is_finite() || emission.min_element() < 0.0 {
+        return Err(format!("emission {emission} is not finite and non-negative"));
+    }
     let transmission = material.transmission().map_or(0.0, |t| t.transmission_factor());
     let (metallic, roughness) = (pbr.metallic_factor(), pbr.roughness_factor());
     let (material, mapping) = if transmission > 0.0 {
@@ -862,11 +866,17 @@ fn map_material(material: &gltf::Material) -> Result<MaterialDescription, String
             format!("metallic {metallic:.2}, roughness {roughness:.2} -> diffuse, albedo {base_color:.2}"),
         )
     };
+    let mapping = if emission == Vec3::ZERO {
+        mapping
+    } else {
+        format!("{mapping}, emission {emission:.2} W/m^2/sr")
+    };
     Ok(MaterialDescription {
         origin,
         material,
         mapping,
         base_color_texture: None,
+        emission,
     })
 }
 

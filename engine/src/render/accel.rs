@@ -21,8 +21,8 @@ use super::triangle_packet::TrianglePacket;
 use super::wide_bvh::{TraceRay, WideBvh};
 use crate::geometry::Mesh;
 use crate::scene::{
-    BaseColorTexture, Camera, DirectionalLight, GlobalTransform, MainCamera, Material, MeshId, MeshRef, MeshStore,
-    SunDisk, VertexColors,
+    BaseColorTexture, Camera, DirectionalLight, Emission, GlobalTransform, MainCamera, Material, MeshId, MeshRef,
+    MeshStore, SunDisk, VertexColors,
 };
 
 /// A ray for BVH traversal along `origin + t * direction`, `t` in `[t_min, t_max]`.
@@ -267,6 +267,7 @@ pub fn update_acceleration(
         &Material,
         Option<&BaseColorTexture>,
         Option<&VertexColors>,
+        Option<&Emission>,
     )>,
     cameras: Query<(&GlobalTransform, &Camera), With<MainCamera>>,
     lights: Query<(&GlobalTransform, &DirectionalLight, Option<&SunDisk>)>,
@@ -275,7 +276,7 @@ pub fn update_acceleration(
     let mut skipped = 0;
     let mut sorted: Vec<_> = objects.iter().collect();
     sorted.sort_by_key(|(entity, ..)| *entity);
-    for (entity, global, mesh_ref, material, base_color, vertex_colors) in sorted {
+    for (entity, global, mesh_ref, material, base_color, vertex_colors, emission) in sorted {
         let world_from_local = global.0;
         let determinant = world_from_local.matrix3.determinant();
         if !world_from_local.is_finite() || determinant.abs() < 1e-12 {
@@ -296,6 +297,7 @@ pub fn update_acceleration(
             world_bounds,
             material: *material,
             base_color_scale: BaseColorScale::of(base_color, vertex_colors, determinant),
+            emission: emission.map_or(Vec3::ZERO, |e| e.0),
             blas: bvh,
         });
     }

@@ -35,6 +35,8 @@ pub struct Instance {
     pub material: Material,
     /// What scales the material's base colour where it is hit, if anything does.
     pub base_color_scale: Option<BaseColorScale>,
+    /// Radiance the surface gives off (W/m^2/sr), zero for most.
+    pub emission: Vec3,
     /// How a ray gets from the world into its frame.
     pub frame_change: FrameChange,
 }

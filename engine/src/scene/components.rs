@@ -45,6 +45,12 @@ impl Material {
     }
 }
 
+/// Radiance (W/m^2/sr, linear RGB) a surface gives off on both sides, on top of what
+/// it reflects: glTF's `emissiveFactor` times `KHR_materials_emissive_strength`. It is
+/// seen by the camera and in mirrors and glass; it lights nothing else.
+#[derive(Component, Clone, Copy, Debug, PartialEq)]
+pub struct Emission(pub Vec3);
+
 /// A pinhole camera looking down its local -Z axis with +Y up (the glTF convention).
 /// The aspect ratio comes from the output image.
 #[derive(Component, Clone, Copy, Debug, PartialEq)]

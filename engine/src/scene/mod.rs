@@ -11,7 +11,7 @@ mod spawn;
 mod transform;
 
 pub use base_color::{BaseColorTexture, Filter, Texture, TextureError, VertexColors, Wrap};
-pub use components::{Camera, DirectionalLight, MainCamera, Material, MeshRef, SourceElement, SunDisk};
+pub use components::{Camera, DirectionalLight, Emission, MainCamera, Material, MeshRef, SourceElement, SunDisk};
 pub use keyframes::{
     KeyframeAnimation, KeyframeInterpolation, KeyframeTrack, KeyframeValue, MAX_KEYFRAMES, apply_keyframes,
 };

@@ -3,8 +3,9 @@
 //! colours attached.
 
 use bevy_ecs::prelude::*;
+use glam::Vec3;
 
-use super::{BaseColorTexture, MainCamera, MeshRef, MeshStore, SourceElement, VertexColors};
+use super::{BaseColorTexture, Emission, MainCamera, MeshRef, MeshStore, SourceElement, VertexColors};
 use crate::import::{ObjectKind, SceneDescription};
 
 /// The entities a scene spawned, in the description's object order.
@@ -47,6 +48,9 @@ pub fn spawn_scene(world: &mut World, description: &SceneDescription) -> Spawned
             ObjectKind::Mesh { mesh, material } => {
                 let material = &description.materials[*material];
                 entity.insert((MeshRef(mesh_ids[*mesh]), material.material));
+                if material.emission != Vec3::ZERO {
+                    entity.insert(Emission(material.emission));
+                }
                 if let (Some(texture), Some(corner_uvs)) =
                     (&material.base_color_texture, &description.meshes[*mesh].corner_uvs)
                 {

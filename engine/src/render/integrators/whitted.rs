@@ -140,13 +140,19 @@ impl WhittedIntegrator<'_> {
     }
 
     /// The radiance a ray finds at its first hit `hit` without following it further:
-    /// the background, or the caustic a diffuse surface reflects. The hit's direct
-    /// light waits in `wave.diffuse` for its shadow rays; the specular rays it spawns
-    /// go to `wave.reflected` and `wave.refracted`.
+    /// the background, or what the surface emits plus the caustic a diffuse surface
+    /// reflects. The hit's direct light waits in `wave.diffuse` for its shadow rays;
+    /// the specular rays it spawns go to `wave.reflected` and `wave.refracted`.
     fn shade(&self, scene: &RenderScene, ray: &PathRay, hit: Option<SurfaceHit>, wave: &mut Wavefront) -> Vec3 {
         let Some(hit) = hit else {
             return self.background;
         };
+        scene.instances[hit.instance as usize].emission + self.scatter(scene, ray, hit, wave)
+    }
+
+    /// [`Self::shade`] at a hit, without the emission: the caustic of a diffuse
+    /// surface (zero for the others), and the rays and shadow rays the hit spawns.
+    fn scatter(&self, scene: &RenderScene, ray: &PathRay, hit: SurfaceHit, wave: &mut Wavefront) -> Vec3 {
         let eps = scene.ray_epsilon;
         let direction = ray.direction;
         // Normals facing the side the ray arrives from.
