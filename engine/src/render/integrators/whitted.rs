@@ -1,6 +1,8 @@
 //! Whitted-style transport: Lambertian direct light from every directional light with
 //! shadow rays; perfect mirror reflection for metals; Fresnel-weighted reflection and
-//! refraction for dielectrics (Snell, total internal reflection, Beer absorption).
+//! refraction for dielectrics (Snell, total internal reflection, Beer absorption);
+//! plus what surfaces emit, and texture filtering by ray cones (each ray's width at a
+//! hit picks the texture's mip level).
 //!
 //! This is the "ray tracer renders normally" part of Wyman, Hansen and Shirley 2004,
 //! sec. 5: shadows of specular objects come from the shadow rays (every object is
