@@ -847,6 +847,7 @@ impl GameState {
             has_reference: self.reference.is_some(),
             view: self.view,
             selected: self.selected.as_ref().map(|(_, name)| name.as_str()),
+            warnings: &self.description.warnings,
         }
     }
 }
@@ -895,6 +896,8 @@ pub struct PanelView<'a> {
     pub view: View,
     /// The selected object's name.
     pub selected: Option<&'a str>,
+    /// What the import of the scene warned about.
+    pub warnings: &'a [String],
 }
 
 /// Direction toward the scene's first light (or the default sun).

@@ -1,6 +1,6 @@
-//! The egui panel over the traced image: scene picker, caustic switches, light,
-//! resolution and threads, the frame-time graph, the scene's volumes and bake
-//! progress, and the photon-map reference. It reads a [`PanelView`] and returns the
+//! The egui panel over the traced image: scene picker and import warnings, caustic
+//! switches, light, resolution and threads, the frame-time graph, the scene's volumes
+//! and bake progress, and the photon-map reference. It reads a [`PanelView`] and returns the
 //! [`GameInput`]s the player asked for; it changes nothing itself.
 
 use egui::{Color32, Ui};
@@ -59,6 +59,13 @@ fn scene_section(ui: &mut Ui, view: &PanelView, inputs: &mut Vec<GameInput>) {
             inputs.push(GameInput::Step);
         }
     });
+    if !view.warnings.is_empty() {
+        ui.collapsing(format!("import warnings ({})", view.warnings.len()), |ui| {
+            for warning in view.warnings {
+                ui.small(warning);
+            }
+        });
+    }
 }
 
 fn caustics_section(ui: &mut Ui, view: &PanelView, inputs: &mut Vec<GameInput>) {
