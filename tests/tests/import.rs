@@ -581,7 +581,13 @@ fn quantized_attributes_import_as_their_float_values() {
 fn unread_material_features_are_named() {
     let mut document = triangle_document([0, 1, 2]);
     document["meshes"][0]["primitives"][0]["material"] = json!(0);
-    document["materials"] = json!([{"name": "Leaves", "alphaMode": "MASK", "emissiveFactor": [1.0, 0.5, 0.0]}]);
+    // The normal map's image is never opened, so it need not exist. Emission is drawn,
+    // so it is not named.
+    document["materials"] = json!([{
+        "name": "Leaves", "alphaMode": "MASK", "emissiveFactor": [1.0, 0.5, 0.0], "normalTexture": {"index": 0}
+    }]);
+    document["textures"] = json!([{"source": 0}]);
+    document["images"] = json!([{"uri": "leaves_normal.png"}]);
     let description = import_json(&document, None).expect("imports");
     let warning = description
         .warnings
@@ -589,7 +595,10 @@ fn unread_material_features_are_named() {
         .find(|w| w.contains("does not read"))
         .unwrap_or_else(|| panic!("no warning in {:?}", description.warnings));
     assert!(
-        warning.contains("Leaves") && warning.contains("alphaMode Mask (drawn opaque)") && warning.contains("emission"),
+        warning.contains("Leaves")
+            && warning.contains("alphaMode Mask (drawn opaque)")
+            && warning.contains("normalTexture")
+            && !warning.contains("emission"),
         "{warning}"
     );
     let plain = import_json(&triangle_document([0, 1, 2]), None).expect("imports");
