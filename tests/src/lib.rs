@@ -8,6 +8,7 @@ use bevy_ecs::prelude::*;
 use engine::export::{ExportScene, write_glb};
 use engine::geometry::Mesh;
 use engine::prelude::*;
+use engine::render::integrators::WhittedIntegrator;
 use engine::scene::MeshStore;
 use glam::Vec3;
 
@@ -31,6 +32,17 @@ pub fn runtime(width: u32, height: u32) -> Runtime {
         height,
         ..RenderSettings::default()
     })
+}
+
+/// The Whitted integrator with the baked caustics, four specular bounces, a black
+/// background and full-size textures, for the rays a test casts itself.
+pub fn whitted() -> WhittedIntegrator<'static> {
+    WhittedIntegrator {
+        max_depth: 4,
+        background: Vec3::ZERO,
+        photon_map: None,
+        pixel_spread: 0.0,
+    }
 }
 
 /// Places a mesh entity.

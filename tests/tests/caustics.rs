@@ -11,7 +11,7 @@ use engine::caustics::{
 };
 use engine::geometry::shapes;
 use engine::prelude::*;
-use engine::render::integrators::{Integrator, WhittedIntegrator};
+use engine::render::integrators::Integrator;
 use glam::{Quat, Vec3, Vec3A};
 use system_tests::{GLASS, add_camera, add_light, add_mesh, diffuse, runtime};
 
@@ -111,12 +111,7 @@ fn the_caustic_fills_the_shadow_of_a_glass_ball() {
     rt.world.entity_mut(object).insert(CausticEmitter::new(volume.clone()));
     add_light(&mut rt, Vec3::Y, 3.0);
     add_camera(&mut rt, Vec3::new(0.0, 4.0, 5.0), Vec3::Y, 40.0);
-    let whitted = WhittedIntegrator {
-        max_depth: 4,
-        background: Vec3::ZERO,
-        photon_map: None,
-        pixel_spread: 0.0,
-    };
+    let whitted = system_tests::whitted();
     let under = |rt: &Runtime, x: f32| {
         let target = Vec3A::new(x, 0.0, 0.0);
         let origin = target + Vec3A::new(3.0, 0.05, 0.0);
@@ -473,12 +468,7 @@ fn several_emitters_and_lights_add_up() {
             let selection = rt.world.get::<LightSampleSelection>(entity).expect("selection");
             assert_eq!(selection.per_light.len(), which.len(), "one selection per light");
         }
-        let whitted = WhittedIntegrator {
-            max_depth: 4,
-            background: Vec3::ZERO,
-            photon_map: None,
-            pixel_spread: 0.0,
-        };
+        let whitted = system_tests::whitted();
         let scene = rt.world.resource::<RenderScene>();
         assert_eq!(scene.caustics.len(), if caustics { 2 } else { 0 });
         // Floor points under and between the balls, seen from above at a slant.

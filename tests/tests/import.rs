@@ -614,7 +614,7 @@ fn unread_material_features_are_named() {
 /// and a negative strength is refused by name.
 #[test]
 fn emission_is_seen_as_the_factor_times_the_strength() {
-    use engine::render::integrators::{Integrator, WhittedIntegrator};
+    use engine::render::integrators::Integrator;
     use glam::Vec3A;
     let mut document = triangle_document([0, 1, 2]);
     document["extensionsUsed"] = json!(["KHR_materials_emissive_strength"]);
@@ -633,12 +633,7 @@ fn emission_is_seen_as_the_factor_times_the_strength() {
     let mut rt = runtime(8, 8);
     rt.spawn(&description);
     rt.run_frame();
-    let whitted = WhittedIntegrator {
-        max_depth: 4,
-        background: Vec3::ZERO,
-        photon_map: None,
-        pixel_spread: 0.0,
-    };
+    let whitted = system_tests::whitted();
     let scene = rt.world.resource::<RenderScene>();
     let seen = whitted.radiance(scene, Vec3A::new(0.25, 0.25, 1.0), Vec3A::NEG_Z);
     assert!((seen - Vec3::new(1.0, 2.0, 4.0)).abs().max_element() < 1e-6, "{seen}");

@@ -4,7 +4,7 @@ use std::f32::consts::PI;
 
 use engine::geometry::shapes;
 use engine::prelude::*;
-use engine::render::integrators::{Integrator, WhittedIntegrator};
+use engine::render::integrators::Integrator;
 use glam::{Vec3, Vec3A};
 use system_tests::{add_camera, add_light, add_mesh, diffuse, runtime};
 
@@ -52,12 +52,7 @@ fn opaque_sphere_casts_a_shadow() {
     add_camera(&mut rt, Vec3::new(0.0, 5.0, 5.0), Vec3::ZERO, 40.0);
     rt.run_frame();
     let scene = rt.world.resource::<RenderScene>();
-    let whitted = WhittedIntegrator {
-        max_depth: 4,
-        background: Vec3::ZERO,
-        photon_map: None,
-        pixel_spread: 0.0,
-    };
+    let whitted = system_tests::whitted();
     // Grazing rays from the side that reach the floor without touching the ball.
     let look = |target: Vec3A| {
         let origin = target + Vec3A::new(3.0, 0.9, 0.0);

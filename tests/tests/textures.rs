@@ -13,7 +13,7 @@ use base64::Engine as _;
 use engine::geometry::{Mesh, shapes};
 use engine::import::import_gltf_slice;
 use engine::prelude::*;
-use engine::render::integrators::{Integrator, WhittedIntegrator};
+use engine::render::integrators::Integrator;
 use engine::scene::{BaseColorTexture, Filter, Texture, Wrap};
 use glam::{Vec2, Vec3, Vec3A};
 use serde_json::{Value, json};
@@ -129,12 +129,7 @@ fn render(document: &Value) -> (Runtime, Vec<String>) {
 
 /// Radiance seen straight down onto the floor at `(x, z)`.
 fn radiance_at(rt: &Runtime, x: f32, z: f32) -> Vec3 {
-    let whitted = WhittedIntegrator {
-        max_depth: 4,
-        background: Vec3::ZERO,
-        photon_map: None,
-        pixel_spread: 0.0,
-    };
+    let whitted = system_tests::whitted();
     let scene = rt.world.resource::<RenderScene>();
     whitted.radiance(scene, Vec3A::new(x, 2.0, z), Vec3A::NEG_Y)
 }
