@@ -207,17 +207,13 @@ impl PhotonSource<'_> {
                 }
                 let scale = weight * cosine * self.quanta.inverse(cell);
                 let value = power * scale;
-                for (channel, v) in value.to_array().into_iter().enumerate() {
-                    // Through i64, which x86-64 converts in one instruction (to u64 it
-                    // branches); the same integer below 2^63, far above any sum here.
-                    table.add(cell, channel, (v + 0.5) as i64 as u64);
-                }
+                // Through i64, which x86-64 converts in one instruction (to u64 it
+                // branches); the same integer below 2^63, far above any sum here.
+                table.add_three(cell, 0, value.to_array().map(|v| (v + 0.5) as i64 as u64));
                 if width == 6 {
                     // Signed components in two's complement: wrapping sums stay exact.
                     let towards_light = -direction * (power.element_sum() / 3.0 * scale);
-                    for (k, v) in towards_light.to_array().into_iter().enumerate() {
-                        table.add(cell, 3 + k, rounded(v) as u64);
-                    }
+                    table.add_three(cell, 3, towards_light.to_array().map(|v| rounded(v) as u64));
                 }
             });
     }

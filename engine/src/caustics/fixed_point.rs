@@ -36,8 +36,9 @@ pub(crate) fn rounded(v: f32) -> i64 {
 
 /// Where a photon's deposits go: one fixed-point sum per (cell, channel).
 pub(crate) trait Deposits {
-    /// Adds `amount` (two's complement for signed channels) to the sum.
-    fn add(&mut self, cell: usize, channel: usize, amount: u64);
+    /// Adds `amounts` (two's complement for signed channels) to channels
+    /// `first..first + 3` of `cell`.
+    fn add_three(&mut self, cell: usize, first: usize, amounts: [u64; 3]);
 }
 
 /// One thread's table: `width` sums per cell, cell-major.
@@ -72,9 +73,12 @@ impl ThreadTable {
 
 impl Deposits for ThreadTable {
     #[inline(always)]
-    fn add(&mut self, cell: usize, channel: usize, amount: u64) {
-        let sum = &mut self.sums[cell * self.width + channel];
-        *sum = sum.wrapping_add(amount);
+    fn add_three(&mut self, cell: usize, first: usize, amounts: [u64; 3]) {
+        // One bounds check for the three sums.
+        let base = cell * self.width + first;
+        for (sum, amount) in self.sums[base..base + 3].iter_mut().zip(amounts) {
+            *sum = sum.wrapping_add(amount);
+        }
     }
 }
 
@@ -107,11 +111,13 @@ impl SharedTable {
 
 impl Deposits for &SharedTable {
     #[inline(always)]
-    fn add(&mut self, cell: usize, channel: usize, amount: u64) {
+    fn add_three(&mut self, cell: usize, first: usize, amounts: [u64; 3]) {
         let block = &self.blocks[cell >> BLOCK_CELLS_LOG2];
-        let offset = (cell & ((1 << BLOCK_CELLS_LOG2) - 1)) * self.width + channel;
-        // Relaxed: only the sums matter, and they are read after the threads join.
-        block[offset].fetch_add(amount, Ordering::Relaxed);
+        let offset = (cell & ((1 << BLOCK_CELLS_LOG2) - 1)) * self.width + first;
+        for (sum, amount) in block[offset..offset + 3].iter().zip(amounts) {
+            // Relaxed: only the sums matter, and they are read after the threads join.
+            sum.fetch_add(amount, Ordering::Relaxed);
+        }
     }
 }
 
@@ -178,21 +184,27 @@ mod tests {
     #[test]
     fn shared_and_per_thread_sums_are_the_same() {
         let (cells, width) = ((1 << BLOCK_CELLS_LOG2) + 77, 6);
-        let adds: Vec<(usize, usize, u64)> = (0..20_000u64)
+        let adds: Vec<(usize, usize, [u64; 3])> = (0..20_000u64)
             .map(|i| {
                 let cell = (i * 2_654_435_761 % cells as u64) as usize;
-                let channel = (i % width as u64) as usize;
+                let first = 3 * (i % 2) as usize;
                 // Signed channels add negative amounts in two's complement.
-                let amount = if channel >= 3 { (-(i as i64)) as u64 } else { i * 3 };
-                (cell, channel, amount)
+                let amounts = [0, 1, 2].map(|c| {
+                    if first == 3 {
+                        (-((i + c) as i64)) as u64
+                    } else {
+                        (i + c) * 3
+                    }
+                });
+                (cell, first, amounts)
             })
             .collect();
         let mut first = ThreadTable::new(cells, width);
         let mut second = ThreadTable::new(cells, width);
         let shared = SharedTable::new(cells, width);
-        for (k, &(cell, channel, amount)) in adds.iter().enumerate() {
-            if k % 2 == 0 { &mut first } else { &mut second }.add(cell, channel, amount);
-            (&shared).add(cell, channel, amount);
+        for (k, &(cell, channel, amounts)) in adds.iter().enumerate() {
+            if k % 2 == 0 { &mut first } else { &mut second }.add_three(cell, channel, amounts);
+            (&shared).add_three(cell, channel, amounts);
         }
         let quantum = |cell: usize| 1.0 + cell as f32 * 1e-3;
         let per_thread = sums_to_cells(first.absorb(second).into_sums(), width, cells, quantum);

@@ -251,10 +251,12 @@ impl ShellLayout {
                 }
             }
         }
+        let inverse_solid_angles = vertices.map(|direction| self.inverse_solid_angles[direction as usize]);
         for (shell, weights) in shells.into_iter().zip(weights) {
-            for (&direction, weight) in vertices.iter().zip(weights) {
+            let inverse_radial_volume = self.inverse_radial_volumes[shell];
+            for ((&direction, inverse_solid_angle), weight) in vertices.iter().zip(inverse_solid_angles).zip(weights) {
                 if weight > 0.0 {
-                    let per_kernel = self.inverse_radial_volumes[shell] * self.inverse_solid_angles[direction as usize];
+                    let per_kernel = inverse_radial_volume * inverse_solid_angle;
                     deposit(shell * m + direction as usize, half * weight * per_kernel);
                 }
             }
@@ -302,6 +304,13 @@ impl ShellLayout {
         let mut face = self.directions.containing_triangle(first.normalize_or(Vec3A::Y)).face;
         let mut k = self.interval(first.length());
         let mut t = t0;
+        // The next shell crossings of interval `k` and the exit of `face`, found when
+        // the interval or the face last changed. An event found at an earlier t is
+        // still the first one after this t unless it lies within `tiny` of it (no
+        // event lies between the earlier t and the one found), so it is found again
+        // only then: the pieces are those a search at every piece would cut.
+        let mut radial: Option<(f32, f32)> = None;
+        let mut angular: Option<(f32, usize)> = None;
         while t < t1 {
             // Check the tracked state a little into the piece and repair it by a short
             // walk: a crossing within `tiny` of another event is skipped, and a state
@@ -313,48 +322,64 @@ impl ShellLayout {
                 .iter()
                 .any(|plane| plane.dot(probe) < 0.0)
             {
-                face = self
+                let repaired = self
                     .directions
                     .containing_triangle_from(face, probe.normalize_or(Vec3A::Y))
                     .face;
+                if repaired != face {
+                    (face, angular) = (repaired, None);
+                }
             }
             let rho = probe.length();
             let below = usize::try_from(k).map_or(0.0, |k| self.radii[k]);
             let above = self.radii.get((k + 1) as usize).copied().unwrap_or(f32::INFINITY);
             if rho < below || rho >= above {
-                k = self.interval(rho);
+                (k, radial) = (self.interval(rho), None);
             }
-            let inner = if k >= 0 {
-                crossing(self.radii[k as usize], t)
-            } else {
-                f32::INFINITY
-            };
-            let outer_next = self
-                .radii
-                .get((k + 1) as usize)
-                .map_or(f32::INFINITY, |&r| crossing(r, t));
-            // Leaving the face: the first edge plane (through the centre) crossed outward.
-            let (mut angular_next, mut exit_edge) = (f32::INFINITY, 0);
-            for (edge, normal) in self.directions.face_planes(face).iter().enumerate() {
-                let rate = normal.dot(d);
-                if rate < 0.0 {
-                    let te = -normal.dot(start) / rate;
-                    if te > t + tiny && te < angular_next {
-                        (angular_next, exit_edge) = (te, edge);
-                    }
+            let (inner, outer_next) = match radial {
+                Some((inner, outer)) if inner.min(outer) > t + tiny => (inner, outer),
+                _ => {
+                    let inner = if k >= 0 {
+                        crossing(self.radii[k as usize], t)
+                    } else {
+                        f32::INFINITY
+                    };
+                    let outer = self
+                        .radii
+                        .get((k + 1) as usize)
+                        .map_or(f32::INFINITY, |&r| crossing(r, t));
+                    radial = Some((inner, outer));
+                    (inner, outer)
                 }
-            }
+            };
+            // Leaving the face: the first edge plane (through the centre) crossed outward.
+            let (angular_next, exit_edge) = match angular {
+                Some((next, edge)) if next > t + tiny => (next, edge),
+                _ => {
+                    let (mut next, mut exit) = (f32::INFINITY, 0);
+                    for (edge, normal) in self.directions.face_planes(face).iter().enumerate() {
+                        let rate = normal.dot(d);
+                        if rate < 0.0 {
+                            let te = -normal.dot(start) / rate;
+                            if te > t + tiny && te < next {
+                                (next, exit) = (te, edge);
+                            }
+                        }
+                    }
+                    angular = Some((next, exit));
+                    (next, exit)
+                }
+            };
             let next = inner.min(outer_next).min(angular_next).min(t1);
             self.deposit_piece((start, d), (t, next), (k, face), &mut deposit);
             if next >= t1 {
                 break;
             }
             if angular_next <= inner.min(outer_next) {
-                face = self.directions.face_neighbour(face, exit_edge);
-            } else if inner <= outer_next {
-                k -= 1;
+                (face, angular) = (self.directions.face_neighbour(face, exit_edge), None);
             } else {
-                k += 1;
+                k += if inner <= outer_next { -1 } else { 1 };
+                radial = None;
             }
             t = next;
         }
