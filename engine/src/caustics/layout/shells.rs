@@ -40,6 +40,40 @@ thread_local! {
     static PREVIOUS_FACE: [std::cell::Cell<u32>; HINT_SLOTS] = const { [const { std::cell::Cell::new(0) }; HINT_SLOTS] };
 }
 
+/// The six cells a piece of a deposited segment blends (two shells, three
+/// directions) and the weight it gives each.
+#[derive(Clone, Copy, Debug, Default)]
+struct PieceCells {
+    cells: [usize; 6],
+    weights: [f32; 6],
+}
+
+impl PieceCells {
+    /// Takes `next`'s cells in place of these: a weight held for a cell `next` also
+    /// blends is added to `next`'s, and the others are deposited.
+    #[inline]
+    fn replace(&mut self, mut next: PieceCells, deposit: &mut impl FnMut(usize, f32)) {
+        for (&cell, &weight) in self.cells.iter().zip(&self.weights) {
+            match next.cells.iter().position(|&c| c == cell) {
+                Some(slot) => next.weights[slot] += weight,
+                None if weight > 0.0 => deposit(cell, weight),
+                None => {}
+            }
+        }
+        *self = next;
+    }
+
+    /// Deposits the weights held.
+    #[inline]
+    fn deposit(self, deposit: &mut impl FnMut(usize, f32)) {
+        for (cell, weight) in self.cells.into_iter().zip(self.weights) {
+            if weight > 0.0 {
+                deposit(cell, weight);
+            }
+        }
+    }
+}
+
 /// Concentric shells of geodesic directions.
 #[derive(Clone, Debug)]
 pub struct ShellLayout {
@@ -224,21 +258,16 @@ impl ShellLayout {
         }
     }
 
-    /// Deposits the kernel-weighted length of the piece `[ta, tb]` of the segment
-    /// `start + d t`, which lies in shell interval `k` and triangle `face`.
-    fn deposit_piece(
-        &self,
-        (start, d): (Vec3A, Vec3A),
-        (ta, tb): (f32, f32),
-        (k, face): (isize, u32),
-        deposit: &mut impl FnMut(usize, f32),
-    ) {
+    /// The kernel-weighted length of the piece `[ta, tb]` of the segment `start + d t`,
+    /// which lies in shell interval `k` and triangle `face`, per cell of the six it
+    /// blends (zero for those it does not reach).
+    fn piece_weights(&self, (start, d): (Vec3A, Vec3A), (ta, tb): (f32, f32), (k, face): (isize, u32)) -> PieceCells {
         const GAUSS: [f32; 2] = [0.211_324_87, 0.788_675_1]; // (1 -+ 1/sqrt 3) / 2
         let m = self.solid_angles.len();
         let vertices = self.directions.faces()[face as usize];
         let half = 0.5 * (tb - ta);
         // Both nodes weigh the same six cells (the piece stays in one interval and
-        // face): their kernel weights are summed, and each cell gets one deposit.
+        // face): their kernel weights are summed.
         let mut shells = [0; 2];
         let mut weights = [[0.0f32; 3]; 2];
         for node in GAUSS {
@@ -252,15 +281,18 @@ impl ShellLayout {
             }
         }
         let inverse_solid_angles = vertices.map(|direction| self.inverse_solid_angles[direction as usize]);
-        for (shell, weights) in shells.into_iter().zip(weights) {
+        let mut piece = PieceCells::default();
+        for (slot, (shell, weights)) in shells.into_iter().zip(weights).enumerate() {
             let inverse_radial_volume = self.inverse_radial_volumes[shell];
-            for ((&direction, inverse_solid_angle), weight) in vertices.iter().zip(inverse_solid_angles).zip(weights) {
-                if weight > 0.0 {
-                    let per_kernel = inverse_radial_volume * inverse_solid_angle;
-                    deposit(shell * m + direction as usize, half * weight * per_kernel);
-                }
+            for (corner, ((&direction, inverse_solid_angle), weight)) in
+                vertices.iter().zip(inverse_solid_angles).zip(weights).enumerate()
+            {
+                let per_kernel = inverse_radial_volume * inverse_solid_angle;
+                piece.cells[3 * slot + corner] = shell * m + direction as usize;
+                piece.weights[3 * slot + corner] = half * weight * per_kernel;
             }
         }
+        piece
     }
 
     /// See [`super::VolumeLayout::deposit_segment`].
@@ -310,6 +342,9 @@ impl ShellLayout {
         // event lies between the earlier t and the one found), so it is found again
         // only then: the pieces are those a search at every piece would cut.
         let mut radial: Option<(f32, f32)> = None;
+        // Consecutive pieces share most of their six cells: a cell's weights are summed
+        // while the pieces stay in it and deposited once it is left.
+        let mut held = PieceCells::default();
         let mut angular: Option<(f32, usize)> = None;
         while t < t1 {
             // Check the tracked state a little into the piece and repair it by a short
@@ -371,7 +406,7 @@ impl ShellLayout {
                 }
             };
             let next = inner.min(outer_next).min(angular_next).min(t1);
-            self.deposit_piece((start, d), (t, next), (k, face), &mut deposit);
+            held.replace(self.piece_weights((start, d), (t, next), (k, face)), &mut deposit);
             if next >= t1 {
                 break;
             }
@@ -383,6 +418,7 @@ impl ShellLayout {
             }
             t = next;
         }
+        held.deposit(&mut deposit);
     }
 
     /// Radial-linear, barycentric-angular weights of the six cells around `point`, or
