@@ -34,7 +34,8 @@ const SQUARE_ROOT_CODES: &str = "square-root codes 2 (the code whose square is n
 /// Identifies how photon paths are spread over shells, in the keys of shell bakes only
 /// (grid caches stay valid).
 const SHELL_DEPOSITS: &str = "shell deposits 3 (one deposit per cell and run of consecutive pieces of a segment that \
-     blend it: the Gauss nodes' and pieces' weights summed; reciprocal spacings)";
+     blend it: the Gauss nodes' and pieces' weights summed; reciprocal spacings; edge planes and radii linear and \
+     quadratic along the segment)";
 
 /// Where a volume came from.
 #[derive(Clone, Debug, PartialEq, Eq)]

@@ -188,21 +188,6 @@ impl GeodesicSphere {
         &self.edge_planes()[face as usize].planes
     }
 
-    /// Blend weights of `point` (any length, not zero) in `face`: its gnomonic
-    /// barycentric coordinates, clamped to the face and normalised. The weight of each
-    /// vertex is the point's side of the opposite edge's plane (Cramer's rule).
-    pub fn face_weights(&self, face: u32, point: Vec3A) -> [f32; 3] {
-        let planes = self.face_planes(face);
-        let raw = [planes[1], planes[2], planes[0]].map(|plane| point.dot(plane).max(0.0));
-        let sum = raw[0] + raw[1] + raw[2];
-        if sum > 0.0 {
-            let inverse = sum.recip();
-            raw.map(|w| w * inverse)
-        } else {
-            [1.0, 0.0, 0.0]
-        }
-    }
-
     /// Unit face centres.
     pub fn face_centres(&self) -> &[Vec3A] {
         &self.face_centres

@@ -40,6 +40,114 @@ thread_local! {
     static PREVIOUS_FACE: [std::cell::Cell<u32>; HINT_SLOTS] = const { [const { std::cell::Cell::new(0) }; HINT_SLOTS] };
 }
 
+/// The line `start + d t` (unit `d`) of a deposited segment, in the layout's frame.
+struct Line {
+    start: Vec3A,
+    d: Vec3A,
+    /// `start . d`: the line is nearest the centre at `t = -b`.
+    b: f32,
+    /// The squared distance of the line from the centre, from a cross product (the
+    /// difference `|start|^2 - b^2` cancels for lines through the centre).
+    h_squared: f32,
+}
+
+impl Line {
+    fn new(start: Vec3A, d: Vec3A) -> Self {
+        Self {
+            start,
+            d,
+            b: start.dot(d),
+            h_squared: start.cross(d).length_squared(),
+        }
+    }
+
+    fn point(&self, t: f32) -> Vec3A {
+        self.start + self.d * t
+    }
+
+    /// Distance from the centre at `t`.
+    fn rho(&self, t: f32) -> f32 {
+        let along = t + self.b;
+        (self.h_squared + along * along).sqrt()
+    }
+
+    /// Where the line is at distance `radius` from the centre (near, far), if it
+    /// reaches it.
+    fn roots(&self, radius: f32) -> Option<(f32, f32)> {
+        let discriminant = radius * radius - self.h_squared;
+        if discriminant <= 0.0 {
+            return None;
+        }
+        let root = discriminant.sqrt();
+        Some((-self.b - root, -self.b + root))
+    }
+}
+
+/// A face of the geodesic with its three edge planes along a [`Line`]: each plane's
+/// product with the line's point is `at_start + rate t`, linear in t, so a piece's
+/// face test, exit and barycentric weights need no dot products.
+struct FaceOnLine {
+    face: u32,
+    at_start: [f32; 3],
+    rate: [f32; 3],
+}
+
+impl FaceOnLine {
+    fn new(layout: &ShellLayout, line: &Line, face: u32) -> Self {
+        let planes = layout.directions.face_planes(face);
+        Self {
+            face,
+            at_start: planes.map(|plane| plane.dot(line.start)),
+            rate: planes.map(|plane| plane.dot(line.d)),
+        }
+    }
+
+    /// The side of each edge plane the line's point at `t` is on.
+    #[inline]
+    fn sides(&self, t: f32) -> [f32; 3] {
+        [0, 1, 2].map(|edge| self.at_start[edge] + self.rate[edge] * t)
+    }
+
+    /// Whether the line's point at `t` is inside the face (on no edge's far side).
+    #[inline]
+    fn holds(&self, t: f32) -> bool {
+        self.sides(t).iter().all(|&side| side >= 0.0)
+    }
+
+    /// The first t beyond `after` where the line leaves the face outward through an
+    /// edge plane (through the centre), and that edge; infinity if it never does.
+    #[inline]
+    fn exit(&self, after: f32) -> (f32, usize) {
+        let (mut next, mut exit) = (f32::INFINITY, 0);
+        for edge in 0..3 {
+            let rate = self.rate[edge];
+            if rate < 0.0 {
+                let te = -self.at_start[edge] / rate;
+                if te > after && te < next {
+                    (next, exit) = (te, edge);
+                }
+            }
+        }
+        (next, exit)
+    }
+
+    /// Blend weights at the line's point at `t`: its gnomonic barycentric coordinates,
+    /// each vertex weighing the point's side of the opposite edge's plane (Cramer's
+    /// rule), clamped to the face and normalised.
+    #[inline]
+    fn weights(&self, t: f32) -> [f32; 3] {
+        let [s0, s1, s2] = self.sides(t);
+        let raw = [s1.max(0.0), s2.max(0.0), s0.max(0.0)];
+        let sum = raw[0] + raw[1] + raw[2];
+        if sum > 0.0 {
+            let inverse = sum.recip();
+            raw.map(|w| w * inverse)
+        } else {
+            [1.0, 0.0, 0.0]
+        }
+    }
+}
+
 /// The six cells a piece of a deposited segment blends (two shells, three
 /// directions) and the weight it gives each.
 #[derive(Clone, Copy, Debug, Default)]
@@ -258,22 +366,22 @@ impl ShellLayout {
         }
     }
 
-    /// The kernel-weighted length of the piece `[ta, tb]` of the segment `start + d t`,
-    /// which lies in shell interval `k` and triangle `face`, per cell of the six it
-    /// blends (zero for those it does not reach).
-    fn piece_weights(&self, (start, d): (Vec3A, Vec3A), (ta, tb): (f32, f32), (k, face): (isize, u32)) -> PieceCells {
+    /// The kernel-weighted length of the piece `[ta, tb]` of `line`, which lies in shell
+    /// interval `k` and in the face `on_face` holds, per cell of the six it blends
+    /// (zero for those it does not reach).
+    fn piece_weights(&self, line: &Line, (ta, tb): (f32, f32), k: isize, on_face: &FaceOnLine) -> PieceCells {
         const GAUSS: [f32; 2] = [0.211_324_87, 0.788_675_1]; // (1 -+ 1/sqrt 3) / 2
         let m = self.solid_angles.len();
-        let vertices = self.directions.faces()[face as usize];
+        let vertices = self.directions.faces()[on_face.face as usize];
         let half = 0.5 * (tb - ta);
         // Both nodes weigh the same six cells (the piece stays in one interval and
         // face): their kernel weights are summed.
         let mut shells = [0; 2];
         let mut weights = [[0.0f32; 3]; 2];
         for node in GAUSS {
-            let point = start + d * (ta + node * (tb - ta));
-            let angular = self.directions.face_weights(face, point);
-            for (slot, (shell, wr)) in self.radial_weights_in(k, point.length()).into_iter().enumerate() {
+            let t = ta + node * (tb - ta);
+            let angular = on_face.weights(t);
+            for (slot, (shell, wr)) in self.radial_weights_in(k, line.rho(t)).into_iter().enumerate() {
                 shells[slot] = shell;
                 for (weight, wa) in weights[slot].iter_mut().zip(angular) {
                     *weight += wr * wa;
@@ -302,70 +410,64 @@ impl ShellLayout {
         if length <= 0.0 || !length.is_finite() {
             return;
         }
-        let d = delta / length;
-        // Clip to the ball of radius R: |start + t d|^2 = R^2.
+        let line = Line::new(start, delta / length);
+        // Clip to the ball of radius R.
         let outer = self.outer_radius();
-        let b = start.dot(d);
-        let start_squared = start.length_squared();
-        let discriminant = b * b - (start_squared - outer * outer);
-        if discriminant <= 0.0 {
+        let Some((t0, t1)) = line.roots(outer) else {
             return;
-        }
-        let root = discriminant.sqrt();
-        let (t0, t1) = ((-b - root).max(0.0), (-b + root).min(length));
+        };
+        let (t0, t1) = (t0.max(0.0), t1.min(length));
         if t0 >= t1 {
             return;
         }
         // Crossings closer than this to the current t are the one just made.
         let tiny = 1e-6 * outer;
-        // First t > after + tiny where |start + d t| = radius.
+        // First t > after + tiny where the line is at `radius` from the centre.
         let crossing = |radius: f32, after: f32| -> f32 {
-            let disc = b * b - (start_squared - radius * radius);
-            if disc < 0.0 {
-                return f32::INFINITY;
-            }
-            let r = disc.sqrt();
-            [-b - r, -b + r]
-                .into_iter()
-                .filter(|&t| t > after + tiny)
-                .fold(f32::INFINITY, f32::min)
+            line.roots(radius).map_or(f32::INFINITY, |(near, far)| {
+                [near, far]
+                    .into_iter()
+                    .filter(|&t| t > after + tiny)
+                    .fold(f32::INFINITY, f32::min)
+            })
         };
         // The state (interval, face) of the segment's first piece, read a little inside
         // it: at t0 itself a segment entering from outside sits exactly on radius R.
-        let first = start + d * (t0 + (1e-4 * outer).min(0.5 * (t1 - t0)));
-        let mut face = self.directions.containing_triangle(first.normalize_or(Vec3A::Y)).face;
-        let mut k = self.interval(first.length());
+        let t_first = t0 + (1e-4 * outer).min(0.5 * (t1 - t0));
+        let first = line.point(t_first);
+        let mut on_face = FaceOnLine::new(
+            self,
+            &line,
+            self.directions.containing_triangle(first.normalize_or(Vec3A::Y)).face,
+        );
+        let mut k = self.interval(line.rho(t_first));
         let mut t = t0;
-        // The next shell crossings of interval `k` and the exit of `face`, found when
+        // The next shell crossings of interval `k` and the exit of the face, found when
         // the interval or the face last changed. An event found at an earlier t is
         // still the first one after this t unless it lies within `tiny` of it (no
         // event lies between the earlier t and the one found), so it is found again
-        // only then: the pieces are those a search at every piece would cut.
+        // only then.
         let mut radial: Option<(f32, f32)> = None;
+        let mut angular: Option<(f32, usize)> = None;
         // Consecutive pieces share most of their six cells: a cell's weights are summed
         // while the pieces stay in it and deposited once it is left.
         let mut held = PieceCells::default();
-        let mut angular: Option<(f32, usize)> = None;
         while t < t1 {
             // Check the tracked state a little into the piece and repair it by a short
             // walk: a crossing within `tiny` of another event is skipped, and a state
             // that is wrong once would stay wrong for the rest of the segment.
-            let probe = start + d * (t + (8.0 * tiny).min(0.5 * (t1 - t)));
-            if self
-                .directions
-                .face_planes(face)
-                .iter()
-                .any(|plane| plane.dot(probe) < 0.0)
-            {
+            let t_probe = t + (8.0 * tiny).min(0.5 * (t1 - t));
+            if !on_face.holds(t_probe) {
+                let probe = line.point(t_probe);
                 let repaired = self
                     .directions
-                    .containing_triangle_from(face, probe.normalize_or(Vec3A::Y))
+                    .containing_triangle_from(on_face.face, probe.normalize_or(Vec3A::Y))
                     .face;
-                if repaired != face {
-                    (face, angular) = (repaired, None);
+                if repaired != on_face.face {
+                    (on_face, angular) = (FaceOnLine::new(self, &line, repaired), None);
                 }
             }
-            let rho = probe.length();
+            let rho = line.rho(t_probe);
             let below = usize::try_from(k).map_or(0.0, |k| self.radii[k]);
             let above = self.radii.get((k + 1) as usize).copied().unwrap_or(f32::INFINITY);
             if rho < below || rho >= above {
@@ -387,31 +489,22 @@ impl ShellLayout {
                     (inner, outer)
                 }
             };
-            // Leaving the face: the first edge plane (through the centre) crossed outward.
             let (angular_next, exit_edge) = match angular {
                 Some((next, edge)) if next > t + tiny => (next, edge),
                 _ => {
-                    let (mut next, mut exit) = (f32::INFINITY, 0);
-                    for (edge, normal) in self.directions.face_planes(face).iter().enumerate() {
-                        let rate = normal.dot(d);
-                        if rate < 0.0 {
-                            let te = -normal.dot(start) / rate;
-                            if te > t + tiny && te < next {
-                                (next, exit) = (te, edge);
-                            }
-                        }
-                    }
-                    angular = Some((next, exit));
-                    (next, exit)
+                    let exit = on_face.exit(t + tiny);
+                    angular = Some(exit);
+                    exit
                 }
             };
             let next = inner.min(outer_next).min(angular_next).min(t1);
-            held.replace(self.piece_weights((start, d), (t, next), (k, face)), &mut deposit);
+            held.replace(self.piece_weights(&line, (t, next), k, &on_face), &mut deposit);
             if next >= t1 {
                 break;
             }
             if angular_next <= inner.min(outer_next) {
-                (face, angular) = (self.directions.face_neighbour(face, exit_edge), None);
+                let neighbour = self.directions.face_neighbour(on_face.face, exit_edge);
+                (on_face, angular) = (FaceOnLine::new(self, &line, neighbour), None);
             } else {
                 k += if inner <= outer_next { -1 } else { 1 };
                 radial = None;
