@@ -10,7 +10,9 @@
 //! (ray-sphere roots) or a triangle edge (a great-circle plane through the centre);
 //! inside each piece the six cells are fixed and 2-point Gauss quadrature integrates
 //! the kernel (the midpoint rule read a uniform beam back up to 18% high: along a
-//! chord neither the radius nor the barycentric weights are linear in t). Shell
+//! chord neither the radius nor the barycentric weights are linear in t, though the
+//! edge planes' products with the point are, which the walk uses). A cell's weight is
+//! held while consecutive pieces blend it and deposited once they leave it. Shell
 //! deposits cost ~10x a grid DDA: a chord near the centre crosses many of the small
 //! triangles there.
 
@@ -634,6 +636,43 @@ mod tests {
                 .expect("inside"),
         );
         assert_eq!(full.cells, known.cells);
+    }
+
+    #[test]
+    fn segments_deposit_their_exact_length_inside_the_ball() {
+        // Each point's six kernel weights sum to one, so the deposits times their cells'
+        // volumes sum to the length of the segment inside the ball: none may be lost
+        // where the walk holds a cell's weight across pieces or ends a segment.
+        let shells = ShellLayout::new(vec![0.3, 0.7, 1.2, 1.6, 2.0], 3).expect("valid radii");
+        let segments = [
+            // Through the centre, beyond the ball on both sides.
+            (Vec3A::new(-3.0, 0.0, 0.0), Vec3A::new(3.0, 0.0, 0.0)),
+            // Starting and ending inside, across several shells and faces.
+            (Vec3A::new(0.1, -1.5, 0.2), Vec3A::new(-0.4, 1.1, 0.9)),
+            // A chord that misses the inner shells.
+            (Vec3A::new(-2.5, 1.4, -0.3), Vec3A::new(2.5, 1.3, 0.4)),
+            // Inside one interval along a shell's tangent.
+            (Vec3A::new(1.0, 0.05, -0.2), Vec3A::new(1.0, 0.1, 0.2)),
+            // Outside the ball.
+            (Vec3A::new(-3.0, 2.5, 0.0), Vec3A::new(3.0, 2.5, 0.0)),
+        ];
+        for (a, b) in segments {
+            let mut total = 0.0f64;
+            let mut deposits = 0;
+            shells.deposit_segment(a, b, |cell, w| {
+                total += f64::from(w) * f64::from(shells.cell_volume(cell));
+                deposits += 1;
+            });
+            let steps = 200_000;
+            let inside = (0..steps)
+                .filter(|i| (a + (b - a) * ((*i as f32 + 0.5) / steps as f32)).length() <= 2.0)
+                .count();
+            let expected = f64::from((b - a).length()) * inside as f64 / steps as f64;
+            assert!(
+                (total - expected).abs() <= 1e-4 * expected.max(1.0),
+                "{a} to {b}: deposited {total}, expected {expected} ({deposits} deposits)"
+            );
+        }
     }
 
     #[test]
