@@ -21,7 +21,9 @@ use arrayvec::ArrayVec;
 use glam::{Vec3, Vec3A};
 use rayon::prelude::*;
 
-use super::fixed_point::{Deposits, PER_THREAD_LIMIT_BYTES, SharedTable, ThreadTable, rounded, sums_to_cells};
+use super::fixed_point::{
+    Channels, Deposits, PER_THREAD_LIMIT_BYTES, SharedTable, ThreadTable, rounded, sums_to_cells,
+};
 use super::layout::{GridLayout, ShellLayout, VolumeLayout};
 use super::settings::{BakeSettings, DepositQuantity, LayoutSettings, SettingsError, ValueEncoding};
 use super::sparse_bricks::{SparseBricks, SparseSample};
@@ -113,11 +115,15 @@ pub(crate) fn concentric_disk(u: f32, v: f32) -> (f32, f32) {
     (r * phi.cos(), r * phi.sin())
 }
 
-/// Fixed-point accumulators per cell: RGB, plus the vector for directional storage.
-fn channels(quantity: DepositQuantity) -> usize {
-    match quantity {
-        DepositQuantity::Directional => 6,
-        _ => 3,
+/// Whether `material` keeps white photons white: every bounce scales a photon's power
+/// by the same factor in each channel. Its deposits then need one colour sum per cell
+/// instead of three.
+fn keeps_photons_grey(material: Material) -> bool {
+    let grey = |v: Vec3| v.x == v.y && v.y == v.z;
+    match material {
+        Material::Diffuse { .. } => true,
+        Material::Metal { reflectance } => grey(reflectance),
+        Material::Dielectric { absorption, .. } => grey(absorption),
     }
 }
 
@@ -191,11 +197,13 @@ struct PhotonSource<'a> {
     /// Unit vectors from the centre to each cell's sample point (facing-centre
     /// deposits only).
     outward: &'a [Vec3A],
+    /// The sums each cell keeps.
+    channels: Channels,
 }
 
 impl PhotonSource<'_> {
     fn deposit(&self, start: Vec3A, end: Vec3A, direction: Vec3A, power: Vec3, table: &mut impl Deposits) {
-        let width = channels(self.quantity);
+        let channels = self.channels;
         self.layout
             .deposit_segment(start - self.centre, end - self.centre, |cell, weight| {
                 let cosine = match self.quantity {
@@ -206,14 +214,22 @@ impl PhotonSource<'_> {
                     return;
                 }
                 let scale = weight * cosine * self.quanta.inverse(cell);
-                let value = power * scale;
                 // Through i64, which x86-64 converts in one instruction (to u64 it
                 // branches); the same integer below 2^63, far above any sum here.
-                table.add_three(cell, 0, value.to_array().map(|v| (v + 0.5) as i64 as u64));
-                if width == 6 {
+                let fixed = |v: f32| (v + 0.5) as i64 as u64;
+                if channels.grey {
+                    table.add(cell, 0, [fixed(power.x * scale)]);
+                } else {
+                    table.add(cell, 0, (power * scale).to_array().map(fixed));
+                }
+                if channels.vector {
                     // Signed components in two's complement: wrapping sums stay exact.
                     let towards_light = -direction * (power.element_sum() / 3.0 * scale);
-                    table.add_three(cell, 3, towards_light.to_array().map(|v| rounded(v) as u64));
+                    table.add(
+                        cell,
+                        channels.colours(),
+                        towards_light.to_array().map(|v| rounded(v) as u64),
+                    );
                 }
             });
     }
@@ -390,6 +406,10 @@ impl Baker<'_> {
         // slivers that shells cut at triangle edges to zero in large outer cells and lose
         // energy (11% measured). 10^9 photons of 64 bounces each stay far below 2^64.
         let quanta = Quanta::new(layout, photon_power);
+        let channels = Channels {
+            grey: keeps_photons_grey(material),
+            vector: settings.quantity == DepositQuantity::Directional,
+        };
         let source = PhotonSource {
             bvh,
             material,
@@ -400,11 +420,12 @@ impl Baker<'_> {
             max_bounces: settings.max_bounces,
             quanta: &quanta,
             outward,
+            channels,
         };
         let (tangent, bitangent) = to_light.any_orthonormal_pair();
         let disk_centre = centre + to_light * (2.0 * radius);
         let chunks = photons.div_ceil(PHOTONS_PER_CHUNK);
-        let width = channels(settings.quantity);
+        let width = channels.width();
         let cells = layout.cell_count();
         let photon_origin = |photon: u64| {
             let (row, column) = (
@@ -445,7 +466,7 @@ impl Baker<'_> {
             });
             Box::new(table.into_sums())
         };
-        let (values, vectors) = sums_to_cells(sums, width, cells, |cell| quanta.quantum(cell));
+        let (values, vectors) = sums_to_cells(sums, channels, cells, |cell| quanta.quantum(cell));
         if let (true, VolumeLayout::Grid(grid)) = (shared, layout) {
             let (reached_cells, reached_bricks) = reached_fractions(grid, &values, &vectors);
             tracing::info!(

@@ -34,11 +34,32 @@ pub(crate) fn rounded(v: f32) -> i64 {
     (v + 0.5f64.copysign(v)) as i64
 }
 
+/// The fixed-point sums a cell keeps: one colour sum when every photon stays white
+/// (the three channels would be equal) or three, then the three components of the
+/// vector irradiance for directional storage.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) struct Channels {
+    pub grey: bool,
+    pub vector: bool,
+}
+
+impl Channels {
+    /// Colour sums per cell.
+    pub fn colours(self) -> usize {
+        if self.grey { 1 } else { 3 }
+    }
+
+    /// Sums per cell.
+    pub fn width(self) -> usize {
+        self.colours() + if self.vector { 3 } else { 0 }
+    }
+}
+
 /// Where a photon's deposits go: one fixed-point sum per (cell, channel).
 pub(crate) trait Deposits {
     /// Adds `amounts` (two's complement for signed channels) to channels
-    /// `first..first + 3` of `cell`.
-    fn add_three(&mut self, cell: usize, first: usize, amounts: [u64; 3]);
+    /// `first..first + N` of `cell`.
+    fn add<const N: usize>(&mut self, cell: usize, first: usize, amounts: [u64; N]);
 }
 
 /// One thread's table: `width` sums per cell, cell-major.
@@ -73,10 +94,10 @@ impl ThreadTable {
 
 impl Deposits for ThreadTable {
     #[inline(always)]
-    fn add_three(&mut self, cell: usize, first: usize, amounts: [u64; 3]) {
-        // One bounds check for the three sums.
+    fn add<const N: usize>(&mut self, cell: usize, first: usize, amounts: [u64; N]) {
+        // One bounds check for the N sums.
         let base = cell * self.width + first;
-        for (sum, amount) in self.sums[base..base + 3].iter_mut().zip(amounts) {
+        for (sum, amount) in self.sums[base..base + N].iter_mut().zip(amounts) {
             *sum = sum.wrapping_add(amount);
         }
     }
@@ -111,36 +132,38 @@ impl SharedTable {
 
 impl Deposits for &SharedTable {
     #[inline(always)]
-    fn add_three(&mut self, cell: usize, first: usize, amounts: [u64; 3]) {
+    fn add<const N: usize>(&mut self, cell: usize, first: usize, amounts: [u64; N]) {
         let block = &self.blocks[cell >> BLOCK_CELLS_LOG2];
         let offset = (cell & ((1 << BLOCK_CELLS_LOG2) - 1)) * self.width + first;
-        for (sum, amount) in block[offset..offset + 3].iter().zip(amounts) {
+        for (sum, amount) in block[offset..offset + N].iter().zip(amounts) {
             // Relaxed: only the sums matter, and they are read after the threads join.
             sum.fetch_add(amount, Ordering::Relaxed);
         }
     }
 }
 
-/// Turns the cell-major sums of `cells` cells of `width` (3 or 6) channels into values:
-/// the first three channels of each cell times its quantum, and (width 6) the next
-/// three read as signed, else no vectors.
+/// Turns the cell-major sums of `cells` cells of `channels` into values: the colour
+/// sums of each cell times its quantum (one sum read as all three channels when grey),
+/// and the vector sums read as signed, else no vectors.
 pub(crate) fn sums_to_cells(
     sums: impl Iterator<Item = u64>,
-    width: usize,
+    channels: Channels,
     cells: usize,
     quantum: impl Fn(usize) -> f32,
 ) -> (Vec<[f32; 3]>, Vec<[f32; 3]>) {
     let mut sums = sums.fuse();
+    let mut next = || sums.next().unwrap_or(0);
     let mut values = Vec::with_capacity(cells);
-    let mut vectors = Vec::with_capacity(if width == 6 { cells } else { 0 });
+    let mut vectors = Vec::with_capacity(if channels.vector { cells } else { 0 });
     for quantum in (0..cells).map(quantum) {
-        let mut cell = [0u64; 6];
-        for sum in cell.iter_mut().take(width) {
-            *sum = sums.next().unwrap_or(0);
-        }
-        values.push([0, 1, 2].map(|i| cell[i] as f32 * quantum));
-        if width == 6 {
-            vectors.push([3, 4, 5].map(|i| cell[i] as i64 as f32 * quantum));
+        let colour = if channels.grey {
+            [next(); 3]
+        } else {
+            [next(), next(), next()]
+        };
+        values.push(colour.map(|sum| sum as f32 * quantum));
+        if channels.vector {
+            vectors.push([next(), next(), next()].map(|sum| sum as i64 as f32 * quantum));
         }
     }
     (values, vectors)
@@ -183,7 +206,11 @@ mod tests {
 
     #[test]
     fn shared_and_per_thread_sums_are_the_same() {
-        let (cells, width) = ((1 << BLOCK_CELLS_LOG2) + 77, 6);
+        let channels = Channels {
+            grey: false,
+            vector: true,
+        };
+        let (cells, width) = ((1 << BLOCK_CELLS_LOG2) + 77, channels.width());
         let adds: Vec<(usize, usize, [u64; 3])> = (0..20_000u64)
             .map(|i| {
                 let cell = (i * 2_654_435_761 % cells as u64) as usize;
@@ -203,17 +230,42 @@ mod tests {
         let mut second = ThreadTable::new(cells, width);
         let shared = SharedTable::new(cells, width);
         for (k, &(cell, channel, amounts)) in adds.iter().enumerate() {
-            if k % 2 == 0 { &mut first } else { &mut second }.add_three(cell, channel, amounts);
-            (&shared).add_three(cell, channel, amounts);
+            if k % 2 == 0 { &mut first } else { &mut second }.add(cell, channel, amounts);
+            (&shared).add(cell, channel, amounts);
         }
         let quantum = |cell: usize| 1.0 + cell as f32 * 1e-3;
-        let per_thread = sums_to_cells(first.absorb(second).into_sums(), width, cells, quantum);
-        let one_table = sums_to_cells(shared.into_sums(), width, cells, quantum);
+        let per_thread = sums_to_cells(first.absorb(second).into_sums(), channels, cells, quantum);
+        let one_table = sums_to_cells(shared.into_sums(), channels, cells, quantum);
         assert_eq!(per_thread, one_table);
         assert!(per_thread.0.iter().any(|v| v[0] > 0.0));
         assert!(
             per_thread.1.iter().any(|v| v[0] < 0.0),
             "signed channels read back negative"
         );
+    }
+
+    #[test]
+    fn a_grey_table_reads_back_as_three_equal_channels() {
+        let cells = 100;
+        let grey = Channels {
+            grey: true,
+            vector: true,
+        };
+        let colour = Channels { grey: false, ..grey };
+        let mut one = ThreadTable::new(cells, grey.width());
+        let mut three = ThreadTable::new(cells, colour.width());
+        for i in 0..1000u64 {
+            let cell = (i * 37 % cells as u64) as usize;
+            one.add(cell, 0, [i]);
+            three.add(cell, 0, [i; 3]);
+            let vector = [i, (-(i as i64)) as u64, 2 * i];
+            one.add(cell, grey.colours(), vector);
+            three.add(cell, colour.colours(), vector);
+        }
+        let quantum = |cell: usize| 0.5 + cell as f32;
+        let from_one = sums_to_cells(one.into_sums(), grey, cells, quantum);
+        assert_eq!(from_one, sums_to_cells(three.into_sums(), colour, cells, quantum));
+        assert!(from_one.0.iter().all(|v| v[0] == v[1] && v[1] == v[2]));
+        assert!(from_one.1.iter().any(|v| v[1] < 0.0));
     }
 }
