@@ -36,12 +36,46 @@ pub struct SphericalTriangle {
 /// plane i is not negative, and its barycentric weights are its dot products with the
 /// planes opposite each vertex over the face's volume. One cache line per face, so a
 /// walk step reads one line instead of a face and three vertices.
+///
+/// The planes are stored by coordinate (`rows[k]` holds coordinate k of planes 0, 1
+/// and 2), so a direction's three sides are three products and two sums of four
+/// lanes. They are summed in a dot product's order, so each side is bit for bit the
+/// plane's dot product with the direction.
 #[derive(Clone, Copy, Debug)]
 #[repr(align(64))]
 struct EdgePlanes {
-    planes: [Vec3A; 3],
+    rows: [Vec4; 3],
     /// `1 / (a . (b x c))`.
     inverse_volume: f32,
+}
+
+impl EdgePlanes {
+    fn new(planes: [Vec3A; 3], inverse_volume: f32) -> Self {
+        Self {
+            rows: std::array::from_fn(|k| Vec4::new(planes[0][k], planes[1][k], planes[2][k], 0.0)),
+            inverse_volume,
+        }
+    }
+
+    /// The three planes.
+    fn planes(&self) -> [Vec3A; 3] {
+        let [x, y, z] = self.rows;
+        std::array::from_fn(|i| Vec3A::new(x[i], y[i], z[i]))
+    }
+
+    /// The dot products of `v` with planes 0, 1 and 2 (lanes x, y and z; w is 0).
+    #[inline(always)]
+    fn sides(&self, v: Vec3A) -> Vec4 {
+        let [x, y, z] = self.rows;
+        x * v.x + y * v.y + z * v.z
+    }
+}
+
+/// Bit i set where lane i of `sides` (i < 3) is negative: the edges a direction lies
+/// beyond.
+#[inline(always)]
+fn beyond_edges(sides: Vec4) -> u32 {
+    sides.cmplt(Vec4::ZERO).bitmask() & 0b111
 }
 
 /// A geodesic sphere at one subdivision level.
@@ -87,10 +121,7 @@ impl GeodesicSphere {
                 .iter()
                 .map(|face| {
                     let [a, b, c] = face.map(|v| vertices[v as usize]);
-                    EdgePlanes {
-                        planes: [a.cross(b), b.cross(c), c.cross(a)],
-                        inverse_volume: 1.0 / a.dot(b.cross(c)),
-                    }
+                    EdgePlanes::new([a.cross(b), b.cross(c), c.cross(a)], 1.0 / a.dot(b.cross(c)))
                 })
                 .collect()
         };
@@ -184,8 +215,8 @@ impl GeodesicSphere {
     /// The edge planes of `face`, `v_i x v_(i+1)` for edge i (vertex i to i + 1): a
     /// point is on the face's side of edge i when its dot product with plane i is not
     /// negative.
-    pub fn face_planes(&self, face: u32) -> &[Vec3A; 3] {
-        &self.edge_planes()[face as usize].planes
+    pub fn face_planes(&self, face: u32) -> [Vec3A; 3] {
+        self.edge_planes()[face as usize].planes()
     }
 
     /// Unit face centres.
@@ -204,19 +235,22 @@ impl GeodesicSphere {
     }
 
     /// Walks from `face` across edges toward `direction`, at most `steps` steps: the
-    /// face that contains it, or `None` when it is farther.
-    fn walk(&self, mut face: u32, direction: Vec3A, steps: usize) -> Option<u32> {
+    /// face that contains it with the direction's sides of its edges, or `None` when
+    /// it is farther.
+    fn walk(&self, mut face: u32, direction: Vec3A, steps: usize) -> Option<(u32, Vec4)> {
         let edge_planes = self.edge_planes();
         for step in 0..steps {
-            let rotate = step % 3; // Vary the first edge tried so ties cannot cycle.
-            let planes = &edge_planes[face as usize].planes;
-            let Some(edge) = (0..3)
-                .map(|i| (i + rotate) % 3)
-                .find(|&e| planes[e].dot(direction) < 0.0)
-            else {
-                return Some(face);
-            };
-            face = self.face_neighbours[face as usize][edge];
+            let sides = edge_planes[face as usize].sides(direction);
+            let beyond = beyond_edges(sides);
+            if beyond == 0 {
+                return Some((face, sides));
+            }
+            // The first edge beyond, from edge `step % 3` on: varying the first edge
+            // tried keeps ties from cycling.
+            let rotate = (step % 3) as u32;
+            let rotated = (beyond >> rotate | beyond << (3 - rotate)) & 0b111;
+            let edge = (rotated.trailing_zeros() + rotate) % 3;
+            face = self.face_neighbours[face as usize][edge as usize];
         }
         None
     }
@@ -230,9 +264,10 @@ impl GeodesicSphere {
             // child, beyond bc-ca corner c's, beyond ca-ab corner a's. The first edge
             // the direction lies beyond is found without branches: which child holds
             // it cannot be predicted from the previous lookup's.
-            let middle = &planes[4 * face as usize + 3].planes;
-            let beyond = |edge: usize| u32::from(middle[edge].dot(direction) < 0.0);
-            let child = (beyond(2) | beyond(0) << 1 | beyond(1) << 2 | 1 << 3).trailing_zeros();
+            let beyond = beyond_edges(planes[4 * face as usize + 3].sides(direction));
+            // Bit i set where child i (a, b, c) lies beyond the middle.
+            let children = (beyond << 1 & 0b110) | beyond >> 2;
+            let child = (children | 1 << 3).trailing_zeros();
             face = 4 * face + child;
         }
         face
@@ -258,7 +293,8 @@ impl GeodesicSphere {
 
     /// The face containing `direction` (unit), with the blend weights of its vertices.
     pub fn containing_triangle(&self, direction: Vec3A) -> SphericalTriangle {
-        self.triangle(self.descend(direction), direction)
+        let face = self.descend(direction);
+        self.triangle(face, self.edge_planes()[face as usize].sides(direction))
     }
 
     /// Same as [`Self::containing_triangle`], walking from `start`, a face near the
@@ -266,22 +302,26 @@ impl GeodesicSphere {
     /// any face index works.
     pub fn containing_triangle_from(&self, start: u32, direction: Vec3A) -> SphericalTriangle {
         // Beyond a few steps the descent is cheaper.
-        const WALK_STEPS: usize = 2;
-        let face = (start as usize)
+        const WALK_STEPS: usize = 3;
+        let walked = (start as usize)
             .lt(&self.faces.len())
             .then(|| self.walk(start, direction, WALK_STEPS))
-            .flatten()
-            .unwrap_or_else(|| self.descend(direction));
-        self.triangle(face, direction)
+            .flatten();
+        match walked {
+            Some((face, sides)) => self.triangle(face, sides),
+            None => self.containing_triangle(direction),
+        }
     }
 
-    /// `face` with the blend weights of `direction` in it.
-    fn triangle(&self, face: u32, direction: Vec3A) -> SphericalTriangle {
+    /// `face` with the blend weights of a direction in it, given the direction's
+    /// `sides` of the face's edges.
+    #[inline(always)]
+    fn triangle(&self, face: u32, sides: Vec4) -> SphericalTriangle {
         let vertices = self.faces[face as usize];
         // Solve direction = wa a + wb b + wc c, then normalise (Cramer's rule: the
         // weight of each vertex is the direction's side of the opposite edge's plane).
-        let EdgePlanes { planes, inverse_volume } = &self.edge_planes()[face as usize];
-        let raw = [planes[1], planes[2], planes[0]].map(|plane| (direction.dot(plane) * inverse_volume).max(0.0));
+        let raw = (sides * self.edge_planes()[face as usize].inverse_volume).max(Vec4::ZERO);
+        let raw = [raw.y, raw.z, raw.x];
         let sum = raw[0] + raw[1] + raw[2];
         let weights = if sum > 0.0 {
             raw.map(|w| w / sum)

@@ -14,15 +14,17 @@ const MAX_CELLS_PER_AXIS: u32 = 32;
 pub struct EmitterRegions {
     /// Lower corner of the grid.
     origin: Vec3A,
-    /// Side of a cell per axis.
-    cell: Vec3A,
-    /// Cells per axis (zero when no emitter is bounded).
+    /// Cells per metre per axis (the reciprocal of a cell's side).
+    cells_per_metre: Vec3A,
+    /// Cells per axis (zero when no emitter is bounded), and the same as floats.
     dims: UVec3,
-    /// Entries of cell `i` are `entries[starts[i]..starts[i + 1]]`.
+    dims_f32: Vec3A,
+    /// Entries of cell `i` are `entries[starts[i]..starts[i + 1]]`: the emitters that
+    /// reach everywhere, then those whose region overlaps the cell.
     starts: Vec<u32>,
     /// Emitter indices, grouped by cell.
     entries: Vec<u32>,
-    /// Emitters that reach everywhere.
+    /// Emitters that reach everywhere: the candidates outside the grid.
     everywhere: Vec<u32>,
 }
 
@@ -54,16 +56,19 @@ impl EmitterRegions {
             .ceil()
             .clamp(Vec3A::ONE, Vec3A::splat(MAX_CELLS_PER_AXIS as f32));
         let dims = per_axis.as_uvec3();
-        let cell = extent / per_axis;
+        // Points are placed by the same products in `candidates`: rounding is monotonic,
+        // so a point inside a region falls in one of the cells it was listed in.
+        let cells_per_metre = per_axis / extent;
         let cell_of = |p: Vec3A| {
-            ((p - lower) / cell)
+            ((p - lower) * cells_per_metre)
                 .floor()
                 .as_ivec3()
                 .clamp(glam::IVec3::ZERO, dims.as_ivec3() - 1)
         };
         let count = (dims.x * dims.y * dims.z) as usize;
         let flat = |x: i32, y: i32, z: i32| (x as u32 + dims.x * (y as u32 + dims.y * z as u32)) as usize;
-        let mut lists: Vec<Vec<u32>> = vec![Vec::new(); count];
+        // Every cell lists the unbounded emitters first, so a point reads one slice.
+        let mut lists: Vec<Vec<u32>> = vec![everywhere.clone(); count];
         for &(index, centre, reach) in &bounded {
             let (lo, hi) = (cell_of(centre - reach), cell_of(centre + reach));
             for z in lo.z..=hi.z {
@@ -83,8 +88,9 @@ impl EmitterRegions {
         starts.push(entries.len() as u32);
         Self {
             origin: lower,
-            cell,
+            cells_per_metre,
             dims,
+            dims_f32: per_axis,
             starts,
             entries,
             everywhere,
@@ -92,19 +98,20 @@ impl EmitterRegions {
     }
 
     /// The emitters whose region may contain `p` (a superset of those that do).
-    pub fn candidates(&self, p: Vec3A) -> impl Iterator<Item = u32> + '_ {
+    pub fn candidates(&self, p: Vec3A) -> &[u32] {
         // No floor is needed: a coordinate is in `[0, dims)` exactly when its floor is,
         // truncation is the floor there, and NaN fails both comparisons.
-        let local = (p - self.origin) / self.cell;
-        let inside = self.dims.x > 0 && local.cmpge(Vec3A::ZERO).all() && local.cmplt(self.dims.as_vec3a()).all();
-        let cell = if inside {
-            let c = local.as_uvec3();
+        let local = (p - self.origin) * self.cells_per_metre;
+        let inside = self.dims.x > 0 && local.cmpge(Vec3A::ZERO).all() && local.cmplt(self.dims_f32).all();
+        if inside {
+            // Non-negative and below `dims`: the signed conversion (one instruction)
+            // gives the same cell as the unsigned one.
+            let c = local.as_ivec3().as_uvec3();
             let i = (c.x + self.dims.x * (c.y + self.dims.y * c.z)) as usize;
             &self.entries[self.starts[i] as usize..self.starts[i + 1] as usize]
         } else {
-            &[]
-        };
-        self.everywhere.iter().chain(cell).copied()
+            &self.everywhere
+        }
     }
 }
 
@@ -129,7 +136,7 @@ mod tests {
         for k in 0..4000 {
             let t = k as f32;
             let p = Vec3A::new((t * 0.37).sin() * 12.0, (t * 0.011) % 12.0, (t * 0.53).cos() * 12.0);
-            let found: Vec<u32> = index.candidates(p).collect();
+            let found: Vec<u32> = index.candidates(p).to_vec();
             assert!(found.contains(&20), "the unbounded emitter is everywhere");
             for (i, region) in regions.iter().enumerate() {
                 if let Some((c, r)) = region
@@ -143,13 +150,13 @@ mod tests {
             assert!(found.len() < 10, "{} candidates at {p}", found.len());
         }
         assert!(tested > 100, "the points must fall in regions: {tested}");
-        assert_eq!(index.candidates(Vec3A::splat(1e6)).collect::<Vec<_>>(), vec![20]);
-        assert_eq!(index.candidates(Vec3A::NAN).collect::<Vec<_>>(), vec![20]);
+        assert_eq!(index.candidates(Vec3A::splat(1e6)), vec![20]);
+        assert_eq!(index.candidates(Vec3A::NAN), vec![20]);
     }
 
     #[test]
     fn no_emitters_means_no_candidates() {
         let index = EmitterRegions::build(&[]);
-        assert_eq!(index.candidates(Vec3A::ZERO).count(), 0);
+        assert_eq!(index.candidates(Vec3A::ZERO).len(), 0);
     }
 }

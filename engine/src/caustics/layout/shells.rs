@@ -338,7 +338,8 @@ impl ShellLayout {
     /// count below `rho`'s bin, a step or two.
     #[inline]
     fn radii_below(&self, rho: f32, counting_equal: bool) -> usize {
-        let bin = ((rho * self.bins_per_metre) as usize).min(RADIAL_BINS - 1);
+        // Clamped as a float, the conversion is a single instruction (NaN gives 0).
+        let bin = (rho * self.bins_per_metre).clamp(0.0, (RADIAL_BINS - 1) as f32) as i32 as usize;
         let mut count = usize::from(self.radial_starts[bin]);
         while self
             .radii
@@ -528,7 +529,7 @@ impl ShellLayout {
     /// [`Self::interpolation`] of the point at radius `rho` in the unit direction
     /// `direction`, both of which a lookup knows from its culling: this spares a square
     /// root and a division.
-    #[inline]
+    #[inline(always)]
     pub fn interpolation_toward(&self, direction: Vec3A, rho: f32) -> Option<CellWeights> {
         let radial = self.radial_weights(rho)?;
         // Neighbouring pixels look up neighbouring directions: a short walk from this

@@ -273,7 +273,7 @@ fn add_direct_light(scene: &RenderScene, hits: &[DiffuseHit], radiance: &mut [Ve
 /// Only the emitters whose region may contain the hit are asked.
 fn caustic_irradiance(scene: &RenderScene, hit: &SurfaceHit, shading: Vec3A) -> Vec3 {
     let mut irradiance = Vec3::ZERO;
-    for index in scene.caustic_regions.candidates(hit.position) {
+    for &index in scene.caustic_regions.candidates(hit.position) {
         let emitter = &scene.caustics[index as usize];
         for (light_index, light) in scene.lights.iter().enumerate() {
             irradiance += emitter.irradiance(light_index, hit.position, shading, light.irradiance);
