@@ -27,7 +27,9 @@ pub struct PreparedEmitter {
     local_from_world: Affine3A,
     /// World normals to the object frame (inverse transpose of the inverse).
     normal_to_local: Mat3A,
-    outside: OutsidePolicy,
+    /// How fast the light fades beyond the region: the reciprocal of the fade's width
+    /// (m), or 0 for the clamp policy, which does not fade.
+    fade_per_metre: f32,
     /// World-space sphere beyond which the emitter adds nothing (for culling).
     world_centre: Vec3A,
     world_reach_squared: f32,
@@ -111,7 +113,10 @@ impl PreparedEmitter {
             normal_to_local: world_from_local.matrix3.transpose(),
             world_centre: world_from_local.transform_point3a(centre),
             world_reach_squared: reach * reach,
-            outside: emitter.outside,
+            fade_per_metre: match emitter.outside {
+                OutsidePolicy::Clamp => 0.0,
+                OutsidePolicy::Fade { margin } => (margin * radius).max(1e-6).recip(),
+            },
             selections,
             blends,
             volume,
@@ -165,10 +170,7 @@ impl PreparedEmitter {
         };
         let (inside, inside_size, excess) = clamp_sized(self.radius, d, size);
         let point = (inside, inside_size, d * inverse_distance);
-        let fade = match self.outside {
-            OutsidePolicy::Clamp => 1.0,
-            OutsidePolicy::Fade { margin } => (1.0 - excess / (margin * self.radius).max(1e-6)).max(0.0),
-        };
+        let fade = (1.0 - excess * self.fade_per_metre).max(0.0);
         if fade <= 0.0 {
             return Vec3::ZERO;
         }
