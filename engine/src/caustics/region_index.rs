@@ -51,8 +51,11 @@ impl EmitterRegions {
         let upper = bounded.iter().fold(Vec3A::NEG_INFINITY, |m, (_, c, r)| m.max(*c + *r));
         let smallest_reach = bounded.iter().map(|(_, _, r)| *r).fold(f32::INFINITY, f32::min);
         let extent = (upper - lower).max(Vec3A::splat(1e-6));
-        // Cells about the size of the smallest region, at most 32 per axis.
-        let per_axis = (extent / smallest_reach.max(1e-6))
+        // Cells of half the smallest region's reach (radius), at most 32 per axis. The
+        // cells a region is listed in span about 2.5 reaches per axis, which its sphere
+        // fills to about a quarter; cells of a whole reach span 3, filled to a sixth.
+        // Each listed emitter whose region misses the point costs a distance test.
+        let per_axis = (extent / (0.5 * smallest_reach).max(1e-6))
             .ceil()
             .clamp(Vec3A::ONE, Vec3A::splat(MAX_CELLS_PER_AXIS as f32));
         let dims = per_axis.as_uvec3();
