@@ -181,7 +181,7 @@ impl PreparedEmitter {
                 let Some(weights) = rotated_weights((layout, self.radius), point, group.rotation) else {
                     continue;
                 };
-                value += weighted_sum_of(&group.values, &weights);
+                value += group.values.weighted_sum(&weights);
                 if directional {
                     // Stored in the samples' frame: back to the object's.
                     towards_light += group.rotation.inverse() * weighted_sum_of(&group.vectors, &weights);

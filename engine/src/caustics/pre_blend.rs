@@ -16,17 +16,19 @@
 //! save. Bricks and wavelets are summed even where no two samples share a rotation
 //! (one sample, or the aligned mode), because every read of theirs decodes. Their sum
 //! is a dense table: the frame reads 12 bytes per cell of it, for a 64^3 grid 3 MB per
-//! rotation, while the volume keeps its compact form. Harmonic shells, which decode a
+//! rotation, while the volume keeps its compact form. A sum whose every cell is grey
+//! (clear glass, grey metal) keeps one channel: 4 bytes per cell. Harmonic shells, which decode a
 //! cell at a time, and tables past the limits are blended at the hits as before.
 
 use std::collections::HashMap;
 use std::sync::Arc;
 
-use glam::Quat;
+use glam::{Quat, Vec3};
 use rayon::prelude::*;
 
-use super::cell_table::add_weighted_of;
+use super::cell_table::{add_weighted_of, weighted_sum_of};
 use super::emitter::SelectedSamples;
+use super::layout::CellWeights;
 use super::volume::CausticVolume;
 
 /// The most cell reads (cells x selected samples) a frame spends summing one light's
@@ -42,13 +44,48 @@ const MAX_BLENDED_CELLS: usize = 1 << 20;
 /// thread count.
 const CELLS_PER_TASK: usize = 4096;
 
+/// Per cell, the weighted sum of the samples' values: three channels, or one where
+/// every cell's three are equal, as clear glass and grey metal scale white light
+/// equally. A grey sum takes a third of the memory, and a hit reads it with a third of
+/// the loads and products.
+#[derive(Debug)]
+pub enum BlendedValues {
+    Colour(Vec<[f32; 3]>),
+    Grey(Vec<f32>),
+}
+
+impl BlendedValues {
+    /// The sums `values`, kept as one channel when every cell is grey.
+    fn new(values: Vec<[f32; 3]>) -> Self {
+        if values.iter().all(|&[r, g, b]| r == g && g == b) {
+            Self::Grey(values.iter().map(|v| v[0]).collect())
+        } else {
+            Self::Colour(values)
+        }
+    }
+
+    /// The sums of `weights`'s cells, blended. A grey sum gives each channel what the
+    /// three-channel sum would: the same products added in the same order.
+    #[inline(always)]
+    pub fn weighted_sum(&self, weights: &CellWeights) -> Vec3 {
+        match self {
+            Self::Colour(values) => weighted_sum_of(values, weights),
+            Self::Grey(values) => Vec3::splat(
+                weights
+                    .iter()
+                    .fold(0.0, |sum, (cell, weight)| sum + values[cell as usize] * weight),
+            ),
+        }
+    }
+}
+
 /// The samples of one selection that share a rotation, summed with their weights.
 #[derive(Debug)]
 pub struct BlendedGroup {
     /// The rotation applied to `D_p` before the lookup, as in [`super::WeightedSample`].
     pub rotation: Quat,
     /// Per cell, the weighted sum of the samples' values.
-    pub values: Vec<[f32; 3]>,
+    pub values: BlendedValues,
     /// Per cell, the weighted sum of the samples' vectors (directional storage), else
     /// empty.
     pub vectors: Vec<[f32; 3]>,
@@ -138,7 +175,7 @@ impl BlendedSamples {
                 }
                 BlendedGroup {
                     rotation,
-                    values,
+                    values: BlendedValues::new(values),
                     vectors,
                 }
             })
@@ -283,6 +320,33 @@ mod tests {
                 assert!(difference < 1e-4, "directional {directional}: {difference}");
             }
         }
+    }
+
+    #[test]
+    fn grey_sums_keep_one_channel_and_read_what_the_hits_would_blend() {
+        let colour = volume(false);
+        let values = (0..3 * 216)
+            .map(|i| [((i as f32 * 0.37).sin() + 1.1).abs(); 3])
+            .collect();
+        let grey = Arc::new(CausticVolume::new(colour.header().clone(), values).expect("consistent"));
+        let blend = BlendedSamples::new(&grey, &selection()).expect("summed");
+        assert!(
+            blend
+                .groups()
+                .iter()
+                .all(|g| matches!(g.values, BlendedValues::Grey(_))),
+            "grey cells keep one channel"
+        );
+        let coloured = BlendedSamples::new(&colour, &selection()).expect("summed");
+        assert!(
+            coloured
+                .groups()
+                .iter()
+                .all(|g| matches!(g.values, BlendedValues::Colour(_))),
+            "coloured cells keep three"
+        );
+        let difference = largest_difference(&grey, Arc::new(blend));
+        assert!(difference < 1e-4, "{difference}");
     }
 
     #[test]
