@@ -57,12 +57,6 @@ impl EdgePlanes {
         }
     }
 
-    /// The three planes.
-    fn planes(&self) -> [Vec3A; 3] {
-        let [x, y, z] = self.rows;
-        std::array::from_fn(|i| Vec3A::new(x[i], y[i], z[i]))
-    }
-
     /// The dot products of `v` with planes 0, 1 and 2 (lanes x, y and z; w is 0).
     #[inline(always)]
     fn sides(&self, v: Vec3A) -> Vec4 {
@@ -212,11 +206,13 @@ impl GeodesicSphere {
         self.face_neighbours[face as usize][edge]
     }
 
-    /// The edge planes of `face`, `v_i x v_(i+1)` for edge i (vertex i to i + 1): a
-    /// point is on the face's side of edge i when its dot product with plane i is not
-    /// negative.
-    pub fn face_planes(&self, face: u32) -> [Vec3A; 3] {
-        self.edge_planes()[face as usize].planes()
+    /// The dot products of `v` with the edge planes of `face`, `v_i x v_(i+1)` for edge
+    /// i (vertex i to i + 1): a point is on the face's side of edge i when its product
+    /// with plane i is not negative.
+    #[inline]
+    pub fn face_sides(&self, face: u32, v: Vec3A) -> [f32; 3] {
+        let [x, y, z, _] = self.edge_planes()[face as usize].sides(v).to_array();
+        [x, y, z]
     }
 
     /// Unit face centres.

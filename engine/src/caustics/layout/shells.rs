@@ -96,11 +96,10 @@ struct FaceOnLine {
 
 impl FaceOnLine {
     fn new(layout: &ShellLayout, line: &Line, face: u32) -> Self {
-        let planes = layout.directions.face_planes(face);
         Self {
             face,
-            at_start: planes.map(|plane| plane.dot(line.start)),
-            rate: planes.map(|plane| plane.dot(line.d)),
+            at_start: layout.directions.face_sides(face, line.start),
+            rate: layout.directions.face_sides(face, line.d),
         }
     }
 
