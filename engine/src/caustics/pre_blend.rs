@@ -17,8 +17,9 @@
 //! (one sample, or the aligned mode), because every read of theirs decodes. Their sum
 //! is a dense table: the frame reads 12 bytes per cell of it, for a 64^3 grid 3 MB per
 //! rotation, while the volume keeps its compact form. A sum whose every cell is grey
-//! (clear glass, grey metal) keeps one channel: 4 bytes per cell. Harmonic shells, which decode a
-//! cell at a time, and tables past the limits are blended at the hits as before.
+//! (clear glass, grey metal) keeps one channel: 4 bytes per cell. Harmonic shells,
+//! which decode a cell at a time, and tables past the limits are blended at the hits
+//! as before.
 
 use std::collections::HashMap;
 use std::sync::Arc;

@@ -16,7 +16,8 @@ pub struct EmitterRegions {
     origin: Vec3A,
     /// Cells per metre per axis (the reciprocal of a cell's side).
     cells_per_metre: Vec3A,
-    /// Cells per axis (zero when no emitter is bounded), and the same as floats.
+    /// Cells per axis (zero when no emitter is bounded), and the same as floats, which
+    /// every point is compared with (converting `dims` per point costs more).
     dims: UVec3,
     dims_f32: Vec3A,
     /// Entries of cell `i` are `entries[starts[i]..starts[i + 1]]`: the emitters that
