@@ -92,14 +92,21 @@ struct FaceOnLine {
     face: u32,
     at_start: [f32; 3],
     rate: [f32; 3],
+    /// The face's three directions (cell indices within a shell) and the reciprocals
+    /// of their solid angles, read once per face instead of once per piece.
+    vertices: [u32; 3],
+    inverse_solid_angles: [f32; 3],
 }
 
 impl FaceOnLine {
     fn new(layout: &ShellLayout, line: &Line, face: u32) -> Self {
+        let vertices = layout.directions.faces()[face as usize];
         Self {
             face,
             at_start: layout.directions.face_sides(face, line.start),
             rate: layout.directions.face_sides(face, line.d),
+            vertices,
+            inverse_solid_angles: vertices.map(|v| layout.inverse_solid_angles[v as usize]),
         }
     }
 
@@ -149,24 +156,86 @@ impl FaceOnLine {
     }
 }
 
+/// A shell interval `k` (`r_k <= rho < r_(k+1)`, -1 inside the first shell) with what
+/// a segment's pieces in it read: its bounding radii, its two shells' first cells and
+/// kernel reciprocals, read once per interval instead of once per piece.
+struct IntervalOnLine {
+    k: isize,
+    /// `r_k` (0 inside the first shell) and `r_(k+1)` (infinity beyond the last).
+    below: f32,
+    above: f32,
+    /// Whether the radial weights ramp between two shells; else the piece is inside
+    /// the first shell or beyond the last, and weighs one shell fully.
+    ramps: bool,
+    inverse_spacing: f32,
+    /// Index of the first cell of each of the two shells blended.
+    first_cells: [usize; 2],
+    inverse_radial_volumes: [f32; 2],
+}
+
+impl IntervalOnLine {
+    fn new(layout: &ShellLayout, k: isize) -> Self {
+        let last = layout.radii.len() - 1;
+        let m = layout.solid_angles.len();
+        let (shells, ramps) = match usize::try_from(k) {
+            Err(_) => ([0, 0], false),
+            Ok(k) if k >= last => ([k, k], false),
+            Ok(k) => ([k, k + 1], true),
+        };
+        Self {
+            k,
+            below: usize::try_from(k).map_or(0.0, |k| layout.radii[k]),
+            above: layout.radii.get((k + 1) as usize).copied().unwrap_or(f32::INFINITY),
+            ramps,
+            inverse_spacing: if ramps { layout.inverse_spacings[shells[0]] } else { 0.0 },
+            first_cells: shells.map(|shell| shell * m),
+            inverse_radial_volumes: shells.map(|shell| layout.inverse_radial_volumes[shell]),
+        }
+    }
+
+    /// The weights of the two shells at radius `rho`, which lies in the interval.
+    #[inline]
+    fn weights(&self, rho: f32) -> [f32; 2] {
+        if self.ramps {
+            let u = ((rho - self.below) * self.inverse_spacing).clamp(0.0, 1.0);
+            [1.0 - u, u]
+        } else {
+            [1.0, 0.0]
+        }
+    }
+}
+
 /// The six cells a piece of a deposited segment blends (two shells, three
-/// directions) and the weight it gives each.
+/// directions: cell `first_cells[slot] + vertices[corner]`) and the weight it gives
+/// each.
 #[derive(Clone, Copy, Debug, Default)]
 struct PieceCells {
-    cells: [usize; 6],
-    weights: [f32; 6],
+    first_cells: [usize; 2],
+    vertices: [u32; 3],
+    weights: [[f32; 3]; 2],
 }
 
 impl PieceCells {
     /// Takes `next`'s cells in place of these: a weight held for a cell `next` also
-    /// blends is added to `next`'s, and the others are deposited.
+    /// blends is added to `next`'s, and the others are deposited. A cell is in `next`
+    /// when both its shell and its direction are, so the search compares the two
+    /// shells and three directions instead of the six cells.
     #[inline]
     fn replace(&mut self, mut next: PieceCells, deposit: &mut impl FnMut(usize, f32)) {
-        for (&cell, &weight) in self.cells.iter().zip(&self.weights) {
-            match next.cells.iter().position(|&c| c == cell) {
-                Some(slot) => next.weights[slot] += weight,
-                None if weight > 0.0 => deposit(cell, weight),
-                None => {}
+        // Where a shell or direction repeats (one shell weighed fully), the first.
+        let slots = self
+            .first_cells
+            .map(|first| next.first_cells.iter().position(|&f| f == first));
+        let corners = self
+            .vertices
+            .map(|vertex| next.vertices.iter().position(|&v| v == vertex));
+        for (slot, (&first, weights)) in slots.iter().zip(self.first_cells.iter().zip(&self.weights)) {
+            for ((&corner, &vertex), &weight) in corners.iter().zip(&self.vertices).zip(weights) {
+                match slot.zip(corner) {
+                    Some((to_slot, to_corner)) => next.weights[to_slot][to_corner] += weight,
+                    None if weight > 0.0 => deposit(first + vertex as usize, weight),
+                    None => {}
+                }
             }
         }
         *self = next;
@@ -175,9 +244,11 @@ impl PieceCells {
     /// Deposits the weights held.
     #[inline]
     fn deposit(self, deposit: &mut impl FnMut(usize, f32)) {
-        for (cell, weight) in self.cells.into_iter().zip(self.weights) {
-            if weight > 0.0 {
-                deposit(cell, weight);
+        for (first, weights) in self.first_cells.into_iter().zip(self.weights) {
+            for (vertex, weight) in self.vertices.into_iter().zip(weights) {
+                if weight > 0.0 {
+                    deposit(first + vertex as usize, weight);
+                }
             }
         }
     }
@@ -356,50 +427,44 @@ impl ShellLayout {
         self.radii_below(rho, true) as isize - 1
     }
 
-    /// Radial (shell, weight) pairs of `rho`, known to lie in interval `k`.
-    fn radial_weights_in(&self, k: isize, rho: f32) -> [(usize, f32); 2] {
-        match usize::try_from(k) {
-            Err(_) => [(0, 1.0), (0, 0.0)],
-            Ok(k) if k + 1 >= self.radii.len() => [(k, 1.0), (k, 0.0)],
-            Ok(k) => {
-                let u = ((rho - self.radii[k]) * self.inverse_spacings[k]).clamp(0.0, 1.0);
-                [(k, 1.0 - u), (k + 1, u)]
-            }
-        }
-    }
-
-    /// The kernel-weighted length of the piece `[ta, tb]` of `line`, which lies in shell
-    /// interval `k` and in the face `on_face` holds, per cell of the six it blends
+    /// The kernel-weighted length of the piece `[ta, tb]` of `line`, which lies in the
+    /// shell interval `interval` and in the face `on_face` holds, per cell of the six it blends
     /// (zero for those it does not reach).
-    fn piece_weights(&self, line: &Line, (ta, tb): (f32, f32), k: isize, on_face: &FaceOnLine) -> PieceCells {
+    fn piece_weights(
+        &self,
+        line: &Line,
+        (ta, tb): (f32, f32),
+        interval: &IntervalOnLine,
+        on_face: &FaceOnLine,
+    ) -> PieceCells {
         const GAUSS: [f32; 2] = [0.211_324_87, 0.788_675_1]; // (1 -+ 1/sqrt 3) / 2
-        let m = self.solid_angles.len();
-        let vertices = self.directions.faces()[on_face.face as usize];
         let half = 0.5 * (tb - ta);
         // Both nodes weigh the same six cells (the piece stays in one interval and
         // face): their kernel weights are summed.
-        let mut shells = [0; 2];
         let mut weights = [[0.0f32; 3]; 2];
         for node in GAUSS {
             let t = ta + node * (tb - ta);
             let angular = on_face.weights(t);
-            for (slot, (shell, wr)) in self.radial_weights_in(k, line.rho(t)).into_iter().enumerate() {
-                shells[slot] = shell;
+            for (slot, wr) in interval.weights(line.rho(t)).into_iter().enumerate() {
                 for (weight, wa) in weights[slot].iter_mut().zip(angular) {
                     *weight += wr * wa;
                 }
             }
         }
-        let inverse_solid_angles = vertices.map(|direction| self.inverse_solid_angles[direction as usize]);
-        let mut piece = PieceCells::default();
-        for (slot, (shell, weights)) in shells.into_iter().zip(weights).enumerate() {
-            let inverse_radial_volume = self.inverse_radial_volumes[shell];
-            for (corner, ((&direction, inverse_solid_angle), weight)) in
-                vertices.iter().zip(inverse_solid_angles).zip(weights).enumerate()
-            {
+        let mut piece = PieceCells {
+            first_cells: interval.first_cells,
+            vertices: on_face.vertices,
+            weights: [[0.0; 3]; 2],
+        };
+        for ((held, summed), inverse_radial_volume) in piece
+            .weights
+            .iter_mut()
+            .zip(weights)
+            .zip(interval.inverse_radial_volumes)
+        {
+            for ((held, summed), inverse_solid_angle) in held.iter_mut().zip(summed).zip(on_face.inverse_solid_angles) {
                 let per_kernel = inverse_radial_volume * inverse_solid_angle;
-                piece.cells[3 * slot + corner] = shell * m + direction as usize;
-                piece.weights[3 * slot + corner] = half * weight * per_kernel;
+                *held = half * summed * per_kernel;
             }
         }
         piece
@@ -442,7 +507,7 @@ impl ShellLayout {
             &line,
             self.directions.containing_triangle(first.normalize_or(Vec3A::Y)).face,
         );
-        let mut k = self.interval(line.rho(t_first));
+        let mut interval = IntervalOnLine::new(self, self.interval(line.rho(t_first)));
         let mut t = t0;
         // The next shell crossings of interval `k` and the exit of the face, found when
         // the interval or the face last changed. An event found at an earlier t is
@@ -470,23 +535,22 @@ impl ShellLayout {
                 }
             }
             let rho = line.rho(t_probe);
-            let below = usize::try_from(k).map_or(0.0, |k| self.radii[k]);
-            let above = self.radii.get((k + 1) as usize).copied().unwrap_or(f32::INFINITY);
-            if rho < below || rho >= above {
-                (k, radial) = (self.interval(rho), None);
+            if rho < interval.below || rho >= interval.above {
+                (interval, radial) = (IntervalOnLine::new(self, self.interval(rho)), None);
             }
             let (inner, outer_next) = match radial {
                 Some((inner, outer)) if inner.min(outer) > t + tiny => (inner, outer),
                 _ => {
-                    let inner = if k >= 0 {
-                        crossing(self.radii[k as usize], t)
+                    let inner = if interval.k >= 0 {
+                        crossing(interval.below, t)
                     } else {
                         f32::INFINITY
                     };
-                    let outer = self
-                        .radii
-                        .get((k + 1) as usize)
-                        .map_or(f32::INFINITY, |&r| crossing(r, t));
+                    let outer = if interval.above.is_finite() {
+                        crossing(interval.above, t)
+                    } else {
+                        f32::INFINITY
+                    };
                     radial = Some((inner, outer));
                     (inner, outer)
                 }
@@ -500,7 +564,7 @@ impl ShellLayout {
                 }
             };
             let next = inner.min(outer_next).min(angular_next).min(t1);
-            held.replace(self.piece_weights(&line, (t, next), k, &on_face), &mut deposit);
+            held.replace(self.piece_weights(&line, (t, next), &interval, &on_face), &mut deposit);
             if next >= t1 {
                 break;
             }
@@ -508,8 +572,8 @@ impl ShellLayout {
                 let neighbour = self.directions.face_neighbour(on_face.face, exit_edge);
                 (on_face, angular) = (FaceOnLine::new(self, &line, neighbour), None);
             } else {
-                k += if inner <= outer_next { -1 } else { 1 };
-                radial = None;
+                let k = interval.k + if inner <= outer_next { -1 } else { 1 };
+                (interval, radial) = (IntervalOnLine::new(self, k), None);
             }
             t = next;
         }
