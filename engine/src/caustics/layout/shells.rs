@@ -174,6 +174,7 @@ struct IntervalOnLine {
 }
 
 impl IntervalOnLine {
+    #[inline]
     fn new(layout: &ShellLayout, k: isize) -> Self {
         let last = layout.radii.len() - 1;
         let m = layout.solid_angles.len();
