@@ -206,6 +206,21 @@ impl IntervalOnLine {
     }
 }
 
+/// How the walk went from one piece to the next, which says which held cells the
+/// next piece keeps without searching for them.
+#[derive(Clone, Copy, Debug)]
+enum Step {
+    /// Across edge `exit_edge` of the face (from its vertex `exit_edge` to the next),
+    /// in the same interval: the two directions of that edge stay, the third leaves.
+    Face { exit_edge: usize },
+    /// Into the neighbouring interval, both ramping between two shells, in the same
+    /// face: the shell they share stays, the other leaves.
+    Shell { inward: bool },
+    /// Anything else (the first piece, a repaired state, an interval weighing one
+    /// shell): the cells are searched for.
+    Other,
+}
+
 /// The six cells a piece of a deposited segment blends (two shells, three
 /// directions: cell `first_cells[slot] + vertices[corner]`) and the weight it gives
 /// each.
@@ -222,7 +237,43 @@ impl PieceCells {
     /// when both its shell and its direction are, so the search compares the two
     /// shells and three directions instead of the six cells.
     #[inline]
-    fn replace(&mut self, mut next: PieceCells, deposit: &mut impl FnMut(usize, f32)) {
+    fn replace(&mut self, mut next: PieceCells, step: Step, deposit: &mut impl FnMut(usize, f32)) {
+        let mut leave = |first: usize, vertex: u32, weight: f32| {
+            if weight > 0.0 {
+                deposit(first + vertex as usize, weight);
+            }
+        };
+        match step {
+            Step::Face { exit_edge } => {
+                let gone = (exit_edge + 2) % 3;
+                for (&first, weights) in self.first_cells.iter().zip(&self.weights) {
+                    leave(first, self.vertices[gone], weights[gone]);
+                }
+                for kept in [(gone + 1) % 3, (gone + 2) % 3] {
+                    let vertex = self.vertices[kept];
+                    debug_assert!(next.vertices.contains(&vertex) && !next.vertices.contains(&self.vertices[gone]));
+                    // Its place in the next face, found without branches.
+                    let to = usize::from(vertex == next.vertices[1]) + 2 * usize::from(vertex == next.vertices[2]);
+                    for (next_weights, weights) in next.weights.iter_mut().zip(&self.weights) {
+                        next_weights[to] += weights[kept];
+                    }
+                }
+                *self = next;
+                return;
+            }
+            Step::Shell { inward } => {
+                // Inward the lower shell becomes the upper one; outward the reverse.
+                let (kept, to) = if inward { (0, 1) } else { (1, 0) };
+                debug_assert!(self.first_cells[kept] == next.first_cells[to] && self.vertices == next.vertices);
+                for (corner, &vertex) in self.vertices.iter().enumerate() {
+                    next.weights[to][corner] += self.weights[kept][corner];
+                    leave(self.first_cells[1 - kept], vertex, self.weights[1 - kept][corner]);
+                }
+                *self = next;
+                return;
+            }
+            Step::Other => {}
+        }
         // Where a shell or direction repeats (one shell weighed fully), the first.
         let slots = self
             .first_cells
@@ -234,8 +285,7 @@ impl PieceCells {
             for ((&corner, &vertex), &weight) in corners.iter().zip(&self.vertices).zip(weights) {
                 match slot.zip(corner) {
                     Some((to_slot, to_corner)) => next.weights[to_slot][to_corner] += weight,
-                    None if weight > 0.0 => deposit(first + vertex as usize, weight),
-                    None => {}
+                    None => leave(first, vertex, weight),
                 }
             }
         }
@@ -520,6 +570,7 @@ impl ShellLayout {
         // Consecutive pieces share most of their six cells: a cell's weights are summed
         // while the pieces stay in it and deposited once it is left.
         let mut held = PieceCells::default();
+        let mut step = Step::Other;
         while t < t1 {
             // Check the tracked state a little into the piece and repair it by a short
             // walk: a crossing within `tiny` of another event is skipped, and a state
@@ -532,12 +583,12 @@ impl ShellLayout {
                     .containing_triangle_from(on_face.face, probe.normalize_or(Vec3A::Y))
                     .face;
                 if repaired != on_face.face {
-                    (on_face, angular) = (FaceOnLine::new(self, &line, repaired), None);
+                    (on_face, angular, step) = (FaceOnLine::new(self, &line, repaired), None, Step::Other);
                 }
             }
             let rho = line.rho(t_probe);
             if rho < interval.below || rho >= interval.above {
-                (interval, radial) = (IntervalOnLine::new(self, self.interval(rho)), None);
+                (interval, radial, step) = (IntervalOnLine::new(self, self.interval(rho)), None, Step::Other);
             }
             let (inner, outer_next) = match radial {
                 Some((inner, outer)) if inner.min(outer) > t + tiny => (inner, outer),
@@ -565,16 +616,27 @@ impl ShellLayout {
                 }
             };
             let next = inner.min(outer_next).min(angular_next).min(t1);
-            held.replace(self.piece_weights(&line, (t, next), &interval, &on_face), &mut deposit);
+            held.replace(
+                self.piece_weights(&line, (t, next), &interval, &on_face),
+                step,
+                &mut deposit,
+            );
             if next >= t1 {
                 break;
             }
             if angular_next <= inner.min(outer_next) {
                 let neighbour = self.directions.face_neighbour(on_face.face, exit_edge);
                 (on_face, angular) = (FaceOnLine::new(self, &line, neighbour), None);
+                step = Step::Face { exit_edge };
             } else {
-                let k = interval.k + if inner <= outer_next { -1 } else { 1 };
-                (interval, radial) = (IntervalOnLine::new(self, k), None);
+                let inward = inner <= outer_next;
+                let next_interval = IntervalOnLine::new(self, interval.k + if inward { -1 } else { 1 });
+                step = if interval.ramps && next_interval.ramps {
+                    Step::Shell { inward }
+                } else {
+                    Step::Other
+                };
+                (interval, radial) = (next_interval, None);
             }
             t = next;
         }
