@@ -126,17 +126,18 @@ impl FaceOnLine {
     /// edge plane (through the centre), and that edge; infinity if it never does.
     #[inline]
     fn exit(&self, after: f32) -> (f32, usize) {
-        let (mut next, mut exit) = (f32::INFINITY, 0);
-        for edge in 0..3 {
-            let rate = self.rate[edge];
-            if rate < 0.0 {
-                let te = -self.at_start[edge] / rate;
-                if te > after && te < next {
-                    (next, exit) = (te, edge);
-                }
-            }
-        }
-        (next, exit)
+        // All three edges at once and without branches: which edge the line leaves
+        // by cannot be predicted. An edge is a candidate where the line heads out
+        // through it (rate < 0) beyond `after`; of equal candidates, the first.
+        let rate = Vec3A::from_array(self.rate);
+        let crossings = -Vec3A::from_array(self.at_start) / rate;
+        let candidate = rate.cmplt(Vec3A::ZERO) & crossings.cmpgt(Vec3A::splat(after));
+        let crossings = Vec3A::select(candidate, crossings, Vec3A::INFINITY);
+        let next = crossings.min_element();
+        (
+            next,
+            crossings.cmpeq(Vec3A::splat(next)).bitmask().trailing_zeros() as usize % 3,
+        )
     }
 
     /// Blend weights at the line's point at `t`: its gnomonic barycentric coordinates,
