@@ -134,10 +134,9 @@ impl FaceOnLine {
         let candidate = rate.cmplt(Vec3A::ZERO) & crossings.cmpgt(Vec3A::splat(after));
         let crossings = Vec3A::select(candidate, crossings, Vec3A::INFINITY);
         let next = crossings.min_element();
-        (
-            next,
-            crossings.cmpeq(Vec3A::splat(next)).bitmask().trailing_zeros() as usize % 3,
-        )
+        // Never an empty mask: the minimum is one of the lanes.
+        let edge = crossings.cmpeq(Vec3A::splat(next)).bitmask().trailing_zeros() as usize;
+        (next, edge.min(2))
     }
 
     /// Blend weights at the line's point at `t`: its gnomonic barycentric coordinates,
@@ -234,9 +233,9 @@ struct PieceCells {
 
 impl PieceCells {
     /// Takes `next`'s cells in place of these: a weight held for a cell `next` also
-    /// blends is added to `next`'s, and the others are deposited. A cell is in `next`
-    /// when both its shell and its direction are, so the search compares the two
-    /// shells and three directions instead of the six cells.
+    /// blends is added to `next`'s, and the others are deposited. `step` says which
+    /// cells stay; after any other step they are searched for: a cell is in `next`
+    /// when both its shell and its direction are.
     #[inline]
     fn replace(&mut self, mut next: PieceCells, step: Step, deposit: &mut impl FnMut(usize, f32)) {
         let mut leave = |first: usize, vertex: u32, weight: f32| {
