@@ -26,14 +26,25 @@ count() {
   RAYON_NUM_THREADS=1 valgrind --tool=callgrind --callgrind-out-file="$out/cg" \
     --toggle-collect='*trace_wavefront*' "$game" render "assets/$scene.glb" \
     --width 360 --height 360 --out "$out/image.png" "$@" > /dev/null 2>&1
-  callgrind_annotate "$out/cg" 2> /dev/null | awk '/PROGRAM TOTALS/ {gsub(",", "", $1); print $1}'
+  local total
+  total=$(callgrind_annotate "$out/cg" 2> /dev/null | awk '/PROGRAM TOTALS/ {gsub(",", "", $1); print $1}')
+  # Nothing is collected if the render failed or the trace was inlined away.
+  if ! [[ "$total" =~ ^[0-9]+$ ]] || [ "$total" -eq 0 ]; then
+    echo "error: no instructions counted under trace_wavefront for $scene ($*);" \
+      "did the render fail, or is the function inlined now?" >&2
+    exit 1
+  fi
+  echo "$total"
 }
 
 echo "| scene | caustics off | on | caustic overhead in instructions |"
 echo "|---|---|---|---|"
 for scene in "${scenes[@]}"; do
   # Bake (or load) the volumes first, so the count is the frame's alone.
-  "$game" render "assets/$scene.glb" --width 8 --height 8 --out "$out/image.png" > /dev/null 2>&1
+  if ! "$game" render "assets/$scene.glb" --width 8 --height 8 --out "$out/image.png" > /dev/null 2>&1; then
+    echo "error: $game render assets/$scene.glb failed (is the release build there?)" >&2
+    exit 1
+  fi
   off=$(count "$scene" --caustics off)
   on=$(count "$scene")
   awk -v s="$scene" -v off="$off" -v on="$on" \
