@@ -8,7 +8,8 @@
 //! reflectance; Fresnel-weighted reflection or refraction for dielectrics, chosen by a
 //! deterministic Russian roulette, with total internal reflection and Beer absorption.
 //! Once a photon has bounced, every segment it travels deposits into the cells it
-//! crosses with the track-length estimator `Phi l max(0, -w . N_fixed) / V`.
+//! crosses with the track-length estimator `Phi l max(0, -w . N_fixed) / V`, except
+//! the parts inside the object's solid core that no lookup reads (`solid_core.rs`).
 //!
 //! Deposits are summed in 64-bit fixed point (`fixed_point.rs`): integer sums do not
 //! depend on the order or the grouping, so the bytes are identical for any thread
@@ -26,6 +27,7 @@ use super::fixed_point::{
 };
 use super::layout::{GridLayout, ShellLayout, VolumeLayout};
 use super::settings::{BakeSettings, DepositQuantity, LayoutSettings, SettingsError, ValueEncoding};
+use super::solid_core::{outside_ball, solid_core_radius};
 use super::sparse_bricks::{SparseBricks, SparseSample};
 use super::volume::{CausticVolume, LayoutDescription, VolumeError, VolumeHeader};
 use super::wavelets::{WaveletSample, Wavelets};
@@ -199,39 +201,44 @@ struct PhotonSource<'a> {
     outward: &'a [Vec3A],
     /// The sums each cell keeps.
     channels: Channels,
+    /// Radius of the ball around the centre, inside the object's material, whose
+    /// tracks no lookup reads ([`super::solid_core`]): they are not deposited.
+    unread_core: f32,
 }
 
 impl PhotonSource<'_> {
     fn deposit(&self, start: Vec3A, end: Vec3A, direction: Vec3A, power: Vec3, table: &mut impl Deposits) {
         let channels = self.channels;
-        self.layout
-            .deposit_segment(start - self.centre, end - self.centre, |cell, weight| {
-                let cosine = match self.quantity {
-                    DepositQuantity::FacingCentre => direction.dot(self.outward[cell]).max(0.0),
-                    DepositQuantity::Fluence | DepositQuantity::Directional => 1.0,
-                };
-                if cosine <= 0.0 {
-                    return;
-                }
-                let scale = weight * cosine * self.quanta.inverse(cell);
-                // Through i64, which x86-64 converts in one instruction (to u64 it
-                // branches); the same integer below 2^63, far above any sum here.
-                let fixed = |v: f32| (v + 0.5) as i64 as u64;
-                if channels.grey {
-                    table.add(cell, 0, [fixed(power.x * scale)]);
-                } else {
-                    table.add(cell, 0, (power * scale).to_array().map(fixed));
-                }
-                if channels.vector {
-                    // Signed components in two's complement: wrapping sums stay exact.
-                    let towards_light = -direction * (power.element_sum() / 3.0 * scale);
-                    table.add(
-                        cell,
-                        channels.colours(),
-                        towards_light.to_array().map(|v| rounded(v) as u64),
-                    );
-                }
-            });
+        let mut add = |cell: usize, weight: f32| {
+            let cosine = match self.quantity {
+                DepositQuantity::FacingCentre => direction.dot(self.outward[cell]).max(0.0),
+                DepositQuantity::Fluence | DepositQuantity::Directional => 1.0,
+            };
+            if cosine <= 0.0 {
+                return;
+            }
+            let scale = weight * cosine * self.quanta.inverse(cell);
+            // Through i64, which x86-64 converts in one instruction (to u64 it
+            // branches); the same integer below 2^63, far above any sum here.
+            let fixed = |v: f32| (v + 0.5) as i64 as u64;
+            if channels.grey {
+                table.add(cell, 0, [fixed(power.x * scale)]);
+            } else {
+                table.add(cell, 0, (power * scale).to_array().map(fixed));
+            }
+            if channels.vector {
+                // Signed components in two's complement: wrapping sums stay exact.
+                let towards_light = -direction * (power.element_sum() / 3.0 * scale);
+                table.add(
+                    cell,
+                    channels.colours(),
+                    towards_light.to_array().map(|v| rounded(v) as u64),
+                );
+            }
+        };
+        for (start, end) in outside_ball(start - self.centre, end - self.centre, self.unread_core) {
+            self.layout.deposit_segment(start, end, &mut add);
+        }
     }
 
     /// Traces up to [`MAX_PACKET_RAYS`] photons together and deposits each one's path
@@ -375,6 +382,8 @@ struct Baker<'a> {
     settings: &'a BakeSettings,
     /// Bounding sphere (centre, radius) in the object's frame.
     sphere: (Vec3A, f32),
+    /// Radius of the ball around the centre inside the object's material (0 if none).
+    solid_core: f32,
     /// Largest total size of per-thread deposit tables; beyond it the threads share one.
     per_thread_limit_bytes: usize,
 }
@@ -395,6 +404,7 @@ impl Baker<'_> {
             material,
             settings,
             sphere: (centre, radius),
+            solid_core,
             per_thread_limit_bytes,
         } = *self;
         let photons = u64::from(photons_per_axis).pow(2);
@@ -421,6 +431,7 @@ impl Baker<'_> {
             quanta: &quanta,
             outward,
             channels,
+            unread_core: layout.unread_radius(solid_core),
         };
         let (tangent, bitangent) = to_light.any_orthonormal_pair();
         let disk_centre = centre + to_light * (2.0 * radius);
@@ -519,7 +530,14 @@ fn place_shell_radii(baker: &Baker, outer: f32, count: usize, first_light: Vec3A
     let photons_per_axis = ((baker.settings.photons_per_sample / 8).max(10_000) as f64)
         .sqrt()
         .ceil() as u32;
-    let (values, _) = baker.bake_light_sample(&probe, &outward, 0, first_light, photons_per_axis);
+    // The probe deposits all of the light, the solid core's too: the radii go where
+    // they went before the bake skipped the core, so what it gives outside the
+    // material does not change.
+    let probe_baker = Baker {
+        solid_core: 0.0,
+        ..*baker
+    };
+    let (values, _) = probe_baker.bake_light_sample(&probe, &outward, 0, first_light, photons_per_axis);
     let m = probe.cell_count() / PROBE_SHELLS;
     let brightness = |k: usize, j: usize| values[k * m + j].iter().sum::<f32>();
     // Radial change at each probe shell: the largest difference of its neighbours.
@@ -618,11 +636,13 @@ pub fn bake_caustic_volume_watched(
     }
     let bvh = MeshBvh::build(Arc::new(mesh.clone()));
     let (centre, radius) = bounding_sphere(mesh);
+    let solid_core = solid_core_radius(mesh, centre);
     let baker = Baker {
         bvh: &bvh,
         material,
         settings,
         sphere: (centre, radius),
+        solid_core,
         per_thread_limit_bytes: PER_THREAD_LIMIT_BYTES,
     };
     let outer = settings.radius_factor * radius;
@@ -645,6 +665,14 @@ pub fn bake_caustic_volume_watched(
         },
     };
     let layout = layout_description.build().map_err(VolumeError::Malformed)?;
+    let unread = layout.unread_radius(solid_core);
+    if unread > 0.0 {
+        tracing::info!(
+            "mesh '{}': its material fills the ball of {solid_core:.4} m around the volume's centre; photon tracks \
+             within {unread:.4} m of the centre, which only points inside the material read, are not deposited",
+            mesh.name
+        );
+    }
     let outward = outward_directions(&layout, settings.quantity);
     let photons_per_axis = (settings.photons_per_sample as f64).sqrt().ceil() as u32;
     let photons = u64::from(photons_per_axis).pow(2);
@@ -809,10 +837,8 @@ mod tests {
     use super::*;
     use crate::geometry::shapes::icosphere;
 
-    /// Per-thread tables and the shared table give the same light, on a grid and on
-    /// shells (whose cells near the centre are the contended ones).
-    #[test]
-    fn shared_and_per_thread_tables_bake_the_same_sample() {
+    /// A unit glass ball, its BVH, and directional bake settings.
+    fn glass_ball() -> (Mesh, MeshBvh, BakeSettings, Material) {
         let mesh = icosphere("ball", 1.0, 2);
         let bvh = MeshBvh::build(Arc::new(mesh.clone()));
         let settings = BakeSettings {
@@ -823,6 +849,14 @@ mod tests {
             ior: 1.5,
             absorption: Vec3::ZERO,
         };
+        (mesh, bvh, settings, material)
+    }
+
+    /// Per-thread tables and the shared table give the same light, on a grid and on
+    /// shells (whose cells near the centre are the contended ones).
+    #[test]
+    fn shared_and_per_thread_tables_bake_the_same_sample() {
+        let (mesh, bvh, settings, material) = glass_ball();
         let layouts = [
             LayoutDescription::Grid {
                 resolution: 20,
@@ -843,6 +877,7 @@ mod tests {
                     material,
                     settings: &settings,
                     sphere: (Vec3A::ZERO, 1.0),
+                    solid_core: solid_core_radius(&mesh, Vec3A::ZERO),
                     per_thread_limit_bytes,
                 };
                 pool.install(|| baker.bake_light_sample(&layout, &outward, 0, Vec3A::Y, 100))
@@ -850,6 +885,77 @@ mod tests {
             let (per_thread, shared) = (bake(usize::MAX), bake(0));
             assert_eq!(per_thread, shared, "{description:?}");
             assert!(per_thread.0.iter().any(|v| v[0] > 0.0), "the sample holds light");
+        }
+    }
+
+    /// Cutting the solid core out of the tracks changes no value a point outside the
+    /// object reads, on a grid and on shells, and empties the cells at the centre.
+    #[test]
+    fn the_solid_core_changes_nothing_read_outside_the_object() {
+        let (mesh, bvh, settings, material) = glass_ball();
+        let solid_core = solid_core_radius(&mesh, Vec3A::ZERO);
+        assert!(solid_core > 0.9, "core radius {solid_core}");
+        let layouts = [
+            LayoutDescription::Grid {
+                resolution: 20,
+                half_extent: 2.0,
+            },
+            LayoutDescription::Shells {
+                radii: vec![0.25, 0.5, 0.75, 1.0, 1.5, 2.0],
+                direction_level: 2,
+            },
+        ];
+        for description in layouts {
+            let layout = description.build().expect("layout");
+            assert!(layout.unread_radius(solid_core) > 0.4, "{description:?}");
+            let outward = outward_directions(&layout, settings.quantity);
+            let bake = |solid_core| {
+                let baker = Baker {
+                    bvh: &bvh,
+                    material,
+                    settings: &settings,
+                    sphere: (Vec3A::ZERO, 1.0),
+                    solid_core,
+                    per_thread_limit_bytes: usize::MAX,
+                };
+                baker.bake_light_sample(&layout, &outward, 0, Vec3A::new(0.3, 1.0, 0.2).normalize(), 200)
+            };
+            let (all, cut) = (bake(0.0), bake(solid_core));
+            // Points on and outside the ball's surface (its vertices lie at radius 1,
+            // its faces a little inside), in many directions.
+            let mut compared = 0;
+            for i in 0..2000u32 {
+                let direction = Vec3A::new(
+                    unit_float(hash(i, 1, 0)) - 0.5,
+                    unit_float(hash(i, 2, 0)) - 0.5,
+                    unit_float(hash(i, 3, 0)) - 0.5,
+                )
+                .normalize_or(Vec3A::Y);
+                let point = direction * (solid_core + 0.9 * unit_float(hash(i, 4, 0)));
+                let Some(weights) = layout.interpolation(point) else {
+                    continue;
+                };
+                let read = |(values, vectors): &(Vec<[f32; 3]>, Vec<[f32; 3]>)| {
+                    let value: Vec3 = weights.iter().map(|(c, w)| Vec3::from(values[c as usize]) * w).sum();
+                    let vector: Vec3 = weights.iter().map(|(c, w)| Vec3::from(vectors[c as usize]) * w).sum();
+                    (value, vector)
+                };
+                let ((value, vector), (cut_value, cut_vector)) = (read(&all), read(&cut));
+                let scale = value.length().max(1e-3);
+                assert!(
+                    (value - cut_value).length() <= 1e-4 * scale && (vector - cut_vector).length() <= 1e-4 * scale,
+                    "{description:?} at {point}: {value} / {vector} from every track, {cut_value} / {cut_vector} without the core's"
+                );
+                compared += 1;
+            }
+            assert!(compared > 1000, "{compared} points compared");
+            // The cells at the centre held light, and now hold none.
+            let centre = layout.interpolation(Vec3A::splat(0.01)).expect("centre");
+            let centre_light = |values: &[[f32; 3]]| centre.iter().map(|(c, w)| values[c as usize][0] * w).sum::<f32>();
+            assert!(
+                centre_light(&all.0) > 0.0 && centre_light(&cut.0) == 0.0,
+                "{description:?}"
+            );
         }
     }
 

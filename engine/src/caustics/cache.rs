@@ -16,7 +16,8 @@ use crate::scene::Material;
 
 /// Identifies the baker's algorithm in cache keys: change it whenever a change to the
 /// bake changes its results, so old caches are not reused.
-pub const BAKER_VERSION: &str = "caustic-baker 2 (track-length, fixed-point sums, 4-wide BVH triangle tests)";
+pub const BAKER_VERSION: &str =
+    "caustic-baker 3 (track-length, fixed-point sums, 4-wide BVH triangle tests, no tracks in the solid core)";
 
 /// Identifies the multi-resolution layout in the keys of multi-resolution bakes only
 /// (changing it leaves full-table caches valid).

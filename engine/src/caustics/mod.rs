@@ -21,6 +21,7 @@ mod region_index;
 mod scene_bake;
 mod settings;
 mod shell_harmonics;
+mod solid_core;
 mod sparse_bricks;
 mod volume;
 mod wavelets;

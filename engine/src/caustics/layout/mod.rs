@@ -82,6 +82,22 @@ impl VolumeLayout {
         }
     }
 
+    /// The radius of the ball around the centre whose deposits go only to cells that
+    /// points closer than `solid_radius` read (0 when there is none): a point on a
+    /// shell interval's piece weighs the interval's two shells, each read from the
+    /// intervals either side of it; a grid cell's track is read within a cell of its
+    /// centre (trilinear), so within `1.5 sqrt(3)` cells of the track.
+    pub fn unread_radius(&self, solid_radius: f32) -> f32 {
+        match self {
+            VolumeLayout::Grid(g) => (solid_radius - 1.5 * 3f32.sqrt() * g.cell_size()).max(0.0),
+            VolumeLayout::Shells(s) => {
+                // The largest r_m with r_(m+1) <= solid_radius.
+                let within = s.radii().iter().filter(|&&r| r <= solid_radius).count();
+                within.checked_sub(2).map_or(0.0, |m| s.radii()[m])
+            }
+        }
+    }
+
     /// Calls `deposit(cell, weight)` for the segment from `start` to `end` (relative to
     /// the centre), where `weight` is the length the segment spends in the cell's
     /// support divided by the cell's volume (1/m^2): the track-length estimator's
