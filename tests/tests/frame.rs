@@ -313,3 +313,97 @@ fn packets_of_rays_hit_what_lone_rays_hit() {
         "{blocked_count} of {rays} rays are blocked within 2.5 m: both outcomes are checked"
     );
 }
+
+/// Rays that leave a convex object toward the front of the triangle they start on
+/// (`RenderScene::intersect_packet_leaving`, which the Whitted integrator uses for the
+/// rays glass reflects and refracts out of itself) hit what they hit when the object
+/// is tested too: they cannot come back to it. Two boxes in one mesh are not convex,
+/// and rays leaving one do hit the other, which is why only convex meshes skip.
+#[test]
+fn rays_leaving_a_convex_object_hit_what_they_would_hit() {
+    let mut rt = runtime(16, 16);
+    let glass = Material::Dielectric {
+        ior: 1.5,
+        absorption: Vec3::ZERO,
+    };
+    let ball_mesh = shapes::icosphere("ball", 1.0, 3);
+    let ball_at = Vec3::new(0.0, 1.2, 0.0);
+    let ball = add_mesh(&mut rt, ball_mesh.clone(), glass, Transform::from_translation(ball_at));
+    let mut boxes_mesh = shapes::cuboid("boxes", Vec3::splat(0.5));
+    let second = shapes::cuboid("second", Vec3::splat(0.5));
+    let offset = boxes_mesh.positions.len() as u32;
+    boxes_mesh
+        .positions
+        .extend(second.positions.iter().map(|p| *p + Vec3::new(2.0, 0.0, 0.0)));
+    boxes_mesh.normals.extend(&second.normals);
+    boxes_mesh
+        .triangles
+        .extend(second.triangles.iter().map(|t| t.map(|i| i + offset)));
+    let boxes_at = Vec3::new(2.0, 0.5, 0.0);
+    let boxes = add_mesh(
+        &mut rt,
+        boxes_mesh.clone(),
+        glass,
+        Transform::from_translation(boxes_at),
+    );
+    add_mesh(&mut rt, shapes::floor("floor", 6.0), diffuse(0.8), Transform::default());
+    add_camera(&mut rt, Vec3::new(0.0, 3.0, 6.0), Vec3::ZERO, 40.0);
+    rt.run_frame();
+    let scene = rt.world.resource::<RenderScene>();
+    let instance_of = |entity| {
+        scene
+            .instances
+            .iter()
+            .position(|instance| instance.entity == entity)
+            .expect("the object is instanced") as u32
+    };
+    let (ball, boxes) = (instance_of(ball), instance_of(boxes));
+    assert!(scene.instances[ball as usize].blas.convex, "a ball is convex");
+    assert!(!scene.instances[boxes as usize].blas.convex, "two boxes are not");
+    // From each triangle's centre, rays in many directions toward its front.
+    let leaving_rays = |mesh: &engine::geometry::Mesh, at: Vec3| -> Vec<(glam::Vec3A, glam::Vec3A)> {
+        let mut rays = Vec::new();
+        for (index, triangle) in mesh.triangles.iter().enumerate() {
+            let [a, b, c] = triangle.map(|i| mesh.positions[i as usize] + at);
+            let normal = (b - a).cross(c - a).normalize();
+            for k in 0..4u32 {
+                let f = |m: u32| ((index as u32 * 31 + k * 7 + m).wrapping_mul(2654435761) % 1009) as f32 / 504.5 - 1.0;
+                let direction = (Vec3::new(f(1), f(2), f(3)).normalize_or(Vec3::Y) + normal * 1.05).normalize();
+                assert!(direction.dot(normal) > 0.0);
+                rays.push((((a + b + c) / 3.0 + normal * 1e-4).into(), direction.into()));
+            }
+        }
+        rays
+    };
+    let hits_of = |rays: &[(glam::Vec3A, glam::Vec3A)], leaving: Option<u32>| -> Vec<Option<(u32, u32)>> {
+        rays.chunks(16)
+            .flat_map(|packet| {
+                let mut hits = vec![None; packet.len()];
+                let mask = (1u32 << packet.len()) - 1;
+                match leaving {
+                    Some(instance) => scene.intersect_packet_leaving(packet, &[(instance, mask)], &mut hits),
+                    None => scene.intersect_packet(packet, &mut hits),
+                }
+                hits.into_iter()
+                    .map(|hit| hit.map(|hit| (hit.instance, hit.t.to_bits())))
+            })
+            .collect()
+    };
+    let rays = leaving_rays(&ball_mesh, ball_at);
+    let (tested, skipped) = (hits_of(&rays, None), hits_of(&rays, Some(ball)));
+    assert_eq!(tested, skipped, "rays out of the ball");
+    let hit = tested.iter().flatten().count();
+    assert!(
+        hit > rays.len() / 4 && hit < rays.len(),
+        "{hit} of {} rays hit the floor or the boxes",
+        rays.len()
+    );
+    assert!(tested.iter().flatten().all(|(instance, _)| *instance != ball));
+    let rays = leaving_rays(&boxes_mesh, boxes_at);
+    let back = hits_of(&rays, None)
+        .iter()
+        .flatten()
+        .filter(|(instance, _)| *instance == boxes)
+        .count();
+    assert!(back > 0, "rays out of one box hit the other");
+}

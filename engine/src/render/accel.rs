@@ -42,6 +42,11 @@ pub struct MeshBvh {
     mesh: Arc<Mesh>,
     /// Local-space bounds of the mesh.
     pub bounds: Aabb,
+    /// Whether the mesh is convex ([`crate::geometry::is_convex`]): a ray leaving one of
+    /// its triangles toward the front cannot hit it again. Tested only by
+    /// [`Self::with_convexity`], which the render scene's instances are built with;
+    /// false for the bake's and the merged objects' BVHs, which never ask.
+    pub convex: bool,
 }
 
 /// A hit in a mesh's local frame.
@@ -103,8 +108,17 @@ impl MeshBvh {
         Self {
             bvh,
             packets,
+            convex: false,
             mesh,
             bounds,
+        }
+    }
+
+    /// The same BVH, knowing whether its mesh is convex.
+    pub fn with_convexity(self) -> Self {
+        Self {
+            convex: crate::geometry::is_convex(&self.mesh),
+            ..self
         }
     }
 
@@ -231,7 +245,7 @@ impl BlasCache {
         if mesh.triangles.is_empty() {
             return None;
         }
-        let bvh = Arc::new(MeshBvh::build(mesh.clone()));
+        let bvh = Arc::new(MeshBvh::build(mesh.clone()).with_convexity());
         self.built.insert(id, bvh.clone());
         Some(bvh)
     }

@@ -305,6 +305,19 @@ impl RenderScene {
     /// is what [`Self::intersect`] gives ray `i` (with no `t_max`), but for which of two
     /// surfaces at exactly the same distance is reported.
     pub fn intersect_packet(&self, rays: &[(Vec3A, Vec3A)], hits: &mut [Option<SurfaceHit>]) {
+        self.intersect_packet_leaving(rays, &[], hits);
+    }
+
+    /// [`Self::intersect_packet`] for rays of which some leave a convex instance toward
+    /// the front of the triangle they start on, and so cannot hit it again: each entry
+    /// `(instance, rays)` of `leaving` names such an instance and the mask of the rays
+    /// leaving it, which do not test it.
+    pub fn intersect_packet_leaving(
+        &self,
+        rays: &[(Vec3A, Vec3A)],
+        leaving: &[(u32, u32)],
+        hits: &mut [Option<SurfaceHit>],
+    ) {
         assert!(
             rays.len() <= MAX_PACKET_RAYS && hits.len() == rays.len(),
             "a packet holds at most {MAX_PACKET_RAYS} rays and one hit slot per ray"
@@ -330,6 +343,14 @@ impl RenderScene {
                                 .bvh
                                 .intersect_packet(world, mask, closest, on_hit);
                         } else {
+                            let left = leaving
+                                .iter()
+                                .find(|(left, _)| *left == entry)
+                                .map_or(0, |(_, rays)| *rays);
+                            let mask = mask & !left;
+                            if mask == 0 {
+                                continue;
+                            }
                             let instance = &self.instances[entry as usize];
                             let local = &mut local[..rays.len()];
                             let local = instance.rays_in_frame((rays, world), mask, f32::INFINITY, local);

@@ -12,7 +12,8 @@
 //! The Fresnel tree of a block of camera rays is followed breadth first, one
 //! generation of rays at a time, and every generation's rays and shadow rays are
 //! traced in packets: the rays of neighbouring pixels stay together through the same
-//! glass, as the camera rays do.
+//! glass, as the camera rays do. A ray that leaves a convex object toward the front
+//! of the triangle it starts on cannot hit that object again, and skips it.
 
 use std::f32::consts::FRAC_1_PI;
 
@@ -63,6 +64,9 @@ struct PathRay {
     pixel: u32,
     /// Width (m) of the ray's cone at its origin.
     cone_width: f32,
+    /// The convex instance the ray leaves toward the front of the triangle it starts
+    /// on, which it cannot hit again (see [`RenderScene::intersect_packet_leaving`]).
+    leaving: Option<u32>,
 }
 
 /// A diffuse hit waiting for its shadow rays.
@@ -115,18 +119,29 @@ impl WhittedIntegrator<'_> {
                 depth: 0,
                 pixel: pixel as u32,
                 cone_width: 0.0,
+                leaving: None,
             }));
         let mut hits = [None; MAX_PACKET_RAYS];
         // Filled in place for each packet (collected into a new one, it was copied).
         let mut segments = ArrayVec::<(Vec3A, Vec3A), MAX_PACKET_RAYS>::new();
+        // The convex instances a packet's rays leave, each with the mask of its rays:
+        // mostly none, or the one glass they all came out of.
+        let mut leaving = ArrayVec::<(u32, u32), MAX_PACKET_RAYS>::new();
         while !wave.rays.is_empty() {
             // This generation's rays; `shade` fills the next one's.
             let generation = std::mem::take(&mut wave.rays);
             for packet in generation.chunks(MAX_PACKET_RAYS) {
                 segments.clear();
                 segments.extend(packet.iter().map(|ray| (ray.origin, ray.direction)));
+                leaving.clear();
+                for (index, left) in packet.iter().enumerate().filter_map(|(i, ray)| Some((i, ray.leaving?))) {
+                    match leaving.iter_mut().find(|(instance, _)| *instance == left) {
+                        Some((_, rays)) => *rays |= 1 << index,
+                        None => leaving.push((left, 1 << index)),
+                    }
+                }
                 let hits = &mut hits[..packet.len()];
-                scene.intersect_packet(&segments, hits);
+                scene.intersect_packet_leaving(&segments, &leaving, hits);
                 for (ray, hit) in packet.iter().zip(hits.iter()) {
                     radiance[ray.pixel as usize] += ray.throughput * self.shade(scene, ray, *hit, wave);
                 }
@@ -160,6 +175,9 @@ impl WhittedIntegrator<'_> {
         // Normals facing the side the ray arrives from.
         let (front, geometric, shading) = orient_normals(direction, hit.geometric_normal, hit.shading_normal);
         let cone_width = ray.cone_width + self.pixel_spread * hit.t;
+        // A ray out of a convex object's front (its geometric normal faces out) cannot
+        // come back to it.
+        let convex = scene.instances[hit.instance as usize].blas.convex;
         let spawn = |origin: Vec3A, direction: Vec3A, factor: Vec3, weight: f32| PathRay {
             origin,
             direction,
@@ -168,6 +186,7 @@ impl WhittedIntegrator<'_> {
             depth: ray.depth + 1,
             pixel: ray.pixel,
             cone_width,
+            leaving: (convex && direction.dot(hit.geometric_normal) > 0.0).then_some(hit.instance),
         };
         // The cone's footprint stretches as the surface turns away from the ray.
         let footprint = cone_width / (-direction).dot(geometric).max(1e-3);
