@@ -5,6 +5,7 @@ use std::f32::consts::PI;
 
 use engine::geometry::shapes;
 use engine::prelude::*;
+use engine::render::RaysOnConvex;
 use glam::{Quat, Vec3};
 use system_tests::{add_camera, add_light, add_mesh, assets_dir, diffuse, runtime};
 
@@ -314,13 +315,15 @@ fn packets_of_rays_hit_what_lone_rays_hit() {
     );
 }
 
-/// Rays that leave a convex object toward the front of the triangle they start on
-/// (`RenderScene::intersect_packet_leaving`, which the Whitted integrator uses for the
-/// rays glass reflects and refracts out of itself) hit what they hit when the object
-/// is tested too: they cannot come back to it. Two boxes in one mesh are not convex,
-/// and rays leaving one do hit the other, which is why only convex meshes skip.
+/// Rays that start on a convex object (`RenderScene::intersect_packet_from_convex`,
+/// which the Whitted integrator uses for the rays glass reflects and refracts) hit what
+/// they hit when the object is traced as any other: rays leaving it toward the front
+/// of the triangle they start on cannot come back to it, and rays going into it stop
+/// at their first hit on it, where they leave, unless something inside it is nearer.
+/// Two boxes in one mesh are not convex, and rays leaving one do hit the other, which
+/// is why only convex meshes are treated so.
 #[test]
-fn rays_leaving_a_convex_object_hit_what_they_would_hit() {
+fn rays_starting_on_a_convex_object_hit_what_they_would_hit() {
     let mut rt = runtime(16, 16);
     let glass = Material::Dielectric {
         ior: 1.5,
@@ -329,6 +332,12 @@ fn rays_leaving_a_convex_object_hit_what_they_would_hit() {
     let ball_mesh = shapes::icosphere("ball", 1.0, 3);
     let ball_at = Vec3::new(0.0, 1.2, 0.0);
     let ball = add_mesh(&mut rt, ball_mesh.clone(), glass, Transform::from_translation(ball_at));
+    let core = add_mesh(
+        &mut rt,
+        shapes::cuboid("core", Vec3::splat(0.3)),
+        diffuse(0.5),
+        Transform::from_translation(ball_at),
+    );
     let mut boxes_mesh = shapes::cuboid("boxes", Vec3::splat(0.5));
     let second = shapes::cuboid("second", Vec3::splat(0.5));
     let offset = boxes_mesh.positions.len() as u32;
@@ -357,15 +366,16 @@ fn rays_leaving_a_convex_object_hit_what_they_would_hit() {
             .position(|instance| instance.entity == entity)
             .expect("the object is instanced") as u32
     };
-    let (ball, boxes) = (instance_of(ball), instance_of(boxes));
+    let (ball, core, boxes) = (instance_of(ball), instance_of(core), instance_of(boxes));
     assert!(scene.instances[ball as usize].blas.convex, "a ball is convex");
     assert!(!scene.instances[boxes as usize].blas.convex, "two boxes are not");
-    // From each triangle's centre, rays in many directions toward its front.
-    let leaving_rays = |mesh: &engine::geometry::Mesh, at: Vec3| -> Vec<(glam::Vec3A, glam::Vec3A)> {
+    // From each triangle's centre, rays in many directions toward its front (`side`
+    // 1) or its back (-1), starting just off it on that side.
+    let rays_from = |mesh: &engine::geometry::Mesh, at: Vec3, side: f32| -> Vec<(glam::Vec3A, glam::Vec3A)> {
         let mut rays = Vec::new();
         for (index, triangle) in mesh.triangles.iter().enumerate() {
             let [a, b, c] = triangle.map(|i| mesh.positions[i as usize] + at);
-            let normal = (b - a).cross(c - a).normalize();
+            let normal = (b - a).cross(c - a).normalize() * side;
             for k in 0..4u32 {
                 let f = |m: u32| ((index as u32 * 31 + k * 7 + m).wrapping_mul(2654435761) % 1009) as f32 / 504.5 - 1.0;
                 let direction = (Vec3::new(f(1), f(2), f(3)).normalize_or(Vec3::Y) + normal * 1.05).normalize();
@@ -375,13 +385,20 @@ fn rays_leaving_a_convex_object_hit_what_they_would_hit() {
         }
         rays
     };
-    let hits_of = |rays: &[(glam::Vec3A, glam::Vec3A)], leaving: Option<u32>| -> Vec<Option<(u32, u32)>> {
+    let hits_of = |rays: &[(glam::Vec3A, glam::Vec3A)], on: Option<RaysOnConvex>| -> Vec<Option<(u32, u32)>> {
         rays.chunks(16)
             .flat_map(|packet| {
                 let mut hits = vec![None; packet.len()];
                 let mask = (1u32 << packet.len()) - 1;
-                match leaving {
-                    Some(instance) => scene.intersect_packet_leaving(packet, &[(instance, mask)], &mut hits),
+                match on {
+                    Some(on) => {
+                        let on = RaysOnConvex {
+                            leaving: on.leaving & mask,
+                            inside: on.inside & mask,
+                            ..on
+                        };
+                        scene.intersect_packet_from_convex(packet, &[on], &mut hits)
+                    }
                     None => scene.intersect_packet(packet, &mut hits),
                 }
                 hits.into_iter()
@@ -389,8 +406,16 @@ fn rays_leaving_a_convex_object_hit_what_they_would_hit() {
             })
             .collect()
     };
-    let rays = leaving_rays(&ball_mesh, ball_at);
-    let (tested, skipped) = (hits_of(&rays, None), hits_of(&rays, Some(ball)));
+    let on_ball = |leaving, inside| {
+        Some(RaysOnConvex {
+            instance: ball,
+            leaving,
+            inside,
+        })
+    };
+
+    let rays = rays_from(&ball_mesh, ball_at, 1.0);
+    let (tested, skipped) = (hits_of(&rays, None), hits_of(&rays, on_ball(u32::MAX, 0)));
     assert_eq!(tested, skipped, "rays out of the ball");
     let hit = tested.iter().flatten().count();
     assert!(
@@ -399,7 +424,27 @@ fn rays_leaving_a_convex_object_hit_what_they_would_hit() {
         rays.len()
     );
     assert!(tested.iter().flatten().all(|(instance, _)| *instance != ball));
-    let rays = leaving_rays(&boxes_mesh, boxes_at);
+
+    let rays = rays_from(&ball_mesh, ball_at, -1.0);
+    let (tested, exits) = (hits_of(&rays, None), hits_of(&rays, on_ball(0, u32::MAX)));
+    assert_eq!(tested, exits, "rays into the ball");
+    let on_core = tested
+        .iter()
+        .flatten()
+        .filter(|(instance, _)| *instance == core)
+        .count();
+    let out = tested
+        .iter()
+        .flatten()
+        .filter(|(instance, _)| *instance == ball)
+        .count();
+    assert!(
+        on_core > 0 && out > rays.len() / 2 && on_core + out == rays.len(),
+        "of {} rays into the ball, {out} leave it and {on_core} hit the box inside it",
+        rays.len()
+    );
+
+    let rays = rays_from(&boxes_mesh, boxes_at, 1.0);
     let back = hits_of(&rays, None)
         .iter()
         .flatten()

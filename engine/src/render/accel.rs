@@ -166,6 +166,39 @@ impl MeshBvh {
             });
     }
 
+    /// [`Self::intersect_packet`] for rays that start inside this mesh, which must be
+    /// convex: such a ray crosses the surface once, where it leaves, so its first hit
+    /// is its closest and it stops there. The boxes it crosses are visited farthest
+    /// first ([`WideBvh::any_hit_packet_farthest_first`]), so it seldom descends into
+    /// the boxes around its origin, which a closest-hit traversal enters first.
+    #[inline]
+    pub(crate) fn exit_packet(
+        &self,
+        rays: &[TraceRay],
+        active: u32,
+        t_max: &mut [f32],
+        mut on_hit: impl FnMut(usize, LocalHit),
+    ) {
+        debug_assert!(self.convex, "only a convex mesh has one exit per ray");
+        self.bvh
+            .any_hit_packet_farthest_first(rays, active, |first, count, mask| {
+                let mut left = 0;
+                for packet in &self.packets[first as usize..(first + count) as usize] {
+                    let mut rest = mask & !left;
+                    while rest != 0 {
+                        let ray = rest.trailing_zeros() as usize;
+                        rest &= rest - 1;
+                        if let Some(hit) = packet.intersect(&rays[ray], t_max[ray]) {
+                            t_max[ray] = hit.t;
+                            on_hit(ray, hit);
+                            left |= 1 << ray;
+                        }
+                    }
+                }
+                left
+            });
+    }
+
     /// The rays of `active` that hit anything within `[ray.t_min, ray.t_max]`, traced
     /// as one packet (see [`WideBvh::any_hit_packet`]).
     #[inline]

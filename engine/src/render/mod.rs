@@ -19,7 +19,7 @@ pub use camera::PreparedCamera;
 pub use integrators::{Integrator, IntegratorKind};
 pub use merged_objects::{MERGE_TRIANGLE_LIMIT, MergedObjectsCache};
 pub use photon_map::{CausticPhotonMap, PhotonMapSettings};
-pub use scene::{BaseColorScale, FrameChange, Instance, PreparedLight, RenderScene, SurfaceHit};
+pub use scene::{BaseColorScale, FrameChange, Instance, PreparedLight, RaysOnConvex, RenderScene, SurfaceHit};
 pub use specular_path::{PathVertex, follow_specular_path};
 pub use tracer::{render_image, trace_frame};
 pub use wide_bvh::MAX_PACKET_RAYS;

@@ -195,6 +195,20 @@ pub struct PreparedLight {
     pub angular_radius: f32,
 }
 
+/// The rays of a packet that start on the surface of a convex instance (its BVH's
+/// [`MeshBvh::convex`]), as masks over the packet's rays.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct RaysOnConvex {
+    /// The instance's index in [`RenderScene::instances`].
+    pub instance: u32,
+    /// The rays that start in front of the triangle they start on and go away from
+    /// it: they cannot hit the instance.
+    pub leaving: u32,
+    /// The rays that start behind it and go further back, inside the instance: their
+    /// one hit on it is where they leave.
+    pub inside: u32,
+}
+
 /// A ray-surface intersection in world space.
 #[derive(Clone, Copy, Debug)]
 pub struct SurfaceHit {
@@ -305,17 +319,17 @@ impl RenderScene {
     /// is what [`Self::intersect`] gives ray `i` (with no `t_max`), but for which of two
     /// surfaces at exactly the same distance is reported.
     pub fn intersect_packet(&self, rays: &[(Vec3A, Vec3A)], hits: &mut [Option<SurfaceHit>]) {
-        self.intersect_packet_leaving(rays, &[], hits);
+        self.intersect_packet_from_convex(rays, &[], hits);
     }
 
-    /// [`Self::intersect_packet`] for rays of which some leave a convex instance toward
-    /// the front of the triangle they start on, and so cannot hit it again: each entry
-    /// `(instance, rays)` of `leaving` names such an instance and the mask of the rays
-    /// leaving it, which do not test it.
-    pub fn intersect_packet_leaving(
+    /// [`Self::intersect_packet`] for rays of which some start on the surface of a
+    /// convex instance (`convex`, one entry per instance): those leaving it toward the
+    /// front of the triangle they start on cannot hit it again and skip it; those going
+    /// into it hit it once, where they leave, and stop at their first hit on it.
+    pub fn intersect_packet_from_convex(
         &self,
         rays: &[(Vec3A, Vec3A)],
-        leaving: &[(u32, u32)],
+        convex: &[RaysOnConvex],
         hits: &mut [Option<SurfaceHit>],
     ) {
         assert!(
@@ -335,7 +349,7 @@ impl RenderScene {
             tlas.bvh
                 .closest_hit_packet(world, all, &mut closest[..rays.len()], |first, count, mask, closest| {
                     for &entry in tlas.leaf(first, count) {
-                        let on_hit = |ray: usize, hit: LocalHit| best[ray] = Some((entry, hit));
+                        let mut on_hit = |ray: usize, hit: LocalHit| best[ray] = Some((entry, hit));
                         if entry & TopLevel::MERGED != 0 {
                             // Merged objects are in world space.
                             self.merged[(entry & !TopLevel::MERGED) as usize]
@@ -343,18 +357,25 @@ impl RenderScene {
                                 .bvh
                                 .intersect_packet(world, mask, closest, on_hit);
                         } else {
-                            let left = leaving
+                            let on_it = convex
                                 .iter()
-                                .find(|(left, _)| *left == entry)
-                                .map_or(0, |(_, rays)| *rays);
-                            let mask = mask & !left;
+                                .find(|on_it| on_it.instance == entry)
+                                .copied()
+                                .unwrap_or_default();
+                            let mask = mask & !on_it.leaving;
                             if mask == 0 {
                                 continue;
                             }
                             let instance = &self.instances[entry as usize];
                             let local = &mut local[..rays.len()];
                             let local = instance.rays_in_frame((rays, world), mask, f32::INFINITY, local);
-                            instance.blas.intersect_packet(local, mask, closest, on_hit);
+                            let inside = mask & on_it.inside;
+                            if inside != 0 {
+                                instance.blas.exit_packet(local, inside, closest, &mut on_hit);
+                            }
+                            if mask & !inside != 0 {
+                                instance.blas.intersect_packet(local, mask & !inside, closest, on_hit);
+                            }
                         }
                     }
                 });

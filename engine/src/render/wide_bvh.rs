@@ -521,18 +521,42 @@ impl WideBvh {
     /// Returns the mask of the rays found blocked; each ray stops at its first block.
     #[inline(always)]
     pub fn any_hit_packet(&self, rays: &[TraceRay], active: u32, mut leaf: impl FnMut(u32, u32, u32) -> u32) -> u32 {
+        self.any_hit_packet_in_order::<false>(rays, active, &mut leaf)
+    }
+
+    /// [`Self::any_hit_packet`] visiting the boxes the rays enter farthest first: for
+    /// rays whose one hit lies in the last box they cross, as the exit of a ray inside a
+    /// convex mesh does (the boxes around its origin, which it enters first, hold only
+    /// the triangles it came in through).
+    #[inline(always)]
+    pub fn any_hit_packet_farthest_first(
+        &self,
+        rays: &[TraceRay],
+        active: u32,
+        mut leaf: impl FnMut(u32, u32, u32) -> u32,
+    ) -> u32 {
+        self.any_hit_packet_in_order::<true>(rays, active, &mut leaf)
+    }
+
+    #[inline(always)]
+    fn any_hit_packet_in_order<const FARTHEST_FIRST: bool>(
+        &self,
+        rays: &[TraceRay],
+        active: u32,
+        leaf: &mut impl FnMut(u32, u32, u32) -> u32,
+    ) -> u32 {
         debug_assert!(rays.len() <= MAX_PACKET_RAYS);
         if self.stack_needed <= INLINE_STACK {
             let mut stack = ArrayVec::<_, INLINE_STACK>::new();
-            self.any_hit_packet_with(&mut stack, rays, active, &mut leaf)
+            self.any_hit_packet_with::<FARTHEST_FIRST>(&mut stack, rays, active, leaf)
         } else {
             let mut stack = Vec::with_capacity(self.stack_needed);
-            self.any_hit_packet_with(&mut stack, rays, active, &mut leaf)
+            self.any_hit_packet_with::<FARTHEST_FIRST>(&mut stack, rays, active, leaf)
         }
     }
 
     #[inline(always)]
-    fn any_hit_packet_with(
+    fn any_hit_packet_with<const FARTHEST_FIRST: bool>(
         &self,
         stack: &mut impl TraversalStack<(ChildRef, u32)>,
         rays: &[TraceRay],
@@ -560,16 +584,38 @@ impl WideBvh {
             let node = &self.nodes[current as usize];
             let oriented = shared.map(|near| node.oriented_planes(near));
             let mut crossing = RayMasks::default();
+            let mut nearest = Vec4::INFINITY;
             let mut rest = mask;
             while rest != 0 {
                 let ray = rest.trailing_zeros();
                 rest &= rest - 1;
                 let ray_data = &rays[ray as usize];
-                crossing.add(ray, node.crossings_oriented(&oriented, ray_data, ray_data.t_max).1);
+                let (near, crossed) = node.crossings_oriented(&oriented, ray_data, ray_data.t_max);
+                if FARTHEST_FIRST {
+                    nearest = nearest.min(Vec4::select(crossed, near, Vec4::INFINITY));
+                }
+                crossing.add(ray, crossed);
             }
-            for (slot, &rays_crossing) in crossing.per_child().iter().enumerate() {
-                if rays_crossing != 0 {
-                    stack.push((node.children[slot], rays_crossing));
+            let crossing = crossing.per_child();
+            if FARTHEST_FIRST {
+                let nearest = nearest.to_array();
+                let mut sorted = [(0u32, 0u32, 0f32); 4];
+                let mut count = 0;
+                for slot in 0..4 {
+                    if crossing[slot] != 0 {
+                        let entry = (node.children[slot], crossing[slot], nearest[slot]);
+                        insert_farthest_first(&mut sorted, &mut count, entry, |e| e.2);
+                    }
+                }
+                // Pushed nearest first, so the farthest is visited next.
+                for &(child, rays_crossing, _) in sorted[..count].iter().rev() {
+                    stack.push((child, rays_crossing));
+                }
+            } else {
+                for (slot, &rays_crossing) in crossing.iter().enumerate() {
+                    if rays_crossing != 0 {
+                        stack.push((node.children[slot], rays_crossing));
+                    }
                 }
             }
         }
@@ -780,6 +826,21 @@ mod tests {
                     })
                     .fold(0, |blocked, r| blocked | (1 << r))
             });
+            let blocked_farthest_first = bvh.any_hit_packet_farthest_first(&rays, active, |first, count, mask| {
+                assert_eq!(mask & !active, 0, "a leaf was visited for an inactive ray");
+                (0..rays.len() as u32)
+                    .filter(|&r| mask & (1 << r) != 0)
+                    .filter(|&r| {
+                        items[first as usize..(first + count) as usize]
+                            .iter()
+                            .any(|&index| ray_box(&rays[r as usize], &boxes[index as usize]).is_some())
+                    })
+                    .fold(0, |blocked, r| blocked | (1 << r))
+            });
+            assert_eq!(
+                blocked_farthest_first, blocked,
+                "packet {packet}: either order finds the same rays"
+            );
             for (r, ray) in rays.iter().enumerate() {
                 let expected = if active & (1 << r) == 0 {
                     f32::INFINITY

@@ -13,7 +13,8 @@
 //! generation of rays at a time, and every generation's rays and shadow rays are
 //! traced in packets: the rays of neighbouring pixels stay together through the same
 //! glass, as the camera rays do. A ray that leaves a convex object toward the front
-//! of the triangle it starts on cannot hit that object again, and skips it.
+//! of the triangle it starts on cannot hit that object again, and skips it; a ray
+//! that goes into one hits it once, where it leaves, and stops at that hit.
 
 use std::f32::consts::FRAC_1_PI;
 
@@ -22,7 +23,7 @@ use glam::{Vec3, Vec3A};
 
 use super::Integrator;
 use crate::optics::{beer_transmittance, fresnel_dielectric, orient_normals, reflect, refract};
-use crate::render::{CausticPhotonMap, MAX_PACKET_RAYS, RenderScene, SurfaceHit};
+use crate::render::{CausticPhotonMap, MAX_PACKET_RAYS, RaysOnConvex, RenderScene, SurfaceHit};
 use crate::scene::Material;
 
 /// Branches whose weight falls below this are not traced: deterministic pruning of
@@ -64,9 +65,18 @@ struct PathRay {
     pixel: u32,
     /// Width (m) of the ray's cone at its origin.
     cone_width: f32,
-    /// The convex instance the ray leaves toward the front of the triangle it starts
-    /// on, which it cannot hit again (see [`RenderScene::intersect_packet_leaving`]).
-    leaving: Option<u32>,
+    /// The convex instance the ray starts on, if it does (see
+    /// [`RenderScene::intersect_packet_from_convex`]).
+    convex_start: Option<ConvexStart>,
+}
+
+/// How a ray starts on a convex instance.
+#[derive(Clone, Copy, Debug)]
+enum ConvexStart {
+    /// Toward the front of its triangle: it cannot hit the instance again.
+    Leaving(u32),
+    /// Toward the back: its one hit on the instance is where it leaves.
+    Inside(u32),
 }
 
 /// A diffuse hit waiting for its shadow rays.
@@ -119,29 +129,44 @@ impl WhittedIntegrator<'_> {
                 depth: 0,
                 pixel: pixel as u32,
                 cone_width: 0.0,
-                leaving: None,
+                convex_start: None,
             }));
         let mut hits = [None; MAX_PACKET_RAYS];
         // Filled in place for each packet (collected into a new one, it was copied).
         let mut segments = ArrayVec::<(Vec3A, Vec3A), MAX_PACKET_RAYS>::new();
-        // The convex instances a packet's rays leave, each with the mask of its rays:
-        // mostly none, or the one glass they all came out of.
-        let mut leaving = ArrayVec::<(u32, u32), MAX_PACKET_RAYS>::new();
+        // The convex instances a packet's rays start on, each with the masks of its
+        // rays: mostly none, or the one glass they all came out of or went into.
+        let mut convex = ArrayVec::<RaysOnConvex, MAX_PACKET_RAYS>::new();
         while !wave.rays.is_empty() {
             // This generation's rays; `shade` fills the next one's.
             let generation = std::mem::take(&mut wave.rays);
             for packet in generation.chunks(MAX_PACKET_RAYS) {
                 segments.clear();
                 segments.extend(packet.iter().map(|ray| (ray.origin, ray.direction)));
-                leaving.clear();
-                for (index, left) in packet.iter().enumerate().filter_map(|(i, ray)| Some((i, ray.leaving?))) {
-                    match leaving.iter_mut().find(|(instance, _)| *instance == left) {
-                        Some((_, rays)) => *rays |= 1 << index,
-                        None => leaving.push((left, 1 << index)),
+                convex.clear();
+                for (index, start) in packet
+                    .iter()
+                    .enumerate()
+                    .filter_map(|(i, ray)| Some((i, ray.convex_start?)))
+                {
+                    let (ConvexStart::Leaving(instance) | ConvexStart::Inside(instance)) = start;
+                    let on_it = match convex.iter().position(|on_it| on_it.instance == instance) {
+                        Some(at) => &mut convex[at],
+                        None => {
+                            convex.push(RaysOnConvex {
+                                instance,
+                                ..RaysOnConvex::default()
+                            });
+                            convex.last_mut().expect("just pushed")
+                        }
+                    };
+                    match start {
+                        ConvexStart::Leaving(_) => on_it.leaving |= 1 << index,
+                        ConvexStart::Inside(_) => on_it.inside |= 1 << index,
                     }
                 }
                 let hits = &mut hits[..packet.len()];
-                scene.intersect_packet_leaving(&segments, &leaving, hits);
+                scene.intersect_packet_from_convex(&segments, &convex, hits);
                 for (ray, hit) in packet.iter().zip(hits.iter()) {
                     radiance[ray.pixel as usize] += ray.throughput * self.shade(scene, ray, *hit, wave);
                 }
@@ -176,7 +201,7 @@ impl WhittedIntegrator<'_> {
         let (front, geometric, shading) = orient_normals(direction, hit.geometric_normal, hit.shading_normal);
         let cone_width = ray.cone_width + self.pixel_spread * hit.t;
         // A ray out of a convex object's front (its geometric normal faces out) cannot
-        // come back to it.
+        // come back to it; a ray into it leaves it at its next hit on it.
         let convex = scene.instances[hit.instance as usize].blas.convex;
         let spawn = |origin: Vec3A, direction: Vec3A, factor: Vec3, weight: f32| PathRay {
             origin,
@@ -186,7 +211,7 @@ impl WhittedIntegrator<'_> {
             depth: ray.depth + 1,
             pixel: ray.pixel,
             cone_width,
-            leaving: (convex && direction.dot(hit.geometric_normal) > 0.0).then_some(hit.instance),
+            convex_start: convex_start(convex, &hit, origin, direction),
         };
         // The cone's footprint stretches as the surface turns away from the ray.
         let footprint = cone_width / (-direction).dot(geometric).max(1e-3);
@@ -250,6 +275,27 @@ impl WhittedIntegrator<'_> {
                 Vec3::ZERO
             }
         }
+    }
+}
+
+/// How a ray spawned at `hit` from `origin` (the hit point moved off the surface)
+/// along `direction` starts on the hit's instance, when it is `convex`: leaving it
+/// when it starts in front of the triangle (on the side the outward geometric normal
+/// faces) and goes away from it, inside it when it starts behind and goes further
+/// back. A ray that starts on one side and crosses to the other, as a shading normal
+/// can send it, crosses the triangle at once and is traced as any other.
+fn convex_start(convex: bool, hit: &SurfaceHit, origin: Vec3A, direction: Vec3A) -> Option<ConvexStart> {
+    if !convex {
+        return None;
+    }
+    let outward = hit.geometric_normal;
+    let (starts, goes) = ((origin - hit.position).dot(outward), direction.dot(outward));
+    if starts > 0.0 && goes > 0.0 {
+        Some(ConvexStart::Leaving(hit.instance))
+    } else if starts < 0.0 && goes < 0.0 {
+        Some(ConvexStart::Inside(hit.instance))
+    } else {
+        None
     }
 }
 
