@@ -325,7 +325,9 @@ impl RenderScene {
     /// [`Self::intersect_packet`] for rays of which some start on the surface of a
     /// convex instance (`convex`, one entry per instance): those leaving it toward the
     /// front of the triangle they start on cannot hit it again and skip it; those going
-    /// into it hit it once, where they leave, and stop at their first hit on it.
+    /// into it hit it once, where they leave, and stop at their first hit on it. Where
+    /// a ray meets two faces at an edge at nearly the same distance, this may report
+    /// the other face than [`Self::intersect_packet`] does.
     pub fn intersect_packet_from_convex(
         &self,
         rays: &[(Vec3A, Vec3A)],
