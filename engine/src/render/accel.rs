@@ -433,6 +433,85 @@ pub fn update_acceleration(
 mod tests {
     use super::*;
 
+    /// Rays that start just behind a point of a convex mesh's surface, inside it and
+    /// often near an edge, and go further in, find in [`MeshBvh::exit_packet`] the
+    /// hit a lone closest-hit traversal finds: the same distance, and the same
+    /// triangle but where a ray leaves at an edge, which either face may report.
+    #[test]
+    fn a_ray_inside_a_convex_mesh_stops_where_it_leaves() {
+        use crate::geometry::shapes;
+        use crate::render::MAX_PACKET_RAYS;
+        let meshes = [
+            shapes::icosphere("ball", 1.0, 3),
+            shapes::cuboid("box", Vec3::new(0.5, 1.0, 2.0)),
+            shapes::triangular_prism("prism", 0.6, 1.5),
+        ];
+        for mesh in meshes {
+            let bvh = MeshBvh::build(Arc::new(mesh.clone())).with_convexity();
+            assert!(bvh.convex, "{} is convex", mesh.name);
+            let mut rays = Vec::new();
+            for (index, triangle) in mesh.triangles.iter().enumerate() {
+                let [a, b, c] = triangle.map(|i| Vec3A::from(mesh.positions[i as usize]));
+                let inward = -(b - a).cross(c - a).normalize();
+                for k in 0..24u32 {
+                    let f =
+                        |m: u32| ((index as u32 * 131 + k * 17 + m).wrapping_mul(2654435761) % 10007) as f32 / 10007.0;
+                    // Every fourth point lies within about 1e-3 of an edge, but far
+                    // enough that the start, 1e-5 behind it, is inside (a start moved
+                    // off a sharp edge can end up outside the other face).
+                    let (u, v) = if k % 4 == 0 {
+                        ((0.1 + f(1)) * 1e-3, f(2))
+                    } else {
+                        (f(1), f(2))
+                    };
+                    let (u, v) = if u + v > 1.0 { (1.0 - u, 1.0 - v) } else { (u, v) };
+                    let point = a + (b - a) * u + (c - a) * v;
+                    let spread = (Vec3A::new(f(3), f(4), f(5)) * 2.0 - Vec3A::ONE).normalize_or(Vec3A::X);
+                    let direction = (spread + inward * 1.01).normalize();
+                    rays.push(traversal_ray(point + inward * 1e-5, direction, 0.0, f32::INFINITY));
+                }
+            }
+            let (mut checked, mut other_face) = (0, 0);
+            for packet in rays.chunks(MAX_PACKET_RAYS) {
+                let mut t_max = [f32::INFINITY; MAX_PACKET_RAYS];
+                let mut exits = [None; MAX_PACKET_RAYS];
+                let all = (1u32 << packet.len()) - 1;
+                bvh.exit_packet(packet, all, &mut t_max[..packet.len()], |ray, hit| {
+                    exits[ray] = Some(hit)
+                });
+                for (ray, exit) in packet.iter().zip(exits) {
+                    let closest = bvh
+                        .intersect(*ray)
+                        .unwrap_or_else(|| panic!("{}: {ray:?} does not leave", mesh.name));
+                    let exit = exit.expect("the exit is found");
+                    assert!(
+                        (exit.t - closest.t).abs() <= 1e-5 * closest.t.max(1.0),
+                        "{}: exit at {} against the closest hit at {}",
+                        mesh.name,
+                        exit.t,
+                        closest.t
+                    );
+                    if exit.triangle != closest.triangle {
+                        other_face += 1;
+                    } else {
+                        assert_eq!(
+                            exit.t.to_bits(),
+                            closest.t.to_bits(),
+                            "{}: one triangle, one distance",
+                            mesh.name
+                        );
+                    }
+                    checked += 1;
+                }
+            }
+            assert!(
+                other_face * 20 < checked,
+                "{}: {other_face} of {checked} rays left by another face",
+                mesh.name
+            );
+        }
+    }
+
     #[test]
     fn negative_zero_directions_still_hit() {
         let bvh = MeshBvh::build(Arc::new(crate::geometry::shapes::icosphere("s", 1.0, 2)));
