@@ -815,7 +815,8 @@ mod tests {
                     }
                 }
             });
-            let blocked = bvh.any_hit_packet(&rays, active, |first, count, mask| {
+            // The rays of `mask` that cross one of the leaf's boxes.
+            let blocked_in_leaf = |first: u32, count: u32, mask: u32| {
                 assert_eq!(mask & !active, 0, "a leaf was visited for an inactive ray");
                 (0..rays.len() as u32)
                     .filter(|&r| mask & (1 << r) != 0)
@@ -825,18 +826,9 @@ mod tests {
                             .any(|&index| ray_box(&rays[r as usize], &boxes[index as usize]).is_some())
                     })
                     .fold(0, |blocked, r| blocked | (1 << r))
-            });
-            let blocked_farthest_first = bvh.any_hit_packet_farthest_first(&rays, active, |first, count, mask| {
-                assert_eq!(mask & !active, 0, "a leaf was visited for an inactive ray");
-                (0..rays.len() as u32)
-                    .filter(|&r| mask & (1 << r) != 0)
-                    .filter(|&r| {
-                        items[first as usize..(first + count) as usize]
-                            .iter()
-                            .any(|&index| ray_box(&rays[r as usize], &boxes[index as usize]).is_some())
-                    })
-                    .fold(0, |blocked, r| blocked | (1 << r))
-            });
+            };
+            let blocked = bvh.any_hit_packet(&rays, active, blocked_in_leaf);
+            let blocked_farthest_first = bvh.any_hit_packet_farthest_first(&rays, active, blocked_in_leaf);
             assert_eq!(
                 blocked_farthest_first, blocked,
                 "packet {packet}: either order finds the same rays"
