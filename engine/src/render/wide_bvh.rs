@@ -197,6 +197,27 @@ impl WideNode {
             None => self.crossings(ray, t_max),
         }
     }
+
+    /// The children some ray crosses (`crossing`, the rays per child), each with the
+    /// rays crossing it and the nearest of their entries (`nearest`), sorted farthest
+    /// first into `sorted`; returns how many there are.
+    #[inline(always)]
+    fn crossed_farthest_first(
+        &self,
+        crossing: [u32; 4],
+        nearest: Vec4,
+        sorted: &mut [(ChildRef, u32, f32); 4],
+    ) -> usize {
+        let nearest = nearest.to_array();
+        let mut count = 0;
+        for slot in 0..4 {
+            if crossing[slot] != 0 {
+                let entry = (self.children[slot], crossing[slot], nearest[slot]);
+                insert_farthest_first(sorted, &mut count, entry, |e| e.2);
+            }
+        }
+        count
+    }
 }
 
 /// The rows of [`WideNode::planes`] in the order a ray whose near planes are rows
@@ -428,16 +449,8 @@ impl WideBvh {
                     nearest = nearest.min(Vec4::select(crossed, near, Vec4::INFINITY));
                     crossing.add(ray, crossed);
                 }
-                let crossing = crossing.per_child();
-                let nearest = nearest.to_array();
-                let mut hits = [(0u32, 0u32, 0f32); 4];
-                let mut count = 0;
-                for slot in 0..4 {
-                    if crossing[slot] != 0 {
-                        let entry = (node.children[slot], crossing[slot], nearest[slot]);
-                        insert_farthest_first(&mut hits, &mut count, entry, |e| e.2);
-                    }
-                }
+                let mut hits = [(0, 0, 0.0); 4];
+                let count = node.crossed_farthest_first(crossing.per_child(), nearest, &mut hits);
                 if count == 0 {
                     current = EMPTY;
                     break;
@@ -598,15 +611,8 @@ impl WideBvh {
             }
             let crossing = crossing.per_child();
             if FARTHEST_FIRST {
-                let nearest = nearest.to_array();
-                let mut sorted = [(0u32, 0u32, 0f32); 4];
-                let mut count = 0;
-                for slot in 0..4 {
-                    if crossing[slot] != 0 {
-                        let entry = (node.children[slot], crossing[slot], nearest[slot]);
-                        insert_farthest_first(&mut sorted, &mut count, entry, |e| e.2);
-                    }
-                }
+                let mut sorted = [(0, 0, 0.0); 4];
+                let count = node.crossed_farthest_first(crossing, nearest, &mut sorted);
                 // Pushed nearest first, so the farthest is visited next.
                 for &(child, rays_crossing, _) in sorted[..count].iter().rev() {
                     stack.push((child, rays_crossing));
