@@ -35,8 +35,8 @@ pub mod prelude {
     pub use crate::import::{ImportError, SceneDescription, import_gltf};
     pub use crate::render::{IntegratorKind, RenderScene};
     pub use crate::scene::{
-        Camera, DirectionalLight, FrameClock, Framebuffer, GlobalTransform, KeyframeAnimation, MainCamera, Material,
-        MeshRef, Orbit, RenderSettings, Spin, Transform,
+        Camera, CameraRayHits, DirectionalLight, FrameClock, Framebuffer, GlobalTransform, KeyframeAnimation,
+        MainCamera, Material, MeshRef, Orbit, RenderSettings, Spin, Transform,
     };
     pub use crate::schedule::FrameSystems;
 }

@@ -390,6 +390,29 @@ pub struct RenderArgs {
     /// Points outside a volume's region: use its outermost samples, or fade out over 10% of R.
     #[arg(long, value_enum, default_value_t = OutsideArg::Fade)]
     pub outside: OutsideArg,
+    /// How the camera rays find their first hits (one sample per pixel; with more they
+    /// are traced).
+    #[arg(long, value_enum, default_value_t = CameraHitsArg::Rasterized)]
+    pub camera_hits: CameraHitsArg,
+}
+
+/// How the camera rays find their first hits.
+#[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum CameraHitsArg {
+    /// Rasterize the triangles and intersect each camera ray with the nearest at its
+    /// pixel (traced where that is not safe).
+    Rasterized,
+    /// Trace every camera ray through the BVH.
+    Traced,
+}
+
+impl From<CameraHitsArg> for engine::scene::CameraRayHits {
+    fn from(arg: CameraHitsArg) -> Self {
+        match arg {
+            CameraHitsArg::Rasterized => Self::Rasterized,
+            CameraHitsArg::Traced => Self::Traced,
+        }
+    }
 }
 
 /// On or off.

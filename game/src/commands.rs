@@ -14,7 +14,7 @@ use rayon::prelude::*;
 use crate::cli::{BenchArgs, CompareArgs, IntegratorArg, InterpolationArg, OutsideArg, RenderArgs, Switch};
 use crate::metrics::{CausticRegion, ErrorMetrics, metrics};
 use crate::overrides::{set_camera, set_light, set_light_size};
-use crate::timing::{median_frame_seconds, median_frame_seconds_turning_lights, median_run_seconds};
+use crate::timing::{median, median_frame_seconds, median_frame_seconds_turning_lights, median_run_seconds};
 
 /// Imports `path` into a fresh runtime with `settings` and, when `caustics` is on,
 /// gives every glass and metal object its baked volume (baking through the cache first
@@ -70,6 +70,7 @@ pub fn render(args: &RenderArgs) -> Result<()> {
                 max_bounces: args.max_depth.max(1),
             }),
         },
+        camera_hits: args.camera_hits.into(),
         ..RenderSettings::default()
     };
     anyhow::ensure!(
@@ -375,9 +376,9 @@ pub fn bench_frame(args: &BenchArgs) -> Result<()> {
         rayon::current_num_threads()
     );
     println!(
-        "| scene | triangles | caustics | first frame ms (BVH build) | median frame ms | fps | median frame ms, sun turning |"
+        "| scene | triangles | caustics | first frame ms (BVH build) | median frame ms | fps | median frame ms, camera rays traced | traced / rasterized | median frame ms, sun turning |"
     );
-    println!("|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|---|");
     for (path, caustics) in args.scenes.iter().flat_map(|p| [(p, Switch::Off), (p, Switch::On)]) {
         let settings = RenderSettings {
             width: args.width,
@@ -389,17 +390,32 @@ pub fn bench_frame(args: &BenchArgs) -> Result<()> {
         let start = Instant::now();
         runtime.run_frame();
         let first = start.elapsed().as_secs_f64();
-        let frame = median_frame_seconds(&mut runtime, args.runs);
+        // The camera rays' two ways, frame by frame in turn, so the host's drift
+        // falls on both.
+        let (mut rasterized, mut traced) = (Vec::new(), Vec::new());
+        for _ in 0..args.runs.max(1) {
+            for (hits, times) in [
+                (CameraRayHits::Rasterized, &mut rasterized),
+                (CameraRayHits::Traced, &mut traced),
+            ] {
+                runtime.settings_mut().camera_hits = hits;
+                times.push(median_frame_seconds(&mut runtime, 1));
+            }
+        }
+        runtime.settings_mut().camera_hits = CameraRayHits::default();
+        let (frame, traced) = (median(rasterized), median(traced));
         // As the demo's sun orbits: with caustics, each frame selects and sums anew.
         let turning = median_frame_seconds_turning_lights(&mut runtime, args.runs);
         println!(
-            "| {} | {} | {} | {:.1} | {:.2} | {:.1} | {:.2} |",
+            "| {} | {} | {} | {:.1} | {:.2} | {:.1} | {:.2} | {:.2} | {:.2} |",
             path.display(),
             description.instanced_triangle_count(),
             if caustics == Switch::On { "on" } else { "off" },
             first * 1e3,
             frame * 1e3,
             1.0 / frame,
+            traced * 1e3,
+            traced / frame,
             turning * 1e3
         );
     }

@@ -45,6 +45,15 @@ pub fn whitted() -> WhittedIntegrator<'static> {
     }
 }
 
+/// How many pixels of two images of the same size differ in any bit.
+pub fn differing_pixels(a: &[Vec3], b: &[Vec3]) -> usize {
+    assert_eq!(a.len(), b.len(), "images of different sizes");
+    a.iter()
+        .zip(b)
+        .filter(|(a, b)| a.to_array().map(f32::to_bits) != b.to_array().map(f32::to_bits))
+        .count()
+}
+
 /// Places a mesh entity.
 pub fn add_mesh(runtime: &mut Runtime, mesh: Mesh, material: Material, transform: Transform) -> Entity {
     let id = runtime.world.resource_mut::<MeshStore>().add(mesh);

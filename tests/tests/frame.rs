@@ -7,7 +7,7 @@ use engine::geometry::shapes;
 use engine::prelude::*;
 use engine::render::RaysOnConvex;
 use glam::{Quat, Vec3};
-use system_tests::{add_camera, add_light, add_mesh, assets_dir, diffuse, runtime};
+use system_tests::{add_camera, add_light, add_mesh, assets_dir, differing_pixels, diffuse, runtime};
 
 /// Where a point on the floor plane y = 0 lands in the top-down test camera's image.
 fn pixel_of(p: Vec3, size: u32, half_width: f32) -> (u32, u32) {
@@ -112,12 +112,7 @@ fn images_are_identical_for_one_and_two_threads() {
     for scene in ["sphere.glb", "ring.glb", "tiles.glb"] {
         let one = render_with_threads(1, scene);
         let two = render_with_threads(2, scene);
-        assert_eq!(one.len(), two.len());
-        let differing = one
-            .iter()
-            .zip(&two)
-            .filter(|(a, b)| a.to_array().map(f32::to_bits) != b.to_array().map(f32::to_bits))
-            .count();
+        let differing = differing_pixels(&one, &two);
         assert_eq!(
             differing, 0,
             "{scene}: {differing} pixels differ between 1 and 2 threads"

@@ -39,6 +39,9 @@ const TRIANGLES_PER_LEAF: u32 = 4;
 pub struct MeshBvh {
     bvh: WideBvh,
     packets: Vec<TrianglePacket>,
+    /// Per triangle of the mesh, where it sits in `packets`: packet index times four
+    /// plus its lane.
+    slots: Vec<u32>,
     mesh: Arc<Mesh>,
     /// Local-space bounds of the mesh.
     pub bounds: Aabb,
@@ -105,9 +108,16 @@ impl MeshBvh {
             (first, packets.len() as u32 - first)
         });
         let bounds = source.iter().fold(Aabb::empty(), |acc, t| acc.union(&t.aabb()));
+        let mut slots = vec![0; source.len()];
+        for (index, packet) in packets.iter().enumerate() {
+            for (lane, triangle) in packet.triangles().into_iter().enumerate() {
+                slots[triangle as usize] = (index * 4 + lane) as u32;
+            }
+        }
         Self {
             bvh,
             packets,
+            slots,
             convex: false,
             mesh,
             bounds,
@@ -136,6 +146,15 @@ impl MeshBvh {
             }
         });
         closest
+    }
+
+    /// The hit of a local-space ray on triangle `triangle` of the mesh, if it hits it
+    /// within `[ray.t_min, ray.t_max]`: the leaf test itself, so the same hit
+    /// [`Self::intersect`] gives when that triangle is the nearest.
+    #[inline]
+    pub(crate) fn intersect_triangle(&self, ray: &TraceRay, triangle: u32) -> Option<LocalHit> {
+        let slot = *self.slots.get(triangle as usize)? as usize;
+        self.packets[slot / 4].intersect_lane(ray, slot % 4)
     }
 
     /// Closest hits of local-space rays traced as one packet (see

@@ -11,6 +11,7 @@ mod scene;
 mod specular_path;
 mod tracer;
 mod triangle_packet;
+mod visibility;
 mod wide_bvh;
 
 pub use accel::{BlasCache, MeshBvh, update_acceleration};

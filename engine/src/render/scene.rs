@@ -13,6 +13,7 @@ use obvhs::aabb::Aabb;
 use super::accel::{LocalHit, MeshBvh, traversal_ray};
 use super::camera::PreparedCamera;
 use super::merged_objects::MergedObjects;
+use super::visibility::TriangleRef;
 use super::wide_bvh::{MAX_PACKET_RAYS, TraceRay, WideBvh};
 use crate::scene::{BaseColorTexture, Material, VertexColors};
 
@@ -385,6 +386,21 @@ impl RenderScene {
         for ((hit, &(origin, direction)), best) in hits.iter_mut().zip(rays).zip(best) {
             *hit = best.map(|(entry, local)| self.surface_hit(origin, direction, entry, local));
         }
+    }
+
+    /// The hit of the ray `(origin, direction)` on one triangle, if it hits it: what
+    /// [`Self::intersect_packet`] gives the ray when that triangle is its nearest.
+    pub(crate) fn hit_on_triangle(&self, (origin, direction): (Vec3A, Vec3A), on: TriangleRef) -> Option<SurfaceHit> {
+        let world_ray = traversal_ray(origin, direction, 0.0, f32::INFINITY);
+        let local = if on.entry & TopLevel::MERGED != 0 {
+            let group = self.merged.get((on.entry & !TopLevel::MERGED) as usize)?;
+            group.objects.bvh.intersect_triangle(&world_ray, on.triangle)
+        } else {
+            let instance = self.instances.get(on.entry as usize)?;
+            let local_ray = instance.ray_in_frame(&world_ray, (origin, direction), f32::INFINITY);
+            instance.blas.intersect_triangle(&local_ray, on.triangle)
+        }?;
+        Some(self.surface_hit(origin, direction, on.entry, local))
     }
 
     /// The world-space hit of a ray at `local`, a hit on top-level entry `entry`.

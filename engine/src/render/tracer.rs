@@ -9,8 +9,9 @@ use glam::{Vec3, Vec3A};
 use rayon::prelude::*;
 
 use super::integrators::{Integrator, IntegratorKind, NormalsIntegrator, WhittedIntegrator};
-use super::{CausticPhotonMap, MAX_PACKET_RAYS, RenderScene};
-use crate::scene::{FrameClock, Framebuffer, RenderSettings};
+use super::visibility::{PrimaryVisibility, TriangleRef};
+use super::{CausticPhotonMap, MAX_PACKET_RAYS, PreparedCamera, RenderScene, SurfaceHit};
+use crate::scene::{CameraRayHits, FrameClock, Framebuffer, RenderSettings};
 
 /// Tile edge in pixels: 256 rays that start together and stay coherent in the BVH.
 const TILE: u32 = 16;
@@ -24,15 +25,54 @@ const _: () = assert!((BLOCK * BLOCK) as usize <= MAX_PACKET_RAYS);
 pub fn render_image<I: Integrator>(
     integrator: &I,
     scene: &RenderScene,
-    width: u32,
-    height: u32,
+    (width, height): (u32, u32),
     samples_per_axis: u32,
+    camera_hits: CameraRayHits,
 ) -> Vec<Vec3> {
     let mut pixels = vec![Vec3::ZERO; (width as usize) * (height as usize)];
     let Some(camera) = scene.camera else {
         return pixels;
     };
     let n = samples_per_axis.max(1);
+    // One sample per pixel: the camera rays pass through the pixel centres.
+    if n == 1 && camera_hits == CameraRayHits::Rasterized {
+        VISIBILITY.with(|kept| {
+            // A render started from within another on this thread (a rayon worker that
+            // took up a second frame's task) gets buffers of its own.
+            let mut fresh = PrimaryVisibility::default();
+            let mut kept = kept.try_borrow_mut();
+            let visibility = kept.as_deref_mut().unwrap_or(&mut fresh);
+            visibility.rebuild(scene, &camera, (width, height), TILE);
+            trace_tiles(
+                integrator,
+                scene,
+                (&camera, width, height),
+                n,
+                Some(visibility),
+                &mut pixels,
+            );
+        });
+    } else {
+        trace_tiles(integrator, scene, (&camera, width, height), n, None, &mut pixels);
+    }
+    pixels
+}
+
+thread_local! {
+    /// The rasterizer's buffers, kept on the thread that renders frames.
+    static VISIBILITY: std::cell::RefCell<PrimaryVisibility> = std::cell::RefCell::default();
+}
+
+/// Traces the tiles of the image into `pixels`, with the camera rays' first hits
+/// from `visibility` when it is given.
+fn trace_tiles<I: Integrator>(
+    integrator: &I,
+    scene: &RenderScene,
+    (camera, width, height): (&PreparedCamera, u32, u32),
+    n: u32,
+    visibility: Option<&PrimaryVisibility>,
+    pixels: &mut [Vec3],
+) {
     let aspect = width as f32 / height as f32;
     let tiles_x = width.div_ceil(TILE);
     let tiles: Vec<(u32, u32)> = (0..tiles_x * height.div_ceil(TILE))
@@ -47,6 +87,11 @@ pub fn render_image<I: Integrator>(
             let mut pixels = ArrayVec::<(u32, u32), { BLOCK as usize * BLOCK as usize }>::new();
             let mut rays = ArrayVec::<(Vec3A, Vec3A), { BLOCK as usize * BLOCK as usize }>::new();
             let mut radiance = [Vec3::ZERO; (BLOCK * BLOCK) as usize];
+            let mut hits = [None; (BLOCK * BLOCK) as usize];
+            let mut nearest = Vec::new();
+            if let Some(visibility) = visibility {
+                visibility.rasterize_tile((x0, y0), (tile_width, y1 - y0), &mut nearest);
+            }
             for by in (y0..y1).step_by(BLOCK as usize) {
                 for bx in (x0..x1).step_by(BLOCK as usize) {
                     pixels.clear();
@@ -65,7 +110,16 @@ pub fn render_image<I: Integrator>(
                                 (camera.origin, camera.direction(u, v, aspect))
                             }));
                             let radiance = &mut radiance[..rays.len()];
-                            integrator.radiance_packet(scene, &rays, radiance);
+                            if nearest.is_empty() {
+                                integrator.radiance_packet(scene, &rays, radiance);
+                            } else {
+                                let candidates = pixels
+                                    .iter()
+                                    .map(|&(x, y)| nearest[((y - y0) * tile_width + (x - x0)) as usize]);
+                                let hits = &mut hits[..rays.len()];
+                                camera_ray_hits(scene, &rays, candidates, hits);
+                                integrator.radiance_packet_from_hits(scene, &rays, hits, radiance);
+                            }
                             for (&(x, y), value) in pixels.iter().zip(radiance.iter()) {
                                 tile[((y - y0) * tile_width + (x - x0)) as usize] += *value;
                             }
@@ -86,7 +140,33 @@ pub fn render_image<I: Integrator>(
             pixels[(y * width + x) as usize] = value;
         }
     }
-    pixels
+}
+
+/// The first hits of a packet of camera rays, given the nearest triangle the
+/// rasterizer found at each one's pixel: the ray's hit on it where it hits it, and
+/// where it does not, or no triangle covers the pixel, the hit the traversal finds.
+fn camera_ray_hits(
+    scene: &RenderScene,
+    rays: &[(Vec3A, Vec3A)],
+    candidates: impl Iterator<Item = Option<TriangleRef>>,
+    hits: &mut [Option<SurfaceHit>],
+) {
+    let mut traced = ArrayVec::<usize, MAX_PACKET_RAYS>::new();
+    for ((index, &ray), candidate) in rays.iter().enumerate().zip(candidates) {
+        hits[index] = candidate.and_then(|on| scene.hit_on_triangle(ray, on));
+        if hits[index].is_none() {
+            traced.push(index);
+        }
+    }
+    if traced.is_empty() {
+        return;
+    }
+    let rest: ArrayVec<(Vec3A, Vec3A), MAX_PACKET_RAYS> = traced.iter().map(|&index| rays[index]).collect();
+    let mut found = [None; MAX_PACKET_RAYS];
+    scene.intersect_packet(&rest, &mut found[..rest.len()]);
+    for (&index, hit) in traced.iter().zip(found) {
+        hits[index] = hit;
+    }
 }
 
 /// Angle (radians) between neighbouring camera samples of an image `height` pixels
@@ -115,7 +195,7 @@ pub fn trace_frame(
                 photon_map: None,
                 pixel_spread,
             };
-            render_image(&integrator, &scene, w, h, n)
+            render_image(&integrator, &scene, (w, h), n, settings.camera_hits)
         }
         IntegratorKind::PhotonMap(photon_settings) => {
             let map = CausticPhotonMap::build(&scene, &photon_settings);
@@ -125,9 +205,9 @@ pub fn trace_frame(
                 photon_map: Some(&map),
                 pixel_spread,
             };
-            render_image(&integrator, &scene, w, h, n)
+            render_image(&integrator, &scene, (w, h), n, settings.camera_hits)
         }
-        IntegratorKind::Normals => render_image(&NormalsIntegrator, &scene, w, h, n),
+        IntegratorKind::Normals => render_image(&NormalsIntegrator, &scene, (w, h), n, settings.camera_hits),
     };
     *framebuffer = Framebuffer {
         width: w,

@@ -66,16 +66,35 @@ impl TrianglePacket {
                 best = lane;
             }
         }
+        Some(self.hit_of(best, t[best], (u, v)))
+    }
+
+    /// The hit of lane `lane`'s triangle with `t` in `[ray.t_min, ray.t_max]`, if the
+    /// ray hits it: what [`Self::intersect`] reports when that triangle is the nearest.
+    #[inline]
+    pub fn intersect_lane(&self, ray: &TraceRay, lane: usize) -> Option<LocalHit> {
+        let (t, u, v, valid) = self.lanes(ray, ray.t_max);
+        (valid & (1 << lane) != 0).then(|| self.hit_of(lane, t[lane], (u, v)))
+    }
+
+    /// The triangles' indices in their mesh, lane by lane.
+    pub fn triangles(&self) -> [u32; 4] {
+        self.triangles
+    }
+
+    /// The hit of lane `lane` at distance `t`, given every lane's barycentrics.
+    #[inline(always)]
+    fn hit_of(&self, lane: usize, t: f32, (u, v): (Vec4, Vec4)) -> LocalHit {
         // The stored normal is (a - b) x (c - a); its negation is (b - a) x (c - a)
         // exactly (negating an operand of a product negates the rounded product), but
         // for the sign of a zero component.
         let [nx, ny, nz] = self.normal;
-        Some(LocalHit {
-            t: t[best],
-            triangle: self.triangles[best],
-            barycentric: Vec2::new(u[best], v[best]),
-            geometric: -Vec3A::new(nx[best], ny[best], nz[best]),
-        })
+        LocalHit {
+            t,
+            triangle: self.triangles[lane],
+            barycentric: Vec2::new(u[lane], v[lane]),
+            geometric: -Vec3A::new(nx[lane], ny[lane], nz[lane]),
+        }
     }
 
     /// True when any triangle is hit with `t` in `[ray.t_min, ray.t_max]`.

@@ -16,6 +16,6 @@ pub use keyframes::{
     KeyframeAnimation, KeyframeInterpolation, KeyframeTrack, KeyframeValue, MAX_KEYFRAMES, apply_keyframes,
 };
 pub use motion::{Orbit, Spin, advance_clock, apply_motion};
-pub use resources::{FrameClock, Framebuffer, MeshId, MeshStore, RenderSettings};
+pub use resources::{CameraRayHits, FrameClock, Framebuffer, MeshId, MeshStore, RenderSettings};
 pub use spawn::{SpawnedScene, spawn_scene};
 pub use transform::{GlobalTransform, Transform, propagate_transforms};

@@ -59,6 +59,20 @@ pub struct RenderSettings {
     pub integrator: IntegratorKind,
     /// Whether baked caustics are added at diffuse hits.
     pub caustics: bool,
+    /// How the camera rays find their first hits.
+    pub camera_hits: CameraRayHits,
+}
+
+/// How the camera rays of a frame find their first hits.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum CameraRayHits {
+    /// The triangles are rasterized and each camera ray is intersected with the one
+    /// nearest at its pixel centre ([`crate::render`]'s `visibility.rs`), where that is
+    /// safe; the others are traced. One sample per pixel only: with more, traced.
+    #[default]
+    Rasterized,
+    /// Every camera ray is traced through the BVH, as the paper does.
+    Traced,
 }
 
 impl Default for RenderSettings {
@@ -71,6 +85,7 @@ impl Default for RenderSettings {
             samples_per_axis: 1,
             integrator: IntegratorKind::Whitted,
             caustics: true,
+            camera_hits: CameraRayHits::default(),
         }
     }
 }

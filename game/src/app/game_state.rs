@@ -82,6 +82,8 @@ pub enum GameInput {
     SetSunSize(f32),
     /// Caustics on or off.
     SetCaustics(bool),
+    /// Camera rays' first hits by rasterization (true) or by tracing.
+    SetRasterizedCameraHits(bool),
     /// How light samples are combined.
     SetInterpolation(LightInterpolation),
     /// What the emitters read: the baked volumes or one made from them in memory.
@@ -615,6 +617,13 @@ impl GameState {
             GameInput::SetSunSize(radians) if radians.is_finite() => self.sun_size = radians.clamp(0.0, 0.5),
             GameInput::SetSunSize(_) => {}
             GameInput::SetCaustics(on) => self.runtime.settings_mut().caustics = on,
+            GameInput::SetRasterizedCameraHits(on) => {
+                self.runtime.settings_mut().camera_hits = if on {
+                    CameraRayHits::Rasterized
+                } else {
+                    CameraRayHits::Traced
+                }
+            }
             GameInput::SetInterpolation(mode) => {
                 self.interpolation = mode;
                 self.for_each_emitter(|e| e.interpolation = mode);
@@ -828,6 +837,7 @@ impl GameState {
                 .file_stem()
                 .map_or_else(String::new, |s| s.to_string_lossy().into_owned()),
             caustics: settings.caustics,
+            rasterized_camera_hits: settings.camera_hits == CameraRayHits::Rasterized,
             interpolation: self.interpolation,
             representation: self.representation,
             outside: self.outside,
@@ -858,6 +868,8 @@ pub struct PanelView<'a> {
     pub scene: String,
     /// Caustics on.
     pub caustics: bool,
+    /// Camera rays' first hits by rasterization.
+    pub rasterized_camera_hits: bool,
     /// Light-sample interpolation.
     pub interpolation: LightInterpolation,
     /// What the emitters read.
@@ -1070,6 +1082,21 @@ mod tests {
         state.handle(GameInput::SetCaustics(true));
         state.tick();
         assert!(mean(state.runtime.framebuffer()) > dark, "caustics add light");
+
+        // Camera hits traced or rasterized: the same frame.
+        state.handle(GameInput::TogglePause);
+        state.handle(GameInput::SetRasterizedCameraHits(false));
+        state.tick();
+        let traced = state.runtime.framebuffer().pixels.clone();
+        assert!(!state.panel_view().rasterized_camera_hits);
+        state.handle(GameInput::SetRasterizedCameraHits(true));
+        state.tick();
+        assert_eq!(
+            state.runtime.framebuffer().pixels,
+            traced,
+            "rasterized camera hits change the image"
+        );
+        state.handle(GameInput::TogglePause);
 
         state.handle(GameInput::TogglePause);
         let clock = state.runtime.world.resource::<FrameClock>().time_seconds;

@@ -191,6 +191,14 @@ fn performance_section(ui: &mut Ui, view: &PanelView, inputs: &mut Vec<GameInput
             inputs.push(GameInput::SetTargetFps(Some(target)));
         }
     });
+    let mut rasterized = view.rasterized_camera_hits;
+    if ui
+        .checkbox(&mut rasterized, "rasterize camera rays")
+        .on_hover_text("first hits by rasterization, the rest traced; the image is the same")
+        .changed()
+    {
+        inputs.push(GameInput::SetRasterizedCameraHits(rasterized));
+    }
     let cores = std::thread::available_parallelism().map_or(2, usize::from);
     let mut threads = view.threads;
     if ui

@@ -10,7 +10,7 @@ pub use whitted::WhittedIntegrator;
 
 use glam::{Vec3, Vec3A};
 
-use super::RenderScene;
+use super::{RenderScene, SurfaceHit};
 
 /// Computes the radiance arriving along rays.
 pub trait Integrator: Sync {
@@ -19,6 +19,17 @@ pub trait Integrator: Sync {
     /// [`MAX_PACKET_RAYS`](crate::render::MAX_PACKET_RAYS), as the pixel loop's
     /// neighbouring camera rays; written to `radiance`, one entry per ray.
     fn radiance_packet(&self, scene: &RenderScene, rays: &[(Vec3A, Vec3A)], radiance: &mut [Vec3]);
+
+    /// [`Self::radiance_packet`] for camera rays whose first hits are known, as the
+    /// pixel loop's rasterizer finds them: `hits[i]` is what
+    /// [`RenderScene::intersect_packet`] gives ray `i`.
+    fn radiance_packet_from_hits(
+        &self,
+        scene: &RenderScene,
+        rays: &[(Vec3A, Vec3A)],
+        hits: &[Option<SurfaceHit>],
+        radiance: &mut [Vec3],
+    );
 
     /// Radiance (W/m^2/sr, linear RGB) arriving at `origin` from `direction` (unit).
     fn radiance(&self, scene: &RenderScene, origin: Vec3A, direction: Vec3A) -> Vec3 {

@@ -111,10 +111,11 @@ impl WhittedIntegrator<'_> {
     /// generation of rays is traced in packets of up to [`MAX_PACKET_RAYS`], the
     /// reflected rays of the generation before together and then the refracted ones,
     /// so rays that left neighbouring pixels through the same surface travel together.
+    /// The camera rays' first hits are `first_hits` where the pixel loop found them.
     fn trace_wavefront(
         &self,
         scene: &RenderScene,
-        rays: &[(Vec3A, Vec3A)],
+        (rays, mut first_hits): (&[(Vec3A, Vec3A)], Option<&[Option<SurfaceHit>]>),
         radiance: &mut [Vec3],
         wave: &mut Wavefront,
     ) {
@@ -166,7 +167,12 @@ impl WhittedIntegrator<'_> {
                     }
                 }
                 let hits = &mut hits[..packet.len()];
-                scene.intersect_packet_from_convex(&segments, &convex, hits);
+                match first_hits.take() {
+                    // The camera rays' hits, when the pixel loop found them (one packet:
+                    // the camera rays are at most one).
+                    Some(known) if known.len() == packet.len() => hits.copy_from_slice(known),
+                    _ => scene.intersect_packet_from_convex(&segments, &convex, hits),
+                }
                 for (ray, hit) in packet.iter().zip(hits.iter()) {
                     radiance[ray.pixel as usize] += ray.throughput * self.shade(scene, ray, *hit, wave);
                 }
@@ -349,6 +355,16 @@ fn caustic_irradiance(scene: &RenderScene, hit: &SurfaceHit, shading: Vec3A) -> 
 
 impl Integrator for WhittedIntegrator<'_> {
     fn radiance_packet(&self, scene: &RenderScene, rays: &[(Vec3A, Vec3A)], radiance: &mut [Vec3]) {
-        WAVEFRONT.with_borrow_mut(|wave| self.trace_wavefront(scene, rays, radiance, wave));
+        WAVEFRONT.with_borrow_mut(|wave| self.trace_wavefront(scene, (rays, None), radiance, wave));
+    }
+
+    fn radiance_packet_from_hits(
+        &self,
+        scene: &RenderScene,
+        rays: &[(Vec3A, Vec3A)],
+        hits: &[Option<SurfaceHit>],
+        radiance: &mut [Vec3],
+    ) {
+        WAVEFRONT.with_borrow_mut(|wave| self.trace_wavefront(scene, (rays, Some(hits)), radiance, wave));
     }
 }
