@@ -1,7 +1,9 @@
 //! The pixel loop: tiles of 16x16 pixels traced in parallel with rayon, each pixel a
 //! pure function of (pixel, sample) so the image is identical for any thread count.
 //! Within a tile, the camera rays of each 4x4 block of pixels (one sample position
-//! each) go to the integrator as one packet, which it traces together.
+//! each) go to the integrator as one packet, which it traces together. With one
+//! sample per pixel their first hits can come from the frame's rasterized triangles
+//! instead (`visibility.rs`), the same hits the traversal finds.
 
 use arrayvec::ArrayVec;
 use bevy_ecs::prelude::*;
@@ -20,8 +22,9 @@ const BLOCK: u32 = 4;
 const _: () = assert!((BLOCK * BLOCK) as usize <= MAX_PACKET_RAYS);
 
 /// Traces a `width x height` image with `samples_per_axis^2` stratified samples per
-/// pixel at fixed positions; returns radiance row-major from the top-left. The image is
-/// black when the scene has no camera.
+/// pixel at fixed positions, the camera rays' first hits found as `camera_hits` says;
+/// returns radiance row-major from the top-left. The image is black when the scene
+/// has no camera.
 pub fn render_image<I: Integrator>(
     integrator: &I,
     scene: &RenderScene,
