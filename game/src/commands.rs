@@ -7,7 +7,8 @@ use anyhow::{Context, Result};
 use engine::import::ObjectKind;
 use engine::prelude::*;
 use engine::render::film::{write_hdr, write_png};
-use engine::render::{MAX_PACKET_RAYS, RenderScene};
+use engine::render::integrators::NormalsIntegrator;
+use engine::render::{MAX_PACKET_RAYS, RenderScene, render_image};
 use glam::Vec3A;
 use rayon::prelude::*;
 
@@ -257,9 +258,9 @@ pub fn bench_rays(args: &BenchArgs) -> Result<()> {
         rayon::current_num_threads()
     );
     println!(
-        "| scene | triangles | primary hit % | primary Mrays/s, 4x4 packets | primary Mrays/s, one by one | shadow rays | shadow Mrays/s, packets of 16 | shadow Mrays/s, one by one |"
+        "| scene | triangles | primary hit % | primary Mrays/s, 4x4 packets | primary Mrays/s, one by one | shadow rays | shadow Mrays/s, packets of 16 | shadow Mrays/s, one by one | camera stage Mrays/s, traced | camera stage Mrays/s, rasterized |"
     );
-    println!("|---|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|---|---|");
     for path in &args.scenes {
         let settings = RenderSettings {
             width: args.width,
@@ -296,6 +297,14 @@ pub fn bench_rays(args: &BenchArgs) -> Result<()> {
                         .sum::<usize>()
                 })
                 .sum::<usize>()
+        });
+        // The camera stage as the pixel loop runs it: its tiles and blocks, the first
+        // hits traced or rasterized (the same hits, one triangle test per pixel), and
+        // a shade that only reads the hit (the normals view), into an image.
+        let camera_stage_seconds = [CameraRayHits::Traced, CameraRayHits::Rasterized].map(|camera_hits| {
+            median_run_seconds(args.runs, || {
+                render_image(&NormalsIntegrator, scene, (args.width, args.height), 1, camera_hits)
+            })
         });
         let single_seconds = median_run_seconds(args.runs, || {
             rays.par_chunks(256)
@@ -351,7 +360,7 @@ pub fn bench_rays(args: &BenchArgs) -> Result<()> {
         }
         let hit_count = hits.iter().flatten().count();
         println!(
-            "| {} | {} | {:.1} | {:.2} | {:.2} | {} | {:.2} | {:.2} |",
+            "| {} | {} | {:.1} | {:.2} | {:.2} | {} | {:.2} | {:.2} | {:.2} | {:.2} |",
             path.display(),
             description.instanced_triangle_count(),
             100.0 * hit_count as f64 / rays.len() as f64,
@@ -360,6 +369,8 @@ pub fn bench_rays(args: &BenchArgs) -> Result<()> {
             shadow_rays.len(),
             shadow_rays.len() as f64 / shadow_packet_seconds / 1e6,
             shadow_rays.len() as f64 / shadow_single_seconds / 1e6,
+            rays.len() as f64 / camera_stage_seconds[0] / 1e6,
+            rays.len() as f64 / camera_stage_seconds[1] / 1e6,
         );
     }
     Ok(())

@@ -2,7 +2,9 @@
 """Casts the same rays with Embree (embreex, single-ray queries, one thread) and with
 our tracer (`game bench rays` with RAYON_NUM_THREADS=1) in one run, and prints
 Mrays/s side by side: our rays as the pixel loop traces them (primary rays in 4x4
-packets, shadow rays in packets of 16) and one by one. Dev-only: `pip install numpy embreex`.
+packets, shadow rays in packets of 16) and one by one, and the pixel loop's whole camera
+stage (tiles, first hits, a shade that reads the hit), with the first hits traced and
+with them rasterized (the same hits). Dev-only: `pip install numpy embreex`.
 
     python3 game/tools/embree_compare.py assets/bunny.glb assets/sphere.glb
 
@@ -45,18 +47,16 @@ def main(scenes):
         rows = {}
         for line in ours.splitlines():
             cells = [c.strip() for c in line.strip("|").split("|")]
-            if len(cells) == 8 and cells[0].endswith(".glb"):
-                rows[os.path.splitext(os.path.basename(cells[0]))[0]] = (
-                    float(cells[3]),
-                    float(cells[4]),
-                    float(cells[6]),
-                    float(cells[7]),
+            if len(cells) == 10 and cells[0].endswith(".glb"):
+                rows[os.path.splitext(os.path.basename(cells[0]))[0]] = tuple(
+                    float(cells[column]) for column in (3, 4, 6, 7, 8, 9)
                 )
         print(f"one thread each, median of {RUNS} runs, the same rays and triangles")
         print("| scene | triangles | primary rays | Embree primary Mrays/s | ours, 4x4 packets | ours / Embree | "
               "ours, one by one | ours / Embree | shadow rays | Embree shadow Mrays/s | ours, packets of 16 | "
-              "ours / Embree | ours, one by one | ours / Embree |")
-        print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+              "ours / Embree | ours, one by one | ours / Embree | camera stage, traced | ours / Embree | "
+              "camera stage, rasterized | ours / Embree |")
+        print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
         for scene in scenes:
             stem = os.path.splitext(os.path.basename(scene))[0]
             folder = os.path.join(dump, stem)
@@ -72,11 +72,13 @@ def main(scenes):
             shadow_s = median_seconds(lambda: embree.run(shadow_origins, shadow_directions, query="OCCLUDED"))
             embree_primary = len(primary) / primary_s / 1e6
             embree_shadow = len(shadow) / shadow_s / 1e6
-            our_packets, our_primary, our_shadow_packets, our_shadow = rows[stem]
+            our_packets, our_primary, our_shadow_packets, our_shadow, stage_traced, stage_rasterized = rows[stem]
             print(f"| {stem} | {len(triangles)} | {len(primary)} | {embree_primary:.2f} | {our_packets:.2f} | "
                   f"{our_packets / embree_primary:.2f} | {our_primary:.2f} | {our_primary / embree_primary:.2f} | "
                   f"{len(shadow)} | {embree_shadow:.2f} | {our_shadow_packets:.2f} | "
-                  f"{our_shadow_packets / embree_shadow:.2f} | {our_shadow:.2f} | {our_shadow / embree_shadow:.2f} |")
+                  f"{our_shadow_packets / embree_shadow:.2f} | {our_shadow:.2f} | {our_shadow / embree_shadow:.2f} | "
+                  f"{stage_traced:.2f} | {stage_traced / embree_primary:.2f} | "
+                  f"{stage_rasterized:.2f} | {stage_rasterized / embree_primary:.2f} |")
 
 
 if __name__ == "__main__":
