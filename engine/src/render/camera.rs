@@ -45,8 +45,29 @@ impl PreparedCamera {
     /// Unit direction through the image point (u, v) in [0, 1]^2, from the top-left.
     #[inline]
     pub fn direction(&self, u: f32, v: f32, aspect: f32) -> Vec3A {
-        let x = (2.0 * u - 1.0) * aspect * self.tan_half_fov;
-        let y = (1.0 - 2.0 * v) * self.tan_half_fov;
+        self.direction_through(self.image_x(u, aspect), self.image_y(v))
+    }
+
+    /// The right-hand coordinate, on the image plane one metre ahead, of the image
+    /// column at `u` in [0, 1] (0 at the left edge) of an image `aspect` wide per unit
+    /// of height.
+    #[inline]
+    pub fn image_x(&self, u: f32, aspect: f32) -> f32 {
+        (2.0 * u - 1.0) * aspect * self.tan_half_fov
+    }
+
+    /// The upward coordinate, on the image plane one metre ahead, of the image row at
+    /// `v` in [0, 1] (0 at the top edge).
+    #[inline]
+    pub fn image_y(&self, v: f32) -> f32 {
+        (1.0 - 2.0 * v) * self.tan_half_fov
+    }
+
+    /// Unit direction through the point `(x, y)` of the image plane one metre ahead
+    /// ([`Self::image_x`], [`Self::image_y`]): a row's or a column's coordinate is
+    /// found once for all its pixels.
+    #[inline]
+    pub fn direction_through(&self, x: f32, y: f32) -> Vec3A {
         (self.forward + x * self.right + y * self.up).normalize()
     }
 }

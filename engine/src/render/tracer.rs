@@ -95,6 +95,16 @@ fn trace_tiles<I: Integrator>(
             if let Some(visibility) = visibility {
                 visibility.rasterize_tile((x0, y0), (tile_width, y1 - y0), &mut nearest);
             }
+            // Each sample position's image-plane coordinate of the tile's columns and
+            // of its rows (sample-major): a ray's direction is then one blend of them.
+            let plane_coordinates = |count: u32, first: u32, size: u32, coordinate: &dyn Fn(f32) -> f32| {
+                (0..n)
+                    .flat_map(|s| (first..first + count).map(move |i| (s, i)))
+                    .map(|(s, i)| coordinate((i as f32 + (s as f32 + 0.5) / n as f32) / size as f32))
+                    .collect::<Vec<f32>>()
+            };
+            let columns = plane_coordinates(tile_width, x0, width, &|u| camera.image_x(u, aspect));
+            let rows = plane_coordinates(y1 - y0, y0, height, &|v| camera.image_y(v));
             for by in (y0..y1).step_by(BLOCK as usize) {
                 for bx in (x0..x1).step_by(BLOCK as usize) {
                     pixels.clear();
@@ -107,10 +117,14 @@ fn trace_tiles<I: Integrator>(
                     for sy in 0..n {
                         for sx in 0..n {
                             rays.clear();
+                            let (columns, rows) = (
+                                &columns[(sx * tile_width) as usize..],
+                                &rows[(sy * (y1 - y0)) as usize..],
+                            );
                             rays.extend(pixels.iter().map(|&(x, y)| {
-                                let u = (x as f32 + (sx as f32 + 0.5) / n as f32) / width as f32;
-                                let v = (y as f32 + (sy as f32 + 0.5) / n as f32) / height as f32;
-                                (camera.origin, camera.direction(u, v, aspect))
+                                let direction =
+                                    camera.direction_through(columns[(x - x0) as usize], rows[(y - y0) as usize]);
+                                (camera.origin, direction)
                             }));
                             let radiance = &mut radiance[..rays.len()];
                             if nearest.is_empty() {
@@ -130,17 +144,20 @@ fn trace_tiles<I: Integrator>(
                     }
                 }
             }
-            for value in &mut tile {
-                *value /= (n * n) as f32;
+            // One sample's sum is its value (a division by 1 is exact).
+            if n > 1 {
+                for value in &mut tile {
+                    *value /= (n * n) as f32;
+                }
             }
             tile
         })
         .collect();
     for (&(x0, y0), tile) in tiles.iter().zip(traced) {
-        let tile_width = (x0 + TILE).min(width) - x0;
-        for (i, value) in tile.into_iter().enumerate() {
-            let (x, y) = (x0 + i as u32 % tile_width, y0 + i as u32 / tile_width);
-            pixels[(y * width + x) as usize] = value;
+        let tile_width = ((x0 + TILE).min(width) - x0) as usize;
+        for (row, values) in tile.chunks_exact(tile_width).enumerate() {
+            let start = (y0 as usize + row) * width as usize + x0 as usize;
+            pixels[start..start + tile_width].copy_from_slice(values);
         }
     }
 }
