@@ -58,7 +58,8 @@ pub enum Command {
 /// Benchmarks.
 #[derive(Subcommand, Debug)]
 pub enum BenchCommand {
-    /// Primary and shadow rays per second on a scene (median of several runs).
+    /// Primary and shadow rays per second on a scene, and the pixel loop's camera
+    /// stage with the first hits traced and rasterized (median of several runs).
     Rays(BenchArgs),
     /// Whole-frame time of the real schedule (median of several runs).
     Frame(BenchArgs),
