@@ -404,7 +404,7 @@ impl RenderScene {
     }
 
     /// The world-space hit of a ray at `local`, a hit on top-level entry `entry`.
-    #[inline]
+    #[inline(always)]
     fn surface_hit(&self, origin: Vec3A, direction: Vec3A, entry: u32, local: LocalHit) -> SurfaceHit {
         let (index, geometric_normal, shading, (triangle, barycentric)) = if entry & TopLevel::MERGED != 0 {
             let group = &self.merged[(entry & !TopLevel::MERGED) as usize];
