@@ -58,8 +58,10 @@ pub enum Command {
 /// Benchmarks.
 #[derive(Subcommand, Debug)]
 pub enum BenchCommand {
-    /// Primary and shadow rays per second on a scene, and the pixel loop's camera
-    /// stage with the first hits traced and rasterized (median of several runs).
+    /// Primary and shadow rays per second on a scene, the pixel loop's camera stage
+    /// with the first hits traced and rasterized, and the incoherent rays: the
+    /// integrator's glass and metal paths and a bake's photon rays (median of several
+    /// runs).
     Rays(BenchArgs),
     /// Whole-frame time of the real schedule (median of several runs).
     Frame(BenchArgs),
@@ -198,9 +200,10 @@ pub struct BenchArgs {
     /// Timed runs per measurement (the median is reported).
     #[arg(long, default_value_t = 7, value_parser = clap::value_parser!(u32).range(1..=1000))]
     pub runs: u32,
-    /// `bench rays` only: also write each scene's world-space triangles and its primary
-    /// and shadow rays (raw little-endian f32) under this folder, for
-    /// game/tools/embree_compare.py to cast the same rays with Embree.
+    /// `bench rays` only: also write each scene's world-space triangles, its primary,
+    /// shadow and glass-and-metal path rays, and its photons' mesh and rays (raw
+    /// little-endian f32) under this folder, for game/tools/embree_compare.py to cast
+    /// the same rays with Embree.
     #[arg(long)]
     pub dump: Option<PathBuf>,
 }

@@ -13,6 +13,7 @@ use glam::Vec3A;
 use rayon::prelude::*;
 
 use crate::cli::{BenchArgs, CompareArgs, IntegratorArg, InterpolationArg, OutsideArg, RenderArgs, Switch};
+use crate::incoherent_rays::{PhotonRays, photon_rays, specular_path_packets};
 use crate::metrics::{CausticRegion, ErrorMetrics, metrics};
 use crate::overrides::{set_camera, set_light, set_light_size};
 use crate::timing::{median, median_frame_seconds, median_frame_seconds_turning_lights, median_run_seconds};
@@ -209,14 +210,15 @@ fn primary_ray_blocks(scene: &RenderScene, width: u32, height: u32) -> Result<Ve
         .collect())
 }
 
-/// Writes `DIR/STEM/{triangles,primary,shadow}.f32`: 9 floats per world-space triangle,
-/// 6 per ray (origin, direction).
+/// Writes `DIR/STEM/{triangles,primary,shadow,paths}.f32`, and with `photons`
+/// `photon_triangles.f32` and `photons.f32`: 9 floats per triangle (world space; the
+/// photons' mesh in its own frame), 6 per ray (origin, direction).
 fn dump_rays(
     dir: &Path,
     scene: &Path,
     description: &SceneDescription,
-    primary: &[(Vec3A, Vec3A)],
-    shadow: &[(Vec3A, Vec3A)],
+    (primary, shadow, paths): (&[(Vec3A, Vec3A)], &[(Vec3A, Vec3A)], &[(Vec3A, Vec3A)]),
+    photons: Option<&PhotonRays>,
 ) -> Result<()> {
     let stem = scene
         .file_stem()
@@ -237,15 +239,34 @@ fn dump_rays(
         })
     }));
     let rays = |rays: &[(Vec3A, Vec3A)]| floats(&mut rays.iter().flat_map(|(o, d)| [o.x, o.y, o.z, d.x, d.y, d.z]));
-    for (name, bytes) in [
+    let mut files = vec![
         ("triangles.f32", triangles),
         ("primary.f32", rays(primary)),
         ("shadow.f32", rays(shadow)),
-    ] {
+        ("paths.f32", rays(paths)),
+    ];
+    if let Some(photons) = photons {
+        let photon_rays: Vec<_> = photons.packets.iter().flatten().copied().collect();
+        files.push((
+            "photon_triangles.f32",
+            floats(&mut photons.triangles.iter().flatten().flat_map(|p| p.to_array())),
+        ));
+        files.push(("photons.f32", rays(&photon_rays)));
+    }
+    for (name, bytes) in files {
         let file = out.join(name);
         std::fs::write(&file, bytes).with_context(|| format!("writing {}", file.display()))?;
     }
     Ok(())
+}
+
+/// `rays / seconds` in millions with two decimals, or "n/a" when there were no rays.
+fn rate_or_none(rays: usize, seconds: f64) -> String {
+    if rays == 0 || seconds <= 0.0 {
+        "n/a".into()
+    } else {
+        format!("{:.2}", rays as f64 / seconds / 1e6)
+    }
 }
 
 /// `game bench rays`: primary and shadow ray throughput.
@@ -258,17 +279,22 @@ pub fn bench_rays(args: &BenchArgs) -> Result<()> {
         rayon::current_num_threads()
     );
     println!(
-        "| scene | triangles | primary hit % | primary Mrays/s, 4x4 packets | primary Mrays/s, one by one | shadow rays | shadow Mrays/s, packets of 16 | shadow Mrays/s, one by one | camera stage Mrays/s, traced | camera stage Mrays/s, rasterized |"
+        "| scene | triangles | primary hit % | primary Mrays/s, 4x4 packets | primary Mrays/s, one by one | shadow rays | shadow Mrays/s, packets of 16 | shadow Mrays/s, one by one | camera stage Mrays/s, traced | camera stage Mrays/s, rasterized | glass and metal path rays | path Mrays/s, the integrator's packets | path Mrays/s, one by one | photons shot at | photon rays | photon Mrays/s, the bake's packets of 16 | photon Mrays/s, one by one |"
     );
-    println!("|---|---|---|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
     for path in &args.scenes {
         let settings = RenderSettings {
             width: args.width,
             height: args.height,
             ..RenderSettings::default()
         };
-        let (mut runtime, description) =
-            load_with_caustics(path, settings, Switch::Off, InterpolationArg::Blend, OutsideArg::Fade)?;
+        let (mut runtime, description) = load_with_caustics(
+            path,
+            settings.clone(),
+            Switch::Off,
+            InterpolationArg::Blend,
+            OutsideArg::Fade,
+        )?;
         // The first frame builds the mesh BVHs; the second flattens what did not move.
         runtime.run_frame();
         runtime.run_frame();
@@ -355,12 +381,83 @@ pub fn bench_rays(args: &BenchArgs) -> Result<()> {
                 })
                 .sum::<usize>()
         });
+        // The integrator's glass and metal paths, in its packets and one by one.
+        let path_packets = specular_path_packets(scene, &blocks, &settings);
+        let path_rays = path_packets.iter().map(Vec::len).sum::<usize>();
+        let path_packet_seconds = median_run_seconds(args.runs, || {
+            path_packets
+                .par_chunks(64)
+                .map(|chunk| {
+                    let mut hits = [None; MAX_PACKET_RAYS];
+                    chunk
+                        .iter()
+                        .map(|packet| {
+                            let hits = &mut hits[..packet.len()];
+                            scene.intersect_packet(packet, hits);
+                            hits.iter().flatten().count()
+                        })
+                        .sum::<usize>()
+                })
+                .sum::<usize>()
+        });
+        let path_single_seconds = median_run_seconds(args.runs, || {
+            path_packets
+                .par_chunks(64)
+                .map(|chunk| {
+                    chunk
+                        .iter()
+                        .flatten()
+                        .filter(|&&(o, d)| scene.intersect(o, d, f32::INFINITY).is_some())
+                        .count()
+                })
+                .sum::<usize>()
+        });
+        // A bake's photons, through the mesh's BVH alone as the bake traces them.
+        let photons = photon_rays(path, &description, to_light)?;
+        let (photon_rays_traced, photon_packet_seconds, photon_single_seconds) = match &photons {
+            Some(photons) => (
+                photons.packets.iter().map(Vec::len).sum::<usize>(),
+                median_run_seconds(args.runs, || {
+                    photons
+                        .packets
+                        .par_chunks(64)
+                        .map(|chunk| {
+                            chunk
+                                .iter()
+                                .map(|packet| photons.bvh.packet_hit_count(packet))
+                                .sum::<usize>()
+                        })
+                        .sum::<usize>()
+                }),
+                median_run_seconds(args.runs, || {
+                    photons
+                        .packets
+                        .par_chunks(64)
+                        .map(|chunk| {
+                            chunk
+                                .iter()
+                                .flatten()
+                                .filter(|&&(o, d)| photons.bvh.closest_hit_distance(o, d).is_some())
+                                .count()
+                        })
+                        .sum::<usize>()
+                }),
+            ),
+            None => (0, 0.0, 0.0),
+        };
         if let Some(dir) = &args.dump {
-            dump_rays(dir, path, &description, &rays, &shadow_rays)?;
+            let path_rays: Vec<_> = path_packets.iter().flatten().copied().collect();
+            dump_rays(
+                dir,
+                path,
+                &description,
+                (&rays, &shadow_rays, &path_rays),
+                photons.as_ref(),
+            )?;
         }
         let hit_count = hits.iter().flatten().count();
         println!(
-            "| {} | {} | {:.1} | {:.2} | {:.2} | {} | {:.2} | {:.2} | {:.2} | {:.2} |",
+            "| {} | {} | {:.1} | {:.2} | {:.2} | {} | {:.2} | {:.2} | {:.2} | {:.2} | {} | {} | {} | {} | {} | {} | {} |",
             path.display(),
             description.instanced_triangle_count(),
             100.0 * hit_count as f64 / rays.len() as f64,
@@ -371,6 +468,13 @@ pub fn bench_rays(args: &BenchArgs) -> Result<()> {
             shadow_rays.len() as f64 / shadow_single_seconds / 1e6,
             rays.len() as f64 / camera_stage_seconds[0] / 1e6,
             rays.len() as f64 / camera_stage_seconds[1] / 1e6,
+            path_rays,
+            rate_or_none(path_rays, path_packet_seconds),
+            rate_or_none(path_rays, path_single_seconds),
+            photons.as_ref().map_or("none", |photons| photons.object.as_str()),
+            photon_rays_traced,
+            rate_or_none(photon_rays_traced, photon_packet_seconds),
+            rate_or_none(photon_rays_traced, photon_single_seconds),
         );
     }
     Ok(())

@@ -8,6 +8,7 @@ mod chart;
 mod cli;
 mod commands;
 mod floor_map;
+mod incoherent_rays;
 mod lookup_bench;
 mod metrics;
 mod overrides;

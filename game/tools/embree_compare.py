@@ -4,7 +4,11 @@ our tracer (`game bench rays` with RAYON_NUM_THREADS=1) in one run, and prints
 Mrays/s side by side: our rays as the pixel loop traces them (primary rays in 4x4
 packets, shadow rays in packets of 16) and one by one, and the pixel loop's whole camera
 stage (tiles, first hits, a shade that reads the hit), with the first hits traced and
-with them rasterized (the same hits). Dev-only: `pip install numpy embreex`.
+with them rasterized (the same hits). A second table gives the incoherent rays: the
+glass and metal paths the integrator traces after the camera rays (in its packets and
+one by one, against the whole scene) and one light sample's photon rays of a bake
+(in the bake's packets of 16 and one by one, against the photons' mesh alone).
+Dev-only: `pip install numpy embreex`.
 
     python3 game/tools/embree_compare.py assets/bunny.glb assets/sphere.glb
 
@@ -44,12 +48,15 @@ def main(scenes):
             capture_output=True,
             text=True,
         ).stdout
-        rows = {}
+        rows, incoherent = {}, {}
         for line in ours.splitlines():
             cells = [c.strip() for c in line.strip("|").split("|")]
-            if len(cells) == 10 and cells[0].endswith(".glb"):
+            if len(cells) == 17 and cells[0].endswith(".glb"):
                 rows[os.path.splitext(os.path.basename(cells[0]))[0]] = tuple(
                     float(cells[column]) for column in (3, 4, 6, 7, 8, 9)
+                )
+                incoherent[os.path.splitext(os.path.basename(cells[0]))[0]] = (
+                    cells[13], *(rate(cells[column]) for column in (11, 12, 15, 16))
                 )
         print(f"one thread each, median of {RUNS} runs, the same rays and triangles")
         print("| scene | triangles | primary rays | Embree primary Mrays/s | ours, 4x4 packets | ours / Embree | "
@@ -79,6 +86,62 @@ def main(scenes):
                   f"{our_shadow_packets / embree_shadow:.2f} | {our_shadow:.2f} | {our_shadow / embree_shadow:.2f} | "
                   f"{stage_traced:.2f} | {stage_traced / embree_primary:.2f} | "
                   f"{stage_rasterized:.2f} | {stage_rasterized / embree_primary:.2f} |")
+        print()
+        print("incoherent rays: the integrator's glass and metal paths against the whole scene, "
+              "a bake's photon rays against the photons' mesh")
+        print("| scene | path rays | Embree path Mrays/s | ours, the integrator's packets | ours / Embree | "
+              "ours, one by one | ours / Embree | photons shot at | triangles | photon rays | "
+              "Embree photon Mrays/s | ours, the bake's packets of 16 | ours / Embree | ours, one by one | "
+              "ours / Embree |")
+        print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+        for scene in scenes:
+            stem = os.path.splitext(os.path.basename(scene))[0]
+            folder = os.path.join(dump, stem)
+            object_name, path_packets, path_single, photon_packets, photon_single = incoherent[stem]
+            triangles = np.fromfile(os.path.join(folder, "triangles.f32"), dtype="<f4").reshape(-1, 3, 3)
+            paths = np.fromfile(os.path.join(folder, "paths.f32"), dtype="<f4").reshape(-1, 6)
+            embree = rtcore_scene.EmbreeScene()
+            TriangleMesh(embree, triangles)
+            embree_paths = embree_rate(embree, paths)
+            photon_file = os.path.join(folder, "photons.f32")
+            if os.path.exists(photon_file):
+                photon_triangles = np.fromfile(
+                    os.path.join(folder, "photon_triangles.f32"), dtype="<f4").reshape(-1, 3, 3)
+                photons = np.fromfile(photon_file, dtype="<f4").reshape(-1, 6)
+                photon_scene = rtcore_scene.EmbreeScene()
+                TriangleMesh(photon_scene, photon_triangles)
+                embree_photons = embree_rate(photon_scene, photons)
+                photon_cells = (f"{object_name} | {len(photon_triangles)} | {len(photons)} | "
+                                f"{number(embree_photons)} | {number(photon_packets)} | "
+                                f"{ratio(photon_packets, embree_photons)} | {number(photon_single)} | "
+                                f"{ratio(photon_single, embree_photons)}")
+            else:
+                photon_cells = "none | | 0 | n/a | n/a | n/a | n/a | n/a"
+            print(f"| {stem} | {len(paths)} | {number(embree_paths)} | {number(path_packets)} | "
+                  f"{ratio(path_packets, embree_paths)} | {number(path_single)} | "
+                  f"{ratio(path_single, embree_paths)} | {photon_cells} |")
+
+
+def rate(cell):
+    """A Mrays/s cell of `game bench rays`, or None for "n/a"."""
+    return None if cell == "n/a" else float(cell)
+
+
+def embree_rate(embree, rays):
+    """Embree's closest-hit Mrays/s on `rays` (rows of origin, direction), or None."""
+    if len(rays) == 0:
+        return None
+    origins, directions = np.ascontiguousarray(rays[:, :3]), np.ascontiguousarray(rays[:, 3:])
+    embree.run(origins, directions)  # warm-up (and the build)
+    return len(rays) / median_seconds(lambda: embree.run(origins, directions)) / 1e6
+
+
+def number(value):
+    return "n/a" if value is None else f"{value:.2f}"
+
+
+def ratio(ours, embree):
+    return "n/a" if ours is None or embree is None else f"{ours / embree:.2f}"
 
 
 if __name__ == "__main__":

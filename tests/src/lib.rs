@@ -42,6 +42,7 @@ pub fn whitted() -> WhittedIntegrator<'static> {
         background: Vec3::ZERO,
         photon_map: None,
         pixel_spread: 0.0,
+        ray_recorder: None,
     }
 }
 

@@ -4,6 +4,7 @@
 use engine::geometry::shapes;
 use engine::prelude::*;
 use engine::render::follow_specular_path;
+use engine::render::integrators::{Integrator, WhittedIntegrator};
 use glam::{Vec3, Vec3A};
 use system_tests::{GLASS, add_camera, add_light, add_mesh, runtime};
 
@@ -99,4 +100,45 @@ fn total_internal_reflection_above_the_critical_angle() {
         out.to_degrees(),
         expected.to_degrees()
     );
+}
+
+/// The integrator's ray recorder sees the glass paths it traces, generation by
+/// generation, and recording them changes nothing: on the axis of a ball, the front
+/// surface's mirrored ray back along +Z and the refracted ray on along -Z, then the
+/// back surface's two; a ray that misses the ball spawns none.
+#[test]
+fn the_ray_recorder_sees_the_glass_paths() {
+    let rt = prepared(shapes::icosphere("ball", 1.0, 5));
+    let scene = rt.world.resource::<RenderScene>();
+    let packets = std::sync::Mutex::new(Vec::new());
+    let record = |rays: &[(Vec3A, Vec3A)]| packets.lock().expect("lock").push(rays.to_vec());
+    let recording = WhittedIntegrator {
+        ray_recorder: Some(&record),
+        ..system_tests::whitted()
+    };
+    let on_axis = [(Vec3A::new(0.0, 0.0, 5.0), Vec3A::NEG_Z)];
+    let (mut seen, mut plain) = ([Vec3::ZERO], [Vec3::ZERO]);
+    recording.radiance_packet(scene, &on_axis, &mut seen);
+    system_tests::whitted().radiance_packet(scene, &on_axis, &mut plain);
+    assert_eq!(
+        seen[0].to_array().map(f32::to_bits),
+        plain[0].to_array().map(f32::to_bits)
+    );
+    let recorded = std::mem::take(&mut *packets.lock().expect("lock"));
+    // Reflected rays go before refracted ones in each generation.
+    let [front_mirrored, front_refracted] = recorded[0][..] else {
+        panic!("the front surface spawns two rays: {recorded:?}");
+    };
+    assert!((front_mirrored.0.z - 1.0).abs() < 1e-3 && angle_between(front_mirrored.1, Vec3A::Z) < 1e-3);
+    assert!((front_refracted.0.z - 1.0).abs() < 1e-3 && angle_between(front_refracted.1, Vec3A::NEG_Z) < 1e-3);
+    let back: Vec<_> = recorded[1]
+        .iter()
+        .filter(|(origin, _)| (origin.z + 1.0).abs() < 1e-3)
+        .collect();
+    assert_eq!(back.len(), 2, "the back surface spawns two rays: {recorded:?}");
+    assert!(recorded.len() <= 4, "four bounces at most: {recorded:?}");
+
+    let missing = [(Vec3A::new(3.0, 0.0, 5.0), Vec3A::NEG_Z)];
+    recording.radiance_packet(scene, &missing, &mut seen);
+    assert!(packets.lock().expect("lock").is_empty(), "no glass, no paths");
 }

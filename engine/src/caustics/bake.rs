@@ -204,7 +204,13 @@ struct PhotonSource<'a> {
     /// Radius of the ball around the centre, inside the object's material, whose
     /// tracks no lookup reads ([`super::solid_core`]): they are not deposited.
     unread_core: f32,
+    /// Shown every packet's rays as they are traced, if set (see [`photon_ray_packets`]).
+    ray_recorder: Option<&'a RayRecorder<'a>>,
 }
+
+/// What [`photon_ray_packets`] is shown of each traced packet: the index of the
+/// packet's first photon, the bounce, and the rays.
+type RayRecorder<'a> = dyn Fn(u32, u32, &[TraceRay]) + Sync + 'a;
 
 impl PhotonSource<'_> {
     fn deposit(&self, start: Vec3A, end: Vec3A, direction: Vec3A, power: Vec3, table: &mut impl Deposits) {
@@ -250,6 +256,7 @@ impl PhotonSource<'_> {
     fn trace_packet(&self, photons: &mut ArrayVec<PhotonPath, MAX_PACKET_RAYS>, table: &mut impl Deposits) {
         // Filled in place each bounce (collected into a new one, it was copied).
         let mut rays = ArrayVec::<TraceRay, MAX_PACKET_RAYS>::new();
+        let first_photon = photons.first().map_or(0, |photon| photon.seed.1);
         for bounce in 0..=self.max_bounces {
             if photons.is_empty() {
                 return;
@@ -260,6 +267,9 @@ impl PhotonSource<'_> {
                     .iter()
                     .map(|photon| traversal_ray(photon.origin, photon.direction, 0.0, f32::INFINITY)),
             );
+            if let Some(record) = self.ray_recorder {
+                record(first_photon, bounce, &rays);
+            }
             let mut t_max = [f32::INFINITY; MAX_PACKET_RAYS];
             let mut hits = [None; MAX_PACKET_RAYS];
             let every_ray = (1u32 << rays.len()) - 1;
@@ -386,6 +396,8 @@ struct Baker<'a> {
     solid_core: f32,
     /// Largest total size of per-thread deposit tables; beyond it the threads share one.
     per_thread_limit_bytes: usize,
+    /// Shown the rays of every traced packet, if set.
+    ray_recorder: Option<&'a RayRecorder<'a>>,
 }
 
 impl Baker<'_> {
@@ -406,6 +418,7 @@ impl Baker<'_> {
             sphere: (centre, radius),
             solid_core,
             per_thread_limit_bytes,
+            ray_recorder,
         } = *self;
         let photons = u64::from(photons_per_axis).pow(2);
         let disk_radius = radius * settings.aperture;
@@ -432,6 +445,7 @@ impl Baker<'_> {
             outward,
             channels,
             unread_core: layout.unread_radius(solid_core),
+            ray_recorder,
         };
         let (tangent, bitangent) = to_light.any_orthonormal_pair();
         let disk_centre = centre + to_light * (2.0 * radius);
@@ -581,6 +595,70 @@ fn place_shell_radii(baker: &Baker, outer: f32, count: usize, first_light: Vec3A
     radii
 }
 
+/// Whether `mesh` with `material` can be baked with `settings`.
+fn check_bake_inputs(mesh: &Mesh, material: Material, settings: &BakeSettings) -> Result<(), BakeError> {
+    settings.validate()?;
+    mesh.validate().map_err(|source| BakeError::Mesh {
+        name: mesh.name.clone(),
+        source,
+    })?;
+    if !material.is_specular() {
+        return Err(BakeError::NotSpecular(mesh.name.clone()));
+    }
+    Ok(())
+}
+
+/// The rays that the photons of one light sample of `mesh`'s bake trace (mesh frame,
+/// light arriving along `-to_light`), as `(origin, direction)` packets in the bake's
+/// order: [`MAX_PACKET_RAYS`] consecutive photons, bounce by bounce, each packet holding
+/// the photons still going. These are the incoherent rays `game bench rays` times
+/// through the BVH alone and hands to Embree. The deposits go to a throwaway 8^3 grid.
+pub fn photon_ray_packets(
+    mesh: &Mesh,
+    material: Material,
+    settings: &BakeSettings,
+    to_light: Vec3A,
+) -> Result<Vec<Vec<(Vec3A, Vec3A)>>, BakeError> {
+    check_bake_inputs(mesh, material, settings)?;
+    let bvh = MeshBvh::build(Arc::new(mesh.clone()));
+    let (centre, radius) = bounding_sphere(mesh);
+    let packets = std::sync::Mutex::new(Vec::new());
+    {
+        let record = |first_photon: u32, bounce: u32, rays: &[TraceRay]| {
+            let rays = rays.iter().map(|ray| (ray.origin, ray.direction)).collect();
+            if let Ok(mut packets) = packets.lock() {
+                packets.push(((first_photon, bounce), rays));
+            }
+        };
+        let baker = Baker {
+            bvh: &bvh,
+            material,
+            settings,
+            sphere: (centre, radius),
+            solid_core: 0.0,
+            per_thread_limit_bytes: PER_THREAD_LIMIT_BYTES,
+            ray_recorder: Some(&record),
+        };
+        let layout = VolumeLayout::Grid(GridLayout {
+            resolution: 8,
+            half_extent: settings.radius_factor * radius,
+        });
+        let photons_per_axis = (settings.photons_per_sample as f64).sqrt().ceil() as u32;
+        let to_light = to_light.normalize_or(Vec3A::Y);
+        baker.bake_light_sample(
+            &layout,
+            &outward_directions(&layout, settings.quantity),
+            0,
+            to_light,
+            photons_per_axis,
+        );
+    }
+    // The threads record in any order; the bake's order is by first photon, then bounce.
+    let mut packets = packets.into_inner().unwrap_or_default();
+    packets.sort_by_key(|(key, _)| *key);
+    Ok(packets.into_iter().map(|(_, rays)| rays).collect())
+}
+
 /// Bakes the caustic volume of a specular mesh (in its local frame) for every light
 /// sample of `settings`, calling `progress` after each one.
 pub fn bake_caustic_volume(
@@ -626,14 +704,7 @@ pub fn bake_caustic_volume_watched(
     settings: &BakeSettings,
     watch: &BakeWatch,
 ) -> Result<CausticVolume, BakeError> {
-    settings.validate()?;
-    mesh.validate().map_err(|source| BakeError::Mesh {
-        name: mesh.name.clone(),
-        source,
-    })?;
-    if !material.is_specular() {
-        return Err(BakeError::NotSpecular(mesh.name.clone()));
-    }
+    check_bake_inputs(mesh, material, settings)?;
     let bvh = MeshBvh::build(Arc::new(mesh.clone()));
     let (centre, radius) = bounding_sphere(mesh);
     let solid_core = solid_core_radius(mesh, centre);
@@ -644,6 +715,7 @@ pub fn bake_caustic_volume_watched(
         sphere: (centre, radius),
         solid_core,
         per_thread_limit_bytes: PER_THREAD_LIMIT_BYTES,
+        ray_recorder: None,
     };
     let outer = settings.radius_factor * radius;
     let lights = settings.light_samples.directions();
@@ -879,6 +951,7 @@ mod tests {
                     sphere: (Vec3A::ZERO, 1.0),
                     solid_core: solid_core_radius(&mesh, Vec3A::ZERO),
                     per_thread_limit_bytes,
+                    ray_recorder: None,
                 };
                 pool.install(|| baker.bake_light_sample(&layout, &outward, 0, Vec3A::Y, 100))
             };
@@ -886,6 +959,53 @@ mod tests {
             assert_eq!(per_thread, shared, "{description:?}");
             assert!(per_thread.0.iter().any(|v| v[0] > 0.0), "the sample holds light");
         }
+    }
+
+    /// The recorded photon rays are the bake's: every photon's first ray leaves the
+    /// disk along the light, in packets of 16 consecutive photons; the later ones start
+    /// on the ball; and the record does not depend on the thread count.
+    #[test]
+    fn photon_ray_packets_record_the_bakes_rays() {
+        let (mesh, _, settings, material) = glass_ball();
+        let settings = BakeSettings {
+            photons_per_sample: 1024,
+            ..settings
+        };
+        let record = |threads| {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .expect("pool");
+            pool.install(|| photon_ray_packets(&mesh, material, &settings, Vec3A::Y))
+                .expect("rays")
+        };
+        let packets = record(2);
+        assert_eq!(packets, record(1), "the same rays on one thread and two");
+        let along_light = |ray: &(Vec3A, Vec3A)| ray.1.abs_diff_eq(-Vec3A::Y, 1e-6);
+        let first: Vec<_> = packets.iter().flatten().filter(|ray| along_light(ray)).collect();
+        assert_eq!(first.len(), 1024, "one first ray per photon");
+        assert!(
+            packets
+                .iter()
+                .all(|packet| !packet.is_empty() && packet.len() <= MAX_PACKET_RAYS)
+        );
+        assert!(
+            packets
+                .iter()
+                .filter(|packet| packet.iter().all(along_light))
+                .all(|p| p.len() == 16)
+        );
+        for (origin, direction) in packets.iter().flatten().filter(|ray| !along_light(ray)) {
+            assert!(
+                (origin.length() - 1.0).abs() < 0.05,
+                "a bounce starts on the ball: {origin}"
+            );
+            assert!(direction.is_normalized(), "{direction}");
+        }
+        assert!(
+            packets.iter().flatten().count() > 2 * 1024,
+            "photons refract in and out"
+        );
     }
 
     /// Cutting the solid core out of the tracks changes no value a point outside the
@@ -917,6 +1037,7 @@ mod tests {
                     sphere: (Vec3A::ZERO, 1.0),
                     solid_core,
                     per_thread_limit_bytes: usize::MAX,
+                    ray_recorder: None,
                 };
                 baker.bake_light_sample(&layout, &outward, 0, Vec3A::new(0.3, 1.0, 0.2).normalize(), 200)
             };

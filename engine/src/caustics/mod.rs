@@ -26,7 +26,10 @@ mod sparse_bricks;
 mod volume;
 mod wavelets;
 
-pub use bake::{BakeError, BakeProgress, BakeWatch, bake_caustic_volume, bake_caustic_volume_watched, bounding_sphere};
+pub use bake::{
+    BakeError, BakeProgress, BakeWatch, bake_caustic_volume, bake_caustic_volume_watched, bounding_sphere,
+    photon_ray_packets,
+};
 pub use cache::{BAKER_VERSION, BakeCache, CacheError, CacheOutcome, bake_key};
 pub use emitter::{
     CausticEmitter, LightInterpolation, LightSampleSelection, OutsidePolicy, SelectedSamples, WeightedSample,

@@ -7,6 +7,7 @@ use std::collections::HashMap;
 use std::sync::Arc;
 use std::time::Duration;
 
+use arrayvec::ArrayVec;
 use bevy_ecs::prelude::*;
 use glam::{Affine3A, Vec2, Vec3, Vec3A};
 use obvhs::BvhBuildParams;
@@ -18,7 +19,7 @@ use super::camera::PreparedCamera;
 use super::merged_objects::MergedObjectsCache;
 use super::scene::{BaseColorScale, FrameChange, Instance, MergedGroup, PreparedLight, RenderScene, TopLevel};
 use super::triangle_packet::TrianglePacket;
-use super::wide_bvh::{TraceRay, WideBvh};
+use super::wide_bvh::{MAX_PACKET_RAYS, TraceRay, WideBvh};
 use crate::geometry::Mesh;
 use crate::scene::{
     BaseColorTexture, Camera, DirectionalLight, Emission, GlobalTransform, MainCamera, Material, MeshId, MeshRef,
@@ -273,6 +274,29 @@ impl MeshBvh {
     /// The mesh the BVH was built for.
     pub(crate) fn mesh(&self) -> &Arc<Mesh> {
         &self.mesh
+    }
+
+    /// The distance to the closest hit of the mesh-frame ray `origin + t direction`,
+    /// `t >= 0`: one ray alone, for ray benchmarks outside the renderer.
+    pub fn closest_hit_distance(&self, origin: Vec3A, direction: Vec3A) -> Option<f32> {
+        self.intersect(traversal_ray(origin, direction, 0.0, f32::INFINITY))
+            .map(|hit| hit.t)
+    }
+
+    /// How many of the mesh-frame rays `rays` (`(origin, direction)`, at most
+    /// [`MAX_PACKET_RAYS`]) hit the mesh, traced together as the bake traces a
+    /// bounce of its photons: for ray benchmarks outside the renderer.
+    pub fn packet_hit_count(&self, rays: &[(Vec3A, Vec3A)]) -> usize {
+        let rays: ArrayVec<TraceRay, MAX_PACKET_RAYS> = rays
+            .iter()
+            .take(MAX_PACKET_RAYS)
+            .map(|&(origin, direction)| traversal_ray(origin, direction, 0.0, f32::INFINITY))
+            .collect();
+        let mut t_max = [f32::INFINITY; MAX_PACKET_RAYS];
+        let mut hit = [false; MAX_PACKET_RAYS];
+        let every_ray = (1u32 << rays.len()) - 1;
+        self.intersect_packet(&rays, every_ray, &mut t_max[..rays.len()], |ray, _| hit[ray] = true);
+        hit.iter().filter(|&&hit| hit).count()
     }
 
     /// Number of triangles in the mesh.

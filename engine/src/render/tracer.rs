@@ -214,6 +214,7 @@ pub fn trace_frame(
                 background: settings.background,
                 photon_map: None,
                 pixel_spread,
+                ray_recorder: None,
             };
             render_image(&integrator, &scene, (w, h), n, settings.camera_hits)
         }
@@ -224,6 +225,7 @@ pub fn trace_frame(
                 background: settings.background,
                 photon_map: Some(&map),
                 pixel_spread,
+                ray_recorder: None,
             };
             render_image(&integrator, &scene, (w, h), n, settings.camera_hits)
         }

@@ -6,7 +6,7 @@ mod normals;
 mod whitted;
 
 pub use normals::NormalsIntegrator;
-pub use whitted::WhittedIntegrator;
+pub use whitted::{SegmentRecorder, WhittedIntegrator};
 
 use glam::{Vec3, Vec3A};
 

@@ -33,7 +33,7 @@ const MIN_PATH_WEIGHT: f32 = 1e-3;
 /// Direct light plus specular reflection and refraction up to a depth limit, plus the
 /// caustic at diffuse hits: from the baked volumes, or from a photon map (the
 /// reference).
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy)]
 pub struct WhittedIntegrator<'a> {
     /// Longest chain of specular bounces followed.
     pub max_depth: u32,
@@ -46,6 +46,24 @@ pub struct WhittedIntegrator<'a> {
     /// texture's mip level (ray cones; specular bounces keep the width and the
     /// spread, ignoring the surface's curvature). 0 reads full-size textures.
     pub pixel_spread: f32,
+    /// Shown every packet of rays after the camera rays' as it is traced (the glass and
+    /// metal paths, for ray benchmarks: `game bench rays`); `None` to render.
+    pub ray_recorder: Option<&'a SegmentRecorder<'a>>,
+}
+
+/// What [`WhittedIntegrator::ray_recorder`] is shown: a packet's `(origin, direction)`.
+pub type SegmentRecorder<'a> = dyn Fn(&[(Vec3A, Vec3A)]) + Sync + 'a;
+
+impl std::fmt::Debug for WhittedIntegrator<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("WhittedIntegrator")
+            .field("max_depth", &self.max_depth)
+            .field("background", &self.background)
+            .field("photon_map", &self.photon_map)
+            .field("pixel_spread", &self.pixel_spread)
+            .field("ray_recorder", &self.ray_recorder.map(|_| "set"))
+            .finish()
+    }
 }
 
 /// A ray of a wavefront: where it goes, the pixel it adds to, and the factor its
@@ -171,7 +189,14 @@ impl WhittedIntegrator<'_> {
                     // The camera rays' hits, when the pixel loop found them (one packet:
                     // the camera rays are at most one).
                     Some(known) if known.len() == packet.len() => hits.copy_from_slice(known),
-                    _ => scene.intersect_packet_from_convex(&segments, &convex, hits),
+                    _ => {
+                        if let Some(record) = self.ray_recorder
+                            && packet.first().is_some_and(|ray| ray.depth > 0)
+                        {
+                            record(&segments);
+                        }
+                        scene.intersect_packet_from_convex(&segments, &convex, hits);
+                    }
                 }
                 for (ray, hit) in packet.iter().zip(hits.iter()) {
                     radiance[ray.pixel as usize] += ray.throughput * self.shade(scene, ray, *hit, wave);
