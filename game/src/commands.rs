@@ -279,9 +279,9 @@ pub fn bench_rays(args: &BenchArgs) -> Result<()> {
         rayon::current_num_threads()
     );
     println!(
-        "| scene | triangles | primary hit % | primary Mrays/s, 4x4 packets | primary Mrays/s, one by one | shadow rays | shadow Mrays/s, packets of 16 | shadow Mrays/s, one by one | camera stage Mrays/s, traced | camera stage Mrays/s, rasterized | glass and metal path rays | path Mrays/s, the integrator's packets | path Mrays/s, one by one | photons shot at | photon rays | photon Mrays/s, the bake's packets of 16 | photon Mrays/s, one by one |"
+        "| scene | triangles | primary hit % | primary Mrays/s, 4x4 packets | primary Mrays/s, one by one | shadow rays | shadow Mrays/s, packets of 16 | shadow Mrays/s, one by one | camera stage Mrays/s, traced | camera stage Mrays/s, rasterized | glass and metal path rays | path Mrays/s, as the integrator traces them | path Mrays/s, closest-hit packets | path Mrays/s, one by one | photons shot at | photon rays | photon Mrays/s, the bake's packets of 16 | photon Mrays/s, one by one |"
     );
-    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
     for path in &args.scenes {
         let settings = RenderSettings {
             width: args.width,
@@ -381,24 +381,32 @@ pub fn bench_rays(args: &BenchArgs) -> Result<()> {
                 })
                 .sum::<usize>()
         });
-        // The integrator's glass and metal paths, in its packets and one by one.
+        // The integrator's glass and metal paths: in its packets as it traces them
+        // (knowing which rays start on convex objects), as plain closest-hit packets
+        // (what Embree is asked), and one by one.
         let path_packets = specular_path_packets(scene, &blocks, &settings);
-        let path_rays = path_packets.iter().map(Vec::len).sum::<usize>();
-        let path_packet_seconds = median_run_seconds(args.runs, || {
-            path_packets
-                .par_chunks(64)
-                .map(|chunk| {
-                    let mut hits = [None; MAX_PACKET_RAYS];
-                    chunk
-                        .iter()
-                        .map(|packet| {
-                            let hits = &mut hits[..packet.len()];
-                            scene.intersect_packet(packet, hits);
-                            hits.iter().flatten().count()
-                        })
-                        .sum::<usize>()
-                })
-                .sum::<usize>()
+        let path_rays = path_packets.iter().map(|packet| packet.rays.len()).sum::<usize>();
+        let path_packet_seconds = [true, false].map(|convex_shortcuts| {
+            median_run_seconds(args.runs, || {
+                path_packets
+                    .par_chunks(64)
+                    .map(|chunk| {
+                        let mut hits = [None; MAX_PACKET_RAYS];
+                        chunk
+                            .iter()
+                            .map(|packet| {
+                                let hits = &mut hits[..packet.rays.len()];
+                                if convex_shortcuts {
+                                    scene.intersect_packet_from_convex(&packet.rays, &packet.convex, hits);
+                                } else {
+                                    scene.intersect_packet(&packet.rays, hits);
+                                }
+                                hits.iter().flatten().count()
+                            })
+                            .sum::<usize>()
+                    })
+                    .sum::<usize>()
+            })
         });
         let path_single_seconds = median_run_seconds(args.runs, || {
             path_packets
@@ -406,7 +414,7 @@ pub fn bench_rays(args: &BenchArgs) -> Result<()> {
                 .map(|chunk| {
                     chunk
                         .iter()
-                        .flatten()
+                        .flat_map(|packet| &packet.rays)
                         .filter(|&&(o, d)| scene.intersect(o, d, f32::INFINITY).is_some())
                         .count()
                 })
@@ -446,7 +454,10 @@ pub fn bench_rays(args: &BenchArgs) -> Result<()> {
             None => (0, 0.0, 0.0),
         };
         if let Some(dir) = &args.dump {
-            let path_rays: Vec<_> = path_packets.iter().flatten().copied().collect();
+            let path_rays: Vec<_> = path_packets
+                .iter()
+                .flat_map(|packet| packet.rays.iter().copied())
+                .collect();
             dump_rays(
                 dir,
                 path,
@@ -457,7 +468,7 @@ pub fn bench_rays(args: &BenchArgs) -> Result<()> {
         }
         let hit_count = hits.iter().flatten().count();
         println!(
-            "| {} | {} | {:.1} | {:.2} | {:.2} | {} | {:.2} | {:.2} | {:.2} | {:.2} | {} | {} | {} | {} | {} | {} | {} |",
+            "| {} | {} | {:.1} | {:.2} | {:.2} | {} | {:.2} | {:.2} | {:.2} | {:.2} | {} | {} | {} | {} | {} | {} | {} | {} |",
             path.display(),
             description.instanced_triangle_count(),
             100.0 * hit_count as f64 / rays.len() as f64,
@@ -469,7 +480,8 @@ pub fn bench_rays(args: &BenchArgs) -> Result<()> {
             rays.len() as f64 / camera_stage_seconds[0] / 1e6,
             rays.len() as f64 / camera_stage_seconds[1] / 1e6,
             path_rays,
-            rate_or_none(path_rays, path_packet_seconds),
+            rate_or_none(path_rays, path_packet_seconds[0]),
+            rate_or_none(path_rays, path_packet_seconds[1]),
             rate_or_none(path_rays, path_single_seconds),
             photons.as_ref().map_or("none", |photons| photons.object.as_str()),
             photon_rays_traced,

@@ -12,7 +12,7 @@ use engine::caustics::{BakeSettings, photon_ray_packets};
 use engine::import::{ObjectKind, SceneDescription};
 use engine::prelude::*;
 use engine::render::integrators::{Integrator, WhittedIntegrator};
-use engine::render::{MAX_PACKET_RAYS, MeshBvh, RenderScene};
+use engine::render::{MAX_PACKET_RAYS, MeshBvh, RaysOnConvex, RenderScene};
 use glam::{Vec3, Vec3A};
 
 /// Photons per light sample when recording a bake's rays: a quarter of the default
@@ -22,6 +22,14 @@ const RECORDED_PHOTONS: u64 = 65_536;
 /// Rays as `(origin, direction)`, in the packets they were traced in.
 pub type RayPackets = Vec<Vec<(Vec3A, Vec3A)>>;
 
+/// A packet of the integrator's rays, with the convex instances its rays start on.
+pub struct PathPacket {
+    /// `(origin, direction)`, world space.
+    pub rays: Vec<(Vec3A, Vec3A)>,
+    /// As [`RenderScene::intersect_packet_from_convex`] is given them.
+    pub convex: Vec<RaysOnConvex>,
+}
+
 /// The packets of rays after the camera rays that the Whitted integrator of `settings`
 /// traces for the camera-ray packets `blocks` (world space; reflected and refracted rays
 /// of glass and metal, generation by generation, in packets of up to
@@ -30,11 +38,14 @@ pub fn specular_path_packets(
     scene: &RenderScene,
     blocks: &[Vec<(Vec3A, Vec3A)>],
     settings: &RenderSettings,
-) -> RayPackets {
+) -> Vec<PathPacket> {
     let packets = Mutex::new(Vec::new());
-    let record = |rays: &[(Vec3A, Vec3A)]| {
+    let record = |rays: &[(Vec3A, Vec3A)], convex: &[RaysOnConvex]| {
         if let Ok(mut packets) = packets.lock() {
-            packets.push(rays.to_vec());
+            packets.push(PathPacket {
+                rays: rays.to_vec(),
+                convex: convex.to_vec(),
+            });
         }
     };
     let integrator = WhittedIntegrator {

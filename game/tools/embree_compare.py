@@ -51,12 +51,12 @@ def main(scenes):
         rows, incoherent = {}, {}
         for line in ours.splitlines():
             cells = [c.strip() for c in line.strip("|").split("|")]
-            if len(cells) == 17 and cells[0].endswith(".glb"):
+            if len(cells) == 18 and cells[0].endswith(".glb"):
                 rows[os.path.splitext(os.path.basename(cells[0]))[0]] = tuple(
                     float(cells[column]) for column in (3, 4, 6, 7, 8, 9)
                 )
                 incoherent[os.path.splitext(os.path.basename(cells[0]))[0]] = (
-                    cells[13], *(rate(cells[column]) for column in (11, 12, 15, 16))
+                    cells[14], *(rate(cells[column]) for column in (11, 12, 13, 16, 17))
                 )
         print(f"one thread each, median of {RUNS} runs, the same rays and triangles")
         print("| scene | triangles | primary rays | Embree primary Mrays/s | ours, 4x4 packets | ours / Embree | "
@@ -89,15 +89,16 @@ def main(scenes):
         print()
         print("incoherent rays: the integrator's glass and metal paths against the whole scene, "
               "a bake's photon rays against the photons' mesh")
-        print("| scene | path rays | Embree path Mrays/s | ours, the integrator's packets | ours / Embree | "
-              "ours, one by one | ours / Embree | photons shot at | triangles | photon rays | "
+        print("| scene | path rays | Embree path Mrays/s | ours, as the integrator traces them | ours / Embree | "
+              "ours, closest-hit packets | ours / Embree | ours, one by one | ours / Embree | photons shot at | "
+              "triangles | photon rays | "
               "Embree photon Mrays/s | ours, the bake's packets of 16 | ours / Embree | ours, one by one | "
               "ours / Embree |")
-        print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+        print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
         for scene in scenes:
             stem = os.path.splitext(os.path.basename(scene))[0]
             folder = os.path.join(dump, stem)
-            object_name, path_packets, path_single, photon_packets, photon_single = incoherent[stem]
+            object_name, path_integrator, path_packets, path_single, photon_packets, photon_single = incoherent[stem]
             triangles = np.fromfile(os.path.join(folder, "triangles.f32"), dtype="<f4").reshape(-1, 3, 3)
             paths = np.fromfile(os.path.join(folder, "paths.f32"), dtype="<f4").reshape(-1, 6)
             embree = rtcore_scene.EmbreeScene()
@@ -117,7 +118,8 @@ def main(scenes):
                                 f"{ratio(photon_single, embree_photons)}")
             else:
                 photon_cells = "none | | 0 | n/a | n/a | n/a | n/a | n/a"
-            print(f"| {stem} | {len(paths)} | {number(embree_paths)} | {number(path_packets)} | "
+            print(f"| {stem} | {len(paths)} | {number(embree_paths)} | {number(path_integrator)} | "
+                  f"{ratio(path_integrator, embree_paths)} | {number(path_packets)} | "
                   f"{ratio(path_packets, embree_paths)} | {number(path_single)} | "
                   f"{ratio(path_single, embree_paths)} | {photon_cells} |")
 

@@ -3,8 +3,8 @@
 
 use engine::geometry::shapes;
 use engine::prelude::*;
-use engine::render::follow_specular_path;
 use engine::render::integrators::{Integrator, WhittedIntegrator};
+use engine::render::{RaysOnConvex, follow_specular_path};
 use glam::{Vec3, Vec3A};
 use system_tests::{GLASS, add_camera, add_light, add_mesh, runtime};
 
@@ -111,7 +111,7 @@ fn the_ray_recorder_sees_the_glass_paths() {
     let rt = prepared(shapes::icosphere("ball", 1.0, 5));
     let scene = rt.world.resource::<RenderScene>();
     let packets = std::sync::Mutex::new(Vec::new());
-    let record = |rays: &[(Vec3A, Vec3A)]| packets.lock().expect("lock").push(rays.to_vec());
+    let record = |rays: &[(Vec3A, Vec3A)], _: &[RaysOnConvex]| packets.lock().expect("lock").push(rays.to_vec());
     let recording = WhittedIntegrator {
         ray_recorder: Some(&record),
         ..system_tests::whitted()

@@ -51,8 +51,10 @@ pub struct WhittedIntegrator<'a> {
     pub ray_recorder: Option<&'a SegmentRecorder<'a>>,
 }
 
-/// What [`WhittedIntegrator::ray_recorder`] is shown: a packet's `(origin, direction)`.
-pub type SegmentRecorder<'a> = dyn Fn(&[(Vec3A, Vec3A)]) + Sync + 'a;
+/// What [`WhittedIntegrator::ray_recorder`] is shown: a packet's `(origin, direction)`
+/// and the convex instances its rays start on, as
+/// [`RenderScene::intersect_packet_from_convex`] is given them.
+pub type SegmentRecorder<'a> = dyn Fn(&[(Vec3A, Vec3A)], &[RaysOnConvex]) + Sync + 'a;
 
 impl std::fmt::Debug for WhittedIntegrator<'_> {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
@@ -193,7 +195,7 @@ impl WhittedIntegrator<'_> {
                         if let Some(record) = self.ray_recorder
                             && packet.first().is_some_and(|ray| ray.depth > 0)
                         {
-                            record(&segments);
+                            record(&segments, &convex);
                         }
                         scene.intersect_packet_from_convex(&segments, &convex, hits);
                     }
