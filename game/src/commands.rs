@@ -8,7 +8,7 @@ use engine::import::ObjectKind;
 use engine::prelude::*;
 use engine::render::film::{write_hdr, write_png};
 use engine::render::integrators::NormalsIntegrator;
-use engine::render::{MAX_PACKET_RAYS, RenderScene, render_image};
+use engine::render::{MAX_PACKET_RAYS, RenderScene, SurfaceHit, render_image};
 use glam::Vec3A;
 use rayon::prelude::*;
 
@@ -260,6 +260,29 @@ fn dump_rays(
     Ok(())
 }
 
+/// The sum of `count(scratch, item)` over `items`, in parallel chunks of `chunk` items
+/// that each make one `scratch` (a hit buffer reused by the chunk's packets): what a
+/// timed run of `bench rays` does, so it times the rays and not a result per ray.
+fn count_in_parallel<T: Sync, S>(
+    items: &[T],
+    chunk: usize,
+    scratch: impl Fn() -> S + Sync,
+    count: impl Fn(&mut S, &T) -> usize + Sync,
+) -> usize {
+    items
+        .par_chunks(chunk)
+        .map(|chunk| {
+            let mut scratch = scratch();
+            chunk.iter().map(|item| count(&mut scratch, item)).sum::<usize>()
+        })
+        .sum()
+}
+
+/// A packet's worth of empty hit slots.
+fn no_hits() -> [Option<SurfaceHit>; MAX_PACKET_RAYS] {
+    [None; MAX_PACKET_RAYS]
+}
+
 /// `rays / seconds` in millions with two decimals, or "n/a" when there were no rays.
 fn rate_or_none(rays: usize, seconds: f64) -> String {
     if rays == 0 || seconds <= 0.0 {
@@ -309,20 +332,11 @@ pub fn bench_rays(args: &BenchArgs) -> Result<()> {
         // Timed runs only count hits, so the timing is the rays' and not the
         // allocation of a result per ray (as Embree's side measures it).
         let packet_seconds = median_run_seconds(args.runs, || {
-            blocks
-                .par_chunks(16)
-                .map(|chunk| {
-                    let mut hits = [None; MAX_PACKET_RAYS];
-                    chunk
-                        .iter()
-                        .map(|block| {
-                            let hits = &mut hits[..block.len()];
-                            scene.intersect_packet(block, hits);
-                            hits.iter().flatten().count()
-                        })
-                        .sum::<usize>()
-                })
-                .sum::<usize>()
+            count_in_parallel(&blocks, 16, no_hits, |hits, block| {
+                let hits = &mut hits[..block.len()];
+                scene.intersect_packet(block, hits);
+                hits.iter().flatten().count()
+            })
         });
         // The camera stage as the pixel loop runs it: its tiles and blocks, the first
         // hits traced or rasterized (the same hits, one triangle test per pixel), and
@@ -332,16 +346,17 @@ pub fn bench_rays(args: &BenchArgs) -> Result<()> {
                 render_image(&NormalsIntegrator, scene, (args.width, args.height), 1, camera_hits)
             })
         });
-        let single_seconds = median_run_seconds(args.runs, || {
-            rays.par_chunks(256)
-                .map(|chunk| {
-                    chunk
-                        .iter()
-                        .filter(|&&(o, d)| scene.intersect(o, d, f32::INFINITY).is_some())
-                        .count()
-                })
-                .sum::<usize>()
-        });
+        let closest_hits_one_by_one = |rays: &[(Vec3A, Vec3A)]| {
+            median_run_seconds(args.runs, || {
+                count_in_parallel(
+                    rays,
+                    256,
+                    || (),
+                    |_, &(o, d)| usize::from(scene.intersect(o, d, f32::INFINITY).is_some()),
+                )
+            })
+        };
+        let single_seconds = closest_hits_one_by_one(&rays);
         let hits: Vec<_> = rays
             .iter()
             .map(|&(o, d)| scene.intersect(o, d, f32::INFINITY))
@@ -359,105 +374,71 @@ pub fn bench_rays(args: &BenchArgs) -> Result<()> {
             })
             .collect();
         // In packets of 16 in the rays' order (the hits of one block of pixels, mostly).
+        let shadow_packets: Vec<_> = shadow_rays.chunks(MAX_PACKET_RAYS).collect();
         let shadow_packet_seconds = median_run_seconds(args.runs, || {
-            shadow_rays
-                .par_chunks(256)
-                .map(|chunk| {
-                    chunk
-                        .chunks(MAX_PACKET_RAYS)
-                        .map(|packet| scene.occluded_packet(packet, f32::INFINITY).count_ones() as usize)
-                        .sum::<usize>()
-                })
-                .sum::<usize>()
+            count_in_parallel(
+                &shadow_packets,
+                16,
+                || (),
+                |_, packet| scene.occluded_packet(packet, f32::INFINITY).count_ones() as usize,
+            )
         });
         let shadow_single_seconds = median_run_seconds(args.runs, || {
-            shadow_rays
-                .par_chunks(256)
-                .map(|chunk| {
-                    chunk
-                        .iter()
-                        .filter(|&&(o, d)| scene.occluded(o, d, f32::INFINITY))
-                        .count()
-                })
-                .sum::<usize>()
+            count_in_parallel(
+                &shadow_rays,
+                256,
+                || (),
+                |_, &(o, d)| usize::from(scene.occluded(o, d, f32::INFINITY)),
+            )
         });
         // The integrator's glass and metal paths: in its packets as it traces them
         // (knowing which rays start on convex objects), as plain closest-hit packets
         // (what Embree is asked), and one by one.
         let path_packets = specular_path_packets(scene, &blocks, &settings);
-        let path_rays = path_packets.iter().map(|packet| packet.rays.len()).sum::<usize>();
+        let path_rays: Vec<_> = path_packets
+            .iter()
+            .flat_map(|packet| packet.rays.iter().copied())
+            .collect();
         let path_packet_seconds = [true, false].map(|convex_shortcuts| {
             median_run_seconds(args.runs, || {
-                path_packets
-                    .par_chunks(64)
-                    .map(|chunk| {
-                        let mut hits = [None; MAX_PACKET_RAYS];
-                        chunk
-                            .iter()
-                            .map(|packet| {
-                                let hits = &mut hits[..packet.rays.len()];
-                                if convex_shortcuts {
-                                    scene.intersect_packet_from_convex(&packet.rays, &packet.convex, hits);
-                                } else {
-                                    scene.intersect_packet(&packet.rays, hits);
-                                }
-                                hits.iter().flatten().count()
-                            })
-                            .sum::<usize>()
-                    })
-                    .sum::<usize>()
+                count_in_parallel(&path_packets, 64, no_hits, |hits, packet| {
+                    let hits = &mut hits[..packet.rays.len()];
+                    if convex_shortcuts {
+                        scene.intersect_packet_from_convex(&packet.rays, &packet.convex, hits);
+                    } else {
+                        scene.intersect_packet(&packet.rays, hits);
+                    }
+                    hits.iter().flatten().count()
+                })
             })
         });
-        let path_single_seconds = median_run_seconds(args.runs, || {
-            path_packets
-                .par_chunks(64)
-                .map(|chunk| {
-                    chunk
-                        .iter()
-                        .flat_map(|packet| &packet.rays)
-                        .filter(|&&(o, d)| scene.intersect(o, d, f32::INFINITY).is_some())
-                        .count()
-                })
-                .sum::<usize>()
-        });
+        let path_single_seconds = closest_hits_one_by_one(&path_rays);
         // A bake's photons, through the mesh's BVH alone as the bake traces them.
         let photons = photon_rays(path, &description, to_light)?;
         let (photon_rays_traced, photon_packet_seconds, photon_single_seconds) = match &photons {
-            Some(photons) => (
-                photons.packets.iter().map(Vec::len).sum::<usize>(),
-                median_run_seconds(args.runs, || {
-                    photons
-                        .packets
-                        .par_chunks(64)
-                        .map(|chunk| {
-                            chunk
-                                .iter()
-                                .map(|packet| photons.bvh.packet_hit_count(packet))
-                                .sum::<usize>()
-                        })
-                        .sum::<usize>()
-                }),
-                median_run_seconds(args.runs, || {
-                    photons
-                        .packets
-                        .par_chunks(64)
-                        .map(|chunk| {
-                            chunk
-                                .iter()
-                                .flatten()
-                                .filter(|&&(o, d)| photons.bvh.closest_hit_distance(o, d).is_some())
-                                .count()
-                        })
-                        .sum::<usize>()
-                }),
-            ),
+            Some(photons) => {
+                let rays: Vec<_> = photons.packets.iter().flatten().copied().collect();
+                let packet_seconds = median_run_seconds(args.runs, || {
+                    count_in_parallel(
+                        &photons.packets,
+                        64,
+                        || (),
+                        |_, packet| photons.bvh.packet_hit_count(packet),
+                    )
+                });
+                let single_seconds = median_run_seconds(args.runs, || {
+                    count_in_parallel(
+                        &rays,
+                        256,
+                        || (),
+                        |_, &(o, d)| usize::from(photons.bvh.closest_hit_distance(o, d).is_some()),
+                    )
+                });
+                (rays.len(), packet_seconds, single_seconds)
+            }
             None => (0, 0.0, 0.0),
         };
         if let Some(dir) = &args.dump {
-            let path_rays: Vec<_> = path_packets
-                .iter()
-                .flat_map(|packet| packet.rays.iter().copied())
-                .collect();
             dump_rays(
                 dir,
                 path,
@@ -479,10 +460,10 @@ pub fn bench_rays(args: &BenchArgs) -> Result<()> {
             shadow_rays.len() as f64 / shadow_single_seconds / 1e6,
             rays.len() as f64 / camera_stage_seconds[0] / 1e6,
             rays.len() as f64 / camera_stage_seconds[1] / 1e6,
-            path_rays,
-            rate_or_none(path_rays, path_packet_seconds[0]),
-            rate_or_none(path_rays, path_packet_seconds[1]),
-            rate_or_none(path_rays, path_single_seconds),
+            path_rays.len(),
+            rate_or_none(path_rays.len(), path_packet_seconds[0]),
+            rate_or_none(path_rays.len(), path_packet_seconds[1]),
+            rate_or_none(path_rays.len(), path_single_seconds),
             photons.as_ref().map_or("none", |photons| photons.object.as_str()),
             photon_rays_traced,
             rate_or_none(photon_rays_traced, photon_packet_seconds),
