@@ -58,18 +58,13 @@ def main(scenes):
                 incoherent[os.path.splitext(os.path.basename(cells[0]))[0]] = (
                     cells[14], *(rate(cells[column]) for column in (11, 12, 13, 16, 17))
                 )
-        print(f"one thread each, median of {RUNS} runs, the same rays and triangles")
-        print("| scene | triangles | primary rays | Embree primary Mrays/s | ours, 4x4 packets | ours / Embree | "
-              "ours, one by one | ours / Embree | shadow rays | Embree shadow Mrays/s | ours, packets of 16 | "
-              "ours / Embree | ours, one by one | ours / Embree | camera stage, traced | ours / Embree | "
-              "camera stage, rasterized | ours / Embree |")
-        print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+        coherent_rows, incoherent_rows = [], []
         for scene in scenes:
             stem = os.path.splitext(os.path.basename(scene))[0]
             folder = os.path.join(dump, stem)
-            triangles = np.fromfile(os.path.join(folder, "triangles.f32"), dtype="<f4").reshape(-1, 3, 3)
-            primary = np.fromfile(os.path.join(folder, "primary.f32"), dtype="<f4").reshape(-1, 6)
-            shadow = np.fromfile(os.path.join(folder, "shadow.f32"), dtype="<f4").reshape(-1, 6)
+            triangles = load(folder, "triangles.f32", (3, 3))
+            primary = load(folder, "primary.f32", 6)
+            shadow = load(folder, "shadow.f32", 6)
             embree = rtcore_scene.EmbreeScene()
             TriangleMesh(embree, triangles)
             origins, directions = np.ascontiguousarray(primary[:, :3]), np.ascontiguousarray(primary[:, 3:])
@@ -80,35 +75,20 @@ def main(scenes):
             embree_primary = len(primary) / primary_s / 1e6
             embree_shadow = len(shadow) / shadow_s / 1e6
             our_packets, our_primary, our_shadow_packets, our_shadow, stage_traced, stage_rasterized = rows[stem]
-            print(f"| {stem} | {len(triangles)} | {len(primary)} | {embree_primary:.2f} | {our_packets:.2f} | "
-                  f"{our_packets / embree_primary:.2f} | {our_primary:.2f} | {our_primary / embree_primary:.2f} | "
-                  f"{len(shadow)} | {embree_shadow:.2f} | {our_shadow_packets:.2f} | "
-                  f"{our_shadow_packets / embree_shadow:.2f} | {our_shadow:.2f} | {our_shadow / embree_shadow:.2f} | "
-                  f"{stage_traced:.2f} | {stage_traced / embree_primary:.2f} | "
-                  f"{stage_rasterized:.2f} | {stage_rasterized / embree_primary:.2f} |")
-        print()
-        print("incoherent rays: the integrator's glass and metal paths against the whole scene, "
-              "a bake's photon rays against the photons' mesh")
-        print("| scene | path rays | Embree path Mrays/s | ours, as the integrator traces them | ours / Embree | "
-              "ours, closest-hit packets | ours / Embree | ours, one by one | ours / Embree | photons shot at | "
-              "triangles | photon rays | "
-              "Embree photon Mrays/s | ours, the bake's packets of 16 | ours / Embree | ours, one by one | "
-              "ours / Embree |")
-        print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
-        for scene in scenes:
-            stem = os.path.splitext(os.path.basename(scene))[0]
-            folder = os.path.join(dump, stem)
+            coherent_rows.append(
+                f"| {stem} | {len(triangles)} | {len(primary)} | {embree_primary:.2f} | {our_packets:.2f} | "
+                f"{our_packets / embree_primary:.2f} | {our_primary:.2f} | {our_primary / embree_primary:.2f} | "
+                f"{len(shadow)} | {embree_shadow:.2f} | {our_shadow_packets:.2f} | "
+                f"{our_shadow_packets / embree_shadow:.2f} | {our_shadow:.2f} | {our_shadow / embree_shadow:.2f} | "
+                f"{stage_traced:.2f} | {stage_traced / embree_primary:.2f} | "
+                f"{stage_rasterized:.2f} | {stage_rasterized / embree_primary:.2f} |")
+
             object_name, path_integrator, path_packets, path_single, photon_packets, photon_single = incoherent[stem]
-            triangles = np.fromfile(os.path.join(folder, "triangles.f32"), dtype="<f4").reshape(-1, 3, 3)
-            paths = np.fromfile(os.path.join(folder, "paths.f32"), dtype="<f4").reshape(-1, 6)
-            embree = rtcore_scene.EmbreeScene()
-            TriangleMesh(embree, triangles)
+            paths = load(folder, "paths.f32", 6)
             embree_paths = embree_rate(embree, paths)
-            photon_file = os.path.join(folder, "photons.f32")
-            if os.path.exists(photon_file):
-                photon_triangles = np.fromfile(
-                    os.path.join(folder, "photon_triangles.f32"), dtype="<f4").reshape(-1, 3, 3)
-                photons = np.fromfile(photon_file, dtype="<f4").reshape(-1, 6)
+            if os.path.exists(os.path.join(folder, "photons.f32")):
+                photon_triangles = load(folder, "photon_triangles.f32", (3, 3))
+                photons = load(folder, "photons.f32", 6)
                 photon_scene = rtcore_scene.EmbreeScene()
                 TriangleMesh(photon_scene, photon_triangles)
                 embree_photons = embree_rate(photon_scene, photons)
@@ -118,10 +98,41 @@ def main(scenes):
                                 f"{ratio(photon_single, embree_photons)}")
             else:
                 photon_cells = "none | | 0 | n/a | n/a | n/a | n/a | n/a"
-            print(f"| {stem} | {len(paths)} | {number(embree_paths)} | {number(path_integrator)} | "
-                  f"{ratio(path_integrator, embree_paths)} | {number(path_packets)} | "
-                  f"{ratio(path_packets, embree_paths)} | {number(path_single)} | "
-                  f"{ratio(path_single, embree_paths)} | {photon_cells} |")
+            incoherent_rows.append(
+                f"| {stem} | {len(paths)} | {number(embree_paths)} | {number(path_integrator)} | "
+                f"{ratio(path_integrator, embree_paths)} | {number(path_packets)} | "
+                f"{ratio(path_packets, embree_paths)} | {number(path_single)} | "
+                f"{ratio(path_single, embree_paths)} | {photon_cells} |")
+        print(f"one thread each, median of {RUNS} runs, the same rays and triangles")
+        print_table(
+            ["scene", "triangles", "primary rays", "Embree primary Mrays/s", "ours, 4x4 packets", "ours / Embree",
+             "ours, one by one", "ours / Embree", "shadow rays", "Embree shadow Mrays/s", "ours, packets of 16",
+             "ours / Embree", "ours, one by one", "ours / Embree", "camera stage, traced", "ours / Embree",
+             "camera stage, rasterized", "ours / Embree"],
+            coherent_rows)
+        print()
+        print("incoherent rays: the integrator's glass and metal paths against the whole scene, "
+              "a bake's photon rays against the photons' mesh")
+        print_table(
+            ["scene", "path rays", "Embree path Mrays/s", "ours, as the integrator traces them", "ours / Embree",
+             "ours, closest-hit packets", "ours / Embree", "ours, one by one", "ours / Embree", "photons shot at",
+             "triangles", "photon rays", "Embree photon Mrays/s", "ours, the bake's packets of 16", "ours / Embree",
+             "ours, one by one", "ours / Embree"],
+            incoherent_rows)
+
+
+def load(folder, name, shape):
+    """A raw little-endian f32 file of `game bench rays --dump`, as rows of `shape`."""
+    rows = (-1, *shape) if isinstance(shape, tuple) else (-1, shape)
+    return np.fromfile(os.path.join(folder, name), dtype="<f4").reshape(rows)
+
+
+def print_table(columns, rows):
+    """A Markdown table: the header of `columns`, then `rows` (already formatted)."""
+    print("| " + " | ".join(columns) + " |")
+    print("|" + "---|" * len(columns))
+    for row in rows:
+        print(row)
 
 
 def rate(cell):
