@@ -100,7 +100,8 @@ pub fn photon_rays(path: &Path, description: &SceneDescription, to_light: Vec3A)
         ..BakeSettings::for_model(path)?
     };
     let local_to_light = object.world.inverse().transform_vector3a(to_light);
-    let packets = photon_ray_packets(mesh, material, &settings, local_to_light)
+    let bvh = MeshBvh::build(std::sync::Arc::new(mesh.clone()));
+    let packets = photon_ray_packets(&bvh, material, &settings, local_to_light)
         .with_context(|| format!("recording the photon rays of '{}'", object.name))?;
     let triangles = mesh
         .triangles
@@ -110,7 +111,7 @@ pub fn photon_rays(path: &Path, description: &SceneDescription, to_light: Vec3A)
     Ok(Some(PhotonRays {
         object: object.name.clone(),
         triangles,
-        bvh: MeshBvh::build(std::sync::Arc::new(mesh.clone())),
+        bvh,
         packets,
     }))
 }

@@ -608,19 +608,20 @@ fn check_bake_inputs(mesh: &Mesh, material: Material, settings: &BakeSettings) -
     Ok(())
 }
 
-/// The rays that the photons of one light sample of `mesh`'s bake trace (mesh frame,
-/// light arriving along `-to_light`), as `(origin, direction)` packets in the bake's
-/// order: [`MAX_PACKET_RAYS`] consecutive photons, bounce by bounce, each packet holding
-/// the photons still going. These are the incoherent rays `game bench rays` times
-/// through the BVH alone and hands to Embree. The deposits go to a throwaway 8^3 grid.
+/// The rays that the photons of one light sample of the bake of `bvh`'s mesh trace
+/// (mesh frame, light arriving along `-to_light`), as `(origin, direction)` packets in
+/// the bake's order: [`MAX_PACKET_RAYS`] consecutive photons, bounce by bounce, each
+/// packet holding the photons still going. These are the incoherent rays `game bench
+/// rays` times through the same BVH and hands to Embree. The deposits go to a throwaway
+/// 8^3 grid.
 pub fn photon_ray_packets(
-    mesh: &Mesh,
+    bvh: &MeshBvh,
     material: Material,
     settings: &BakeSettings,
     to_light: Vec3A,
 ) -> Result<Vec<Vec<(Vec3A, Vec3A)>>, BakeError> {
+    let mesh = bvh.mesh();
     check_bake_inputs(mesh, material, settings)?;
-    let bvh = MeshBvh::build(Arc::new(mesh.clone()));
     let (centre, radius) = bounding_sphere(mesh);
     let packets = std::sync::Mutex::new(Vec::new());
     {
@@ -631,7 +632,7 @@ pub fn photon_ray_packets(
             }
         };
         let baker = Baker {
-            bvh: &bvh,
+            bvh,
             material,
             settings,
             sphere: (centre, radius),
@@ -966,7 +967,7 @@ mod tests {
     /// on the ball; and the record does not depend on the thread count.
     #[test]
     fn photon_ray_packets_record_the_bakes_rays() {
-        let (mesh, _, settings, material) = glass_ball();
+        let (_, bvh, settings, material) = glass_ball();
         let settings = BakeSettings {
             photons_per_sample: 1024,
             ..settings
@@ -976,7 +977,7 @@ mod tests {
                 .num_threads(threads)
                 .build()
                 .expect("pool");
-            pool.install(|| photon_ray_packets(&mesh, material, &settings, Vec3A::Y))
+            pool.install(|| photon_ray_packets(&bvh, material, &settings, Vec3A::Y))
                 .expect("rays")
         };
         let packets = record(2);
