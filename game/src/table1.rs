@@ -3,8 +3,9 @@
 //! multi-resolution bricks (tolerance [`BRICK_TOLERANCE`] of each sample's peak), with
 //! the shells of its sidecar, and with those shells as spherical harmonics of order
 //! [`HARMONICS_ORDER`] (scenes with enough geodesic light samples), through the real
-//! schedule; frames per second are medians, and the
-//! bake's seconds per light sample are given when the volumes baked in this run.
+//! schedule; frames per second are medians, timed a frame of each column in turn so
+//! that the host's drift falls on all of them, and the bake's seconds per light sample
+//! are given when the volumes baked in this run.
 //! Prints Markdown, and writes it to `--markdown` when given.
 
 use std::fmt::Write as _;
@@ -18,7 +19,7 @@ use engine::caustics::{
 use engine::prelude::*;
 
 use crate::cli::Table1Args;
-use crate::timing::median_frame_seconds;
+use crate::timing::median_frame_seconds_in_turn;
 
 /// The paper's Table 1 (thirty 400 MHz CPUs): grid fps, shell fps, no-caustics fps and
 /// seconds per light sample on one CPU, by scene stem.
@@ -51,8 +52,9 @@ fn as_harmonics(emitters: &[BakedEmitter]) -> Option<Vec<BakedEmitter>> {
         .collect()
 }
 
-/// Median frames per second of the scene with `emitters` attached (none: no caustics).
-fn frames_per_second(description: &SceneDescription, emitters: Option<&[BakedEmitter]>, args: &Table1Args) -> f64 {
+/// The scene's runtime with `emitters` attached (none: no caustics), warmed up by one
+/// frame (which builds the BVHs).
+fn warmed_runtime(description: &SceneDescription, emitters: Option<&[BakedEmitter]>, args: &Table1Args) -> Runtime {
     let mut runtime = Runtime::new(RenderSettings {
         width: args.size,
         height: args.size,
@@ -70,7 +72,7 @@ fn frames_per_second(description: &SceneDescription, emitters: Option<&[BakedEmi
         );
     }
     runtime.run_frame();
-    1.0 / median_frame_seconds(&mut runtime, args.runs)
+    runtime
 }
 
 /// Seconds per light sample of the bakes done in this run (None when all were cached).
@@ -85,7 +87,7 @@ pub fn table1(args: &Table1Args) -> Result<()> {
     let mut out = String::new();
     writeln!(
         out,
-        "Table 1 at {size}x{size}, {} threads, median of {} frames after a warm-up frame (paper: thirty 400 MHz CPUs)",
+        "Table 1 at {size}x{size}, {} threads, median of {} frames after a warm-up frame, the columns timed a frame each in turn (paper: thirty 400 MHz CPUs)",
         rayon::current_num_threads(),
         args.runs,
         size = args.size
@@ -115,16 +117,28 @@ pub fn table1(args: &Table1Args) -> Result<()> {
             ..grid.clone()
         };
         let (grid_volumes, brick_volumes, shell_volumes) = (bake(&grid)?, bake(&bricks)?, bake(&shells)?);
-        let none = frames_per_second(&description, None, args);
-        let with_grid = frames_per_second(&description, Some(&grid_volumes), args);
-        let with_bricks = frames_per_second(&description, Some(&brick_volumes), args);
+        let harmonics = as_harmonics(&shell_volumes);
+        let representations = [
+            Some(&grid_volumes),
+            Some(&brick_volumes),
+            Some(&shell_volumes),
+            harmonics.as_ref(),
+        ];
+        let mut runtimes = vec![warmed_runtime(&description, None, args)];
+        for volumes in representations.into_iter().flatten() {
+            runtimes.push(warmed_runtime(&description, Some(volumes), args));
+        }
+        // A frame of each in turn: the overheads are ratios within one round.
+        let fps: Vec<f64> = median_frame_seconds_in_turn(&mut runtimes, args.runs)
+            .into_iter()
+            .map(|seconds| 1.0 / seconds)
+            .collect();
+        let [none, with_grid, with_bricks, with_shells] = [fps[0], fps[1], fps[2], fps[3]];
         let brick_kb = brick_volumes
             .iter()
             .map(|e| e.volume.memory_bytes() as f64 / e.volume.sample_count().max(1) as f64 / 1e3)
             .fold(0.0, f64::max);
-        let with_shells = frames_per_second(&description, Some(&shell_volumes), args);
-        let with_harmonics = as_harmonics(&shell_volumes).map(|e| frames_per_second(&description, Some(&e), args));
-        let (harmonics_fps, harmonics_overhead) = match with_harmonics {
+        let (harmonics_fps, harmonics_overhead) = match fps.get(4) {
             Some(fps) => (format!("{fps:.1}"), format!("{:+.0}%", 100.0 * (none / fps - 1.0))),
             None => ("n/a".to_owned(), "n/a".to_owned()),
         };

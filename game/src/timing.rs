@@ -20,6 +20,19 @@ pub fn median_frame_seconds(runtime: &mut Runtime, runs: u32) -> f64 {
     median_run_seconds(runs, || runtime.run_frame())
 }
 
+/// Median seconds per frame of each of `runtimes` (warm them up first), timed a frame
+/// of each in turn for `runs` rounds, so that the host's drift falls on all alike and
+/// their ratios hold where their times do not.
+pub fn median_frame_seconds_in_turn(runtimes: &mut [Runtime], runs: u32) -> Vec<f64> {
+    let mut times = vec![Vec::new(); runtimes.len()];
+    for _ in 0..runs.max(1) {
+        for (runtime, times) in runtimes.iter_mut().zip(&mut times) {
+            times.push(median_frame_seconds(runtime, 1));
+        }
+    }
+    times.into_iter().map(median).collect()
+}
+
 /// Median seconds of `runs` frames of `runtime` with its lights turned by a fifth of a
 /// degree about +Y before every frame, as the demo's orbiting sun turns them: each
 /// frame selects (and sums) its light samples anew.
@@ -46,4 +59,28 @@ pub fn median_run_seconds<T>(runs: u32, mut work: impl FnMut() -> T) -> f64 {
             })
             .collect(),
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use engine::prelude::RenderSettings;
+    use engine::scene::FrameClock;
+
+    use super::*;
+
+    #[test]
+    fn in_turn_runs_each_runtime_once_a_round() {
+        let settings = RenderSettings {
+            width: 8,
+            height: 8,
+            ..RenderSettings::default()
+        };
+        let mut runtimes = vec![Runtime::new(settings.clone()), Runtime::new(settings)];
+        let seconds = median_frame_seconds_in_turn(&mut runtimes, 3);
+        assert_eq!(seconds.len(), 2);
+        assert!(seconds.iter().all(|s| s.is_finite() && *s >= 0.0), "{seconds:?}");
+        for runtime in &runtimes {
+            assert_eq!(runtime.world.resource::<FrameClock>().frame, 3);
+        }
+    }
 }
