@@ -477,55 +477,75 @@ pub fn bench_rays(args: &BenchArgs) -> Result<()> {
 /// the same run (caustic volumes must bake first if they are not cached).
 pub fn bench_frame(args: &BenchArgs) -> Result<()> {
     println!(
-        "frame time at {}x{}, median of {} frames after one warm-up frame, {} threads",
+        "frame time at {}x{}, median of {} frames after one warm-up frame, {} threads; \
+         caustics off and on and the camera rays' two ways timed a frame each in turn",
         args.width,
         args.height,
         args.runs,
         rayon::current_num_threads()
     );
     println!(
-        "| scene | triangles | caustics | first frame ms (BVH build) | median frame ms | fps | median frame ms, camera rays traced | traced / rasterized | median frame ms, sun turning |"
+        "| scene | triangles | caustics | first frame ms (BVH build) | median frame ms | fps | median frame ms, camera rays traced | traced / rasterized | median frame ms, sun turning | caustic overhead |"
     );
-    println!("|---|---|---|---|---|---|---|---|---|");
-    for (path, caustics) in args.scenes.iter().flat_map(|p| [(p, Switch::Off), (p, Switch::On)]) {
+    println!("|---|---|---|---|---|---|---|---|---|---|");
+    for path in &args.scenes {
         let settings = RenderSettings {
             width: args.width,
             height: args.height,
             ..RenderSettings::default()
         };
-        let (mut runtime, description) =
-            load_with_caustics(path, settings, caustics, InterpolationArg::Blend, OutsideArg::Fade)?;
-        let start = Instant::now();
-        runtime.run_frame();
-        let first = start.elapsed().as_secs_f64();
-        // The camera rays' two ways, frame by frame in turn, so the host's drift
-        // falls on both.
-        let (mut rasterized, mut traced) = (Vec::new(), Vec::new());
+        let mut runs = Vec::new();
+        for caustics in [Switch::Off, Switch::On] {
+            let (mut runtime, description) = load_with_caustics(
+                path,
+                settings.clone(),
+                caustics,
+                InterpolationArg::Blend,
+                OutsideArg::Fade,
+            )?;
+            let start = Instant::now();
+            runtime.run_frame();
+            runs.push((runtime, description, start.elapsed().as_secs_f64()));
+        }
+        // Caustics off and on, and the camera rays' two ways, a frame each in turn, so
+        // the host's drift falls on all four alike.
+        let mut times = vec![(Vec::new(), Vec::new()); runs.len()];
         for _ in 0..args.runs.max(1) {
-            for (hits, times) in [
-                (CameraRayHits::Rasterized, &mut rasterized),
-                (CameraRayHits::Traced, &mut traced),
-            ] {
-                runtime.settings_mut().camera_hits = hits;
-                times.push(median_frame_seconds(&mut runtime, 1));
+            for ((runtime, ..), (rasterized, traced)) in runs.iter_mut().zip(&mut times) {
+                for (hits, times) in [(CameraRayHits::Rasterized, rasterized), (CameraRayHits::Traced, traced)] {
+                    runtime.settings_mut().camera_hits = hits;
+                    times.push(median_frame_seconds(runtime, 1));
+                }
             }
         }
-        runtime.settings_mut().camera_hits = CameraRayHits::default();
-        let (frame, traced) = (median(rasterized), median(traced));
-        // As the demo's sun orbits: with caustics, each frame selects and sums anew.
-        let turning = median_frame_seconds_turning_lights(&mut runtime, args.runs);
-        println!(
-            "| {} | {} | {} | {:.1} | {:.2} | {:.1} | {:.2} | {:.2} | {:.2} |",
-            path.display(),
-            description.instanced_triangle_count(),
-            if caustics == Switch::On { "on" } else { "off" },
-            first * 1e3,
-            frame * 1e3,
-            1.0 / frame,
-            traced * 1e3,
-            traced / frame,
-            turning * 1e3
-        );
+        let frames: Vec<(f64, f64)> = times
+            .into_iter()
+            .map(|(rasterized, traced)| (median(rasterized), median(traced)))
+            .collect();
+        let without_caustics = frames[0].0;
+        for (((runtime, description, first), (frame, traced)), caustics) in
+            runs.iter_mut().zip(frames).zip([Switch::Off, Switch::On])
+        {
+            runtime.settings_mut().camera_hits = CameraRayHits::default();
+            // As the demo's sun orbits: with caustics, each frame selects and sums anew.
+            let turning = median_frame_seconds_turning_lights(runtime, args.runs);
+            let overhead = match caustics {
+                Switch::On => format!("{:+.1}%", 100.0 * (frame / without_caustics - 1.0)),
+                Switch::Off => "-".to_owned(),
+            };
+            println!(
+                "| {} | {} | {} | {:.1} | {:.2} | {:.1} | {:.2} | {:.2} | {:.2} | {overhead} |",
+                path.display(),
+                description.instanced_triangle_count(),
+                if caustics == Switch::On { "on" } else { "off" },
+                *first * 1e3,
+                frame * 1e3,
+                1.0 / frame,
+                traced * 1e3,
+                traced / frame,
+                turning * 1e3
+            );
+        }
     }
     Ok(())
 }
