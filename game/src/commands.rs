@@ -16,7 +16,7 @@ use crate::cli::{BenchArgs, CompareArgs, IntegratorArg, InterpolationArg, Outsid
 use crate::incoherent_rays::{PhotonRays, photon_rays, specular_path_packets};
 use crate::metrics::{CausticRegion, ErrorMetrics, metrics};
 use crate::overrides::{set_camera, set_light, set_light_size};
-use crate::timing::{median, median_frame_seconds, median_frame_seconds_turning_lights, median_run_seconds};
+use crate::timing::{median_frame_seconds_turning_lights, median_run_seconds, median_seconds_in_turn};
 
 /// Imports `path` into a fresh runtime with `settings` and, when `caustics` is on,
 /// gives every glass and metal object its baked volume (baking through the cache first
@@ -509,19 +509,13 @@ pub fn bench_frame(args: &BenchArgs) -> Result<()> {
         }
         // Caustics off and on, and the camera rays' two ways, a frame each in turn, so
         // the host's drift falls on all four alike.
-        let mut times = vec![(Vec::new(), Vec::new()); runs.len()];
-        for _ in 0..args.runs.max(1) {
-            for ((runtime, ..), (rasterized, traced)) in runs.iter_mut().zip(&mut times) {
-                for (hits, times) in [(CameraRayHits::Rasterized, rasterized), (CameraRayHits::Traced, traced)] {
-                    runtime.settings_mut().camera_hits = hits;
-                    times.push(median_frame_seconds(runtime, 1));
-                }
-            }
-        }
-        let frames: Vec<(f64, f64)> = times
-            .into_iter()
-            .map(|(rasterized, traced)| (median(rasterized), median(traced)))
-            .collect();
+        const CAMERA_HITS: [CameraRayHits; 2] = [CameraRayHits::Rasterized, CameraRayHits::Traced];
+        let seconds = median_seconds_in_turn(runs.len() * CAMERA_HITS.len(), args.runs, |i| {
+            let runtime = &mut runs[i / CAMERA_HITS.len()].0;
+            runtime.settings_mut().camera_hits = CAMERA_HITS[i % CAMERA_HITS.len()];
+            runtime.run_frame();
+        });
+        let frames: Vec<(f64, f64)> = seconds.chunks(CAMERA_HITS.len()).map(|s| (s[0], s[1])).collect();
         let without_caustics = frames[0].0;
         for (((runtime, description, first), (frame, traced)), caustics) in
             runs.iter_mut().zip(frames).zip([Switch::Off, Switch::On])

@@ -20,17 +20,25 @@ pub fn median_frame_seconds(runtime: &mut Runtime, runs: u32) -> f64 {
     median_run_seconds(runs, || runtime.run_frame())
 }
 
-/// Median seconds per frame of each of `runtimes` (warm them up first), timed a frame
-/// of each in turn for `runs` rounds, so that the host's drift falls on all alike and
-/// their ratios hold where their times do not.
-pub fn median_frame_seconds_in_turn(runtimes: &mut [Runtime], runs: u32) -> Vec<f64> {
-    let mut times = vec![Vec::new(); runtimes.len()];
+/// Median seconds of each of `count` pieces of work, `work(i)` for every `i` in turn
+/// for `runs` rounds, so that the host's drift falls on all alike and their ratios
+/// hold where their times do not.
+pub fn median_seconds_in_turn(count: usize, runs: u32, mut work: impl FnMut(usize)) -> Vec<f64> {
+    let mut times = vec![Vec::new(); count];
     for _ in 0..runs.max(1) {
-        for (runtime, times) in runtimes.iter_mut().zip(&mut times) {
-            times.push(median_frame_seconds(runtime, 1));
+        for (i, times) in times.iter_mut().enumerate() {
+            let start = Instant::now();
+            work(i);
+            times.push(start.elapsed().as_secs_f64());
         }
     }
     times.into_iter().map(median).collect()
+}
+
+/// Median seconds per frame of each of `runtimes` (warm them up first), a frame of
+/// each in turn (see [`median_seconds_in_turn`]).
+pub fn median_frame_seconds_in_turn(runtimes: &mut [Runtime], runs: u32) -> Vec<f64> {
+    median_seconds_in_turn(runtimes.len(), runs, |i| runtimes[i].run_frame())
 }
 
 /// Median seconds of `runs` frames of `runtime` with its lights turned by a fifth of a
