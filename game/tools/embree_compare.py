@@ -7,17 +7,22 @@ stage (tiles, first hits, a shade that reads the hit), with the first hits trace
 with them rasterized (the same hits). A second table gives the incoherent rays: the
 glass and metal paths the integrator traces after the camera rays (in its packets and
 one by one, against the whole scene) and one light sample's photon rays of a bake
-(in the bake's packets of 16 and one by one, against the photons' mesh alone).
+(in the bake's packets of 16 and one by one, against the photons' mesh alone). A
+third table adds up what one frame's rays (camera, shadow, glass and metal paths)
+cost as Embree single-ray queries and sets our whole frame beside it (`game bench
+frame`, one thread, caustics off and on): a frame cannot be faster than its rays,
+so this is the frame rate Embree-class single-ray tracing leaves room for.
 Dev-only: `pip install numpy embreex`.
 
     python3 game/tools/embree_compare.py assets/bunny.glb assets/sphere.glb
+    python3 game/tools/embree_compare.py --width 640 --height 480 assets/showcase.glb
 
 Builds the release binary first if needed (cargo build --release -p game)."""
 
+import argparse
 import os
 import re
 import subprocess
-import sys
 import tempfile
 import time
 
@@ -37,17 +42,26 @@ def median_seconds(function):
     return sorted(times)[len(times) // 2]
 
 
-def main(scenes):
+def main(scenes, size):
     game = os.path.join("target", "release", "game")
     subprocess.run(["cargo", "build", "--release", "-p", "game"], check=True)
+    one_thread = {**os.environ, "RAYON_NUM_THREADS": "1"}
+    size_flags = ["--width", str(size[0]), "--height", str(size[1])]
     with tempfile.TemporaryDirectory() as dump:
         ours = subprocess.run(
-            [game, "bench", "rays", *scenes, "--runs", str(RUNS), "--dump", dump],
-            env={**os.environ, "RAYON_NUM_THREADS": "1"},
+            [game, "bench", "rays", *scenes, *size_flags, "--runs", str(RUNS), "--dump", dump],
+            env=one_thread,
             check=True,
             capture_output=True,
             text=True,
         ).stdout
+        frames = frame_milliseconds(subprocess.run(
+            [game, "bench", "frame", *scenes, *size_flags, "--runs", str(RUNS)],
+            env=one_thread,
+            check=True,
+            capture_output=True,
+            text=True,
+        ).stdout)
         rows, incoherent = {}, {}
         for line in ours.splitlines():
             cells = [c.strip() for c in line.strip("|").split("|")]
@@ -58,7 +72,7 @@ def main(scenes):
                 incoherent[os.path.splitext(os.path.basename(cells[0]))[0]] = (
                     cells[14], *(rate(cells[column]) for column in (11, 12, 13, 16, 17))
                 )
-        coherent_rows, incoherent_rows = [], []
+        coherent_rows, incoherent_rows, frame_rows = [], [], []
         for scene in scenes:
             stem = os.path.splitext(os.path.basename(scene))[0]
             folder = os.path.join(dump, stem)
@@ -103,6 +117,17 @@ def main(scenes):
                 f"{ratio(path_integrator, embree_paths)} | {number(path_packets)} | "
                 f"{ratio(path_packets, embree_paths)} | {number(path_single)} | "
                 f"{ratio(path_single, embree_paths)} | {photon_cells} |")
+
+            # Milliseconds of Embree single-ray queries for each kind of the frame's rays.
+            embree_ms = [len(rays) / (rate_m * 1e3) if rate_m else 0.0
+                         for rays, rate_m in ((primary, embree_primary), (shadow, embree_shadow),
+                                              (paths, embree_paths))]
+            rays_ms = sum(embree_ms)
+            off_ms, on_ms = frames[stem]
+            frame_rows.append(
+                f"| {stem} | {size[0]}x{size[1]} | " + " | ".join(f"{ms:.1f}" for ms in embree_ms) +
+                f" | {rays_ms:.1f} | {1e3 / rays_ms:.1f} | {off_ms:.1f} | {on_ms:.1f} | "
+                f"{off_ms / rays_ms:.2f} | {on_ms / rays_ms:.2f} |")
         print(f"one thread each, median of {RUNS} runs, the same rays and triangles")
         print_table(
             ["scene", "triangles", "primary rays", "Embree primary Mrays/s", "ours, 4x4 packets", "ours / Embree",
@@ -119,6 +144,26 @@ def main(scenes):
              "triangles", "photon rays", "Embree photon Mrays/s", "ours, the bake's packets of 16", "ours / Embree",
              "ours, one by one", "ours / Embree"],
             incoherent_rows)
+        print()
+        print("one frame's rays as Embree single-ray queries against our whole frame (one thread, "
+              "`game bench frame`, camera rays rasterized)")
+        print_table(
+            ["scene", "size", "Embree ms, camera rays", "Embree ms, shadow rays", "Embree ms, path rays",
+             "Embree ms, the frame's rays", "fps those rays allow", "our frame ms, caustics off",
+             "our frame ms, caustics on", "ours off / Embree's rays", "ours on / Embree's rays"],
+            frame_rows)
+
+
+def frame_milliseconds(table):
+    """Per scene stem, the median frame ms with caustics off and on, from the table
+    `game bench frame` prints."""
+    frames = {}
+    for line in table.splitlines():
+        cells = [c.strip() for c in line.strip("|").split("|")]
+        if len(cells) >= 5 and cells[0].endswith(".glb") and cells[2] in ("off", "on"):
+            stem = os.path.splitext(os.path.basename(cells[0]))[0]
+            frames.setdefault(stem, {})[cells[2]] = float(cells[4])
+    return {stem: (ms["off"], ms["on"]) for stem, ms in frames.items()}
 
 
 def load(folder, name, shape):
@@ -158,6 +203,9 @@ def ratio(ours, embree):
 
 
 if __name__ == "__main__":
-    if len(sys.argv) < 2:
-        sys.exit(__doc__)
-    main(sys.argv[1:])
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("scenes", nargs="+", help="the .glb files to measure")
+    parser.add_argument("--width", type=int, default=360, help="image width in pixels (default 360)")
+    parser.add_argument("--height", type=int, default=360, help="image height in pixels (default 360)")
+    arguments = parser.parse_args()
+    main(arguments.scenes, (arguments.width, arguments.height))
