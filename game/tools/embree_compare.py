@@ -10,8 +10,8 @@ one by one, against the whole scene) and one light sample's photon rays of a bak
 (in the bake's packets of 16 and one by one, against the photons' mesh alone). A
 third table adds up what one frame's rays (camera, shadow, glass and metal paths)
 cost as Embree single-ray queries and sets our whole frame beside it (`game bench
-frame`, one thread, caustics off and on): a frame cannot be faster than its rays,
-so this is the frame rate Embree-class single-ray tracing leaves room for.
+frame`, one thread, caustics off and on): a frame that traced every ray at Embree's
+single-ray rate could take no less than that sum, before any shading.
 Dev-only: `pip install numpy embreex`.
 
     python3 game/tools/embree_compare.py assets/bunny.glb assets/sphere.glb
@@ -45,23 +45,21 @@ def median_seconds(function):
 def main(scenes, size):
     game = os.path.join("target", "release", "game")
     subprocess.run(["cargo", "build", "--release", "-p", "game"], check=True)
-    one_thread = {**os.environ, "RAYON_NUM_THREADS": "1"}
     size_flags = ["--width", str(size[0]), "--height", str(size[1])]
-    with tempfile.TemporaryDirectory() as dump:
-        ours = subprocess.run(
-            [game, "bench", "rays", *scenes, *size_flags, "--runs", str(RUNS), "--dump", dump],
-            env=one_thread,
+
+    def one_thread(*arguments):
+        """What `game ARGUMENTS` prints when run on one thread."""
+        return subprocess.run(
+            [game, *arguments, *size_flags, "--runs", str(RUNS)],
+            env={**os.environ, "RAYON_NUM_THREADS": "1"},
             check=True,
             capture_output=True,
             text=True,
         ).stdout
-        frames = frame_milliseconds(subprocess.run(
-            [game, "bench", "frame", *scenes, *size_flags, "--runs", str(RUNS)],
-            env=one_thread,
-            check=True,
-            capture_output=True,
-            text=True,
-        ).stdout)
+
+    with tempfile.TemporaryDirectory() as dump:
+        ours = one_thread("bench", "rays", *scenes, "--dump", dump)
+        frames = frame_milliseconds(one_thread("bench", "frame", *scenes))
         rows, incoherent = {}, {}
         for line in ours.splitlines():
             cells = [c.strip() for c in line.strip("|").split("|")]
@@ -126,8 +124,8 @@ def main(scenes, size):
             off_ms, on_ms = frames[stem]
             frame_rows.append(
                 f"| {stem} | {size[0]}x{size[1]} | " + " | ".join(f"{ms:.1f}" for ms in embree_ms) +
-                f" | {rays_ms:.1f} | {1e3 / rays_ms:.1f} | {off_ms:.1f} | {on_ms:.1f} | "
-                f"{off_ms / rays_ms:.2f} | {on_ms / rays_ms:.2f} |")
+                f" | {rays_ms:.1f} | {number(1e3 / rays_ms if rays_ms else None)} | {off_ms:.1f} | "
+                f"{on_ms:.1f} | {ratio(off_ms, rays_ms or None)} | {ratio(on_ms, rays_ms or None)} |")
         print(f"one thread each, median of {RUNS} runs, the same rays and triangles")
         print_table(
             ["scene", "triangles", "primary rays", "Embree primary Mrays/s", "ours, 4x4 packets", "ours / Embree",
