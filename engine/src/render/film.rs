@@ -1,5 +1,5 @@
-//! Image output: sRGB PNG with a stated exposure, and linear HDR radiance as PFM or
-//! OpenEXR (chosen by the file extension).
+//! Image files: sRGB PNG with a stated exposure, and linear HDR radiance as PFM or
+//! OpenEXR (written by the file extension, read by the file's first bytes).
 //!
 //! PNG pixels are `srgb_encode(clamp(exposure * L, 0, 1))` of the linear radiance L;
 //! HDR files hold L itself (W/m^2/sr per channel).
@@ -174,6 +174,66 @@ pub fn write_exr(path: &Path, image: &Framebuffer) -> Result<(), FilmError> {
     })
 }
 
+/// Largest image `read_exr` accepts, in pixels (checked before allocating).
+const MAX_READ_PIXELS: usize = 1 << 26;
+
+/// Reads the red, green and blue channels of an OpenEXR file's first layer (at full
+/// resolution) as linear radiance, rows top to bottom like the framebuffer.
+pub fn read_exr(path: &Path) -> Result<Framebuffer, FilmError> {
+    let malformed = |message: String| FilmError::Encode {
+        path: path.to_owned(),
+        message: format!("not a readable OpenEXR image: {message}"),
+    };
+    let meta = exr::meta::MetaData::read_from_file(path, false).map_err(|e| malformed(e.to_string()))?;
+    if let Some(size) = meta
+        .headers
+        .iter()
+        .map(|header| header.layer_size)
+        .find(|size| size.area() > MAX_READ_PIXELS)
+    {
+        return Err(malformed(format!(
+            "a {}x{} layer, above the limit of {MAX_READ_PIXELS} pixels",
+            size.width(),
+            size.height()
+        )));
+    }
+    let image = exr::prelude::read_first_rgba_layer_from_file(
+        path,
+        |resolution, _| (resolution.width(), vec![Vec3::ZERO; resolution.area()]),
+        |(width, pixels): &mut (usize, Vec<Vec3>), at, (r, g, b, _): (f32, f32, f32, f32)| {
+            if let Some(pixel) = pixels.get_mut(at.y() * *width + at.x()) {
+                *pixel = Vec3::new(r, g, b);
+            }
+        },
+    )
+    .map_err(|e| malformed(e.to_string()))?;
+    let size = image.layer_data.size;
+    let (_, pixels) = image.layer_data.channel_data.pixels;
+    Ok(Framebuffer {
+        width: size.width() as u32,
+        height: size.height() as u32,
+        pixels,
+        frame: 0,
+    })
+}
+
+/// Reads linear radiance from an OpenEXR or colour PFM file, told apart by their
+/// first bytes whatever the name.
+pub fn read_hdr(path: &Path) -> Result<Framebuffer, FilmError> {
+    let mut magic = [0u8; 4];
+    let read = File::open(path)
+        .and_then(|mut file| std::io::Read::read(&mut file, &mut magic))
+        .map_err(io_error(path))?;
+    match &magic[..read] {
+        [0x76, 0x2f, 0x31, 0x01] => read_exr(path),
+        [b'P', b'F', ..] => read_pfm(path),
+        _ => Err(FilmError::Encode {
+            path: path.to_owned(),
+            message: "neither an OpenEXR nor a colour PFM image".into(),
+        }),
+    }
+}
+
 /// Writes linear radiance in the HDR format the extension names (`.pfm` or `.exr`).
 pub fn write_hdr(path: &Path, image: &Framebuffer) -> Result<(), FilmError> {
     match path
@@ -229,6 +289,33 @@ mod tests {
         assert!(read_pfm(&path).is_err(), "short data must be refused");
         std::fs::write(&path, b"P6\n3 2\n255\n").expect("write ppm");
         assert!(read_pfm(&path).is_err(), "not a PFM");
+        std::fs::remove_dir_all(&dir).ok();
+    }
+
+    #[test]
+    fn exr_and_pfm_read_back_as_written_and_other_files_are_refused() {
+        let image = Framebuffer {
+            width: 3,
+            height: 2,
+            pixels: (0..6).map(|i| Vec3::new(i as f32, 0.25, 1e3)).collect(),
+            frame: 0,
+        };
+        let dir = std::env::temp_dir().join(format!("film-exr-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).expect("temp dir");
+        for name in ["c.exr", "c.pfm"] {
+            let path = dir.join(name);
+            write_hdr(&path, &image).expect("write");
+            let back = read_hdr(&path).expect("read");
+            assert_eq!((back.width, back.height), (3, 2), "{name}");
+            assert_eq!(back.pixels, image.pixels, "{name}");
+        }
+        let png = dir.join("c.png");
+        write_png(&png, &image, 1.0).expect("write png");
+        let message = read_hdr(&png).expect_err("a PNG").to_string();
+        assert!(message.contains("neither an OpenEXR nor a colour PFM"), "{message}");
+        std::fs::write(dir.join("d.exr"), [0x76, 0x2f, 0x31, 0x01, 2, 0]).expect("write stub");
+        assert!(read_hdr(&dir.join("d.exr")).is_err(), "a truncated EXR");
+        assert!(read_hdr(&dir.join("missing.exr")).is_err());
         std::fs::remove_dir_all(&dir).ok();
     }
 
