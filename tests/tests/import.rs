@@ -644,3 +644,170 @@ fn emission_is_seen_as_the_factor_times_the_strength() {
     let message = import_json(&document, None).expect_err("negative strength").to_string();
     assert!(message.contains("emission"), "{message}");
 }
+
+/// The triangle document with `material` on its primitive and `extensions` in
+/// `extensionsUsed`; the one texture's image is never opened, so it need not exist.
+fn with_material(material: Value, extensions: &[&str]) -> Value {
+    let mut document = triangle_document([0, 1, 2]);
+    document["meshes"][0]["primitives"][0]["material"] = json!(0);
+    document["materials"] = json!([material]);
+    document["textures"] = json!([{"source": 0}]);
+    document["images"] = json!([{"uri": "never_opened.png"}]);
+    document["extensionsUsed"] = json!(extensions);
+    document
+}
+
+/// The warnings of importing `document`, which must import.
+fn warnings_of(document: &Value) -> Vec<String> {
+    import_json(document, None).expect("imports").warnings
+}
+
+/// The one warning containing `needle`.
+fn warning_with(warnings: &[String], needle: &str) -> String {
+    let found: Vec<&String> = warnings.iter().filter(|w| w.contains(needle)).collect();
+    assert_eq!(found.len(), 1, "one warning with {needle:?} in {warnings:?}");
+    found[0].clone()
+}
+
+/// Clear smooth glass: white, roughness 0, metallic 0, full transmission.
+fn clear_glass() -> Value {
+    json!({
+        "name": "Glass",
+        "pbrMetallicRoughness": {"baseColorFactor": [1.0, 1.0, 1.0, 1.0], "metallicFactor": 0.0, "roughnessFactor": 0.0},
+        "extensions": {"KHR_materials_transmission": {"transmissionFactor": 1.0}}
+    })
+}
+
+/// What glass asks for beyond smooth clear full transmission is named, each with what
+/// is drawn instead; clear glass gives no material warning.
+#[test]
+fn glass_simplifications_are_named() {
+    let transmission = ["KHR_materials_transmission"];
+    let clear = warnings_of(&with_material(clear_glass(), &transmission));
+    assert!(!clear.iter().any(|w| w.contains("Glass")), "{clear:?}");
+
+    let mut partial = clear_glass();
+    partial["extensions"]["KHR_materials_transmission"]["transmissionFactor"] = json!(0.3);
+    let warning = warning_with(&warnings_of(&with_material(partial, &transmission)), "Glass");
+    assert!(
+        warning.contains("transmissionFactor 0.30 (drawn as glass that transmits fully)"),
+        "{warning}"
+    );
+
+    let mut textured = clear_glass();
+    textured["extensions"]["KHR_materials_transmission"]["transmissionTexture"] = json!({"index": 0});
+    textured["pbrMetallicRoughness"]["baseColorTexture"] = json!({"index": 0});
+    let warning = warning_with(&warnings_of(&with_material(textured, &transmission)), "Glass");
+    assert!(
+        warning.contains("transmissionTexture (the factor decides)"),
+        "{warning}"
+    );
+    assert!(
+        warning.contains("baseColorTexture on glass (glass is clear)"),
+        "{warning}"
+    );
+
+    let mut tinted_rough = clear_glass();
+    tinted_rough["pbrMetallicRoughness"] =
+        json!({"baseColorFactor": [0.8, 0.2, 0.2, 1.0], "roughnessFactor": 0.5, "metallicFactor": 0.25});
+    let description = import_json(&with_material(tinted_rough, &transmission), None).expect("imports");
+    let warning = warning_with(&description.warnings, "Glass");
+    assert!(
+        warning.contains("baseColorFactor [0.80, 0.20, 0.20] on glass (glass is clear"),
+        "{warning}"
+    );
+    assert!(
+        warning.contains("roughnessFactor 0.50 on glass (drawn as smooth glass)"),
+        "{warning}"
+    );
+    assert!(warning.contains("metallicFactor 0.25 on glass"), "{warning}");
+    assert!(
+        matches!(description.materials[0].material, Material::Dielectric { .. }),
+        "still glass"
+    );
+
+    // glTF's defaults (roughness 1, metallic 1) on a transmissive material are named too.
+    let defaults = json!({"name": "Glass", "extensions": {"KHR_materials_transmission": {"transmissionFactor": 1.0}}});
+    let warning = warning_with(&warnings_of(&with_material(defaults, &transmission)), "Glass");
+    assert!(warning.contains("roughnessFactor 1.00 on glass"), "{warning}");
+}
+
+/// Extensions in `extensionsUsed` that the importer does not read are named one by one.
+#[test]
+fn unread_extensions_are_named() {
+    let material = json!({
+        "extensions": {"KHR_materials_dispersion": {"dispersion": 0.1}, "KHR_materials_clearcoat": {"clearcoatFactor": 1.0}}
+    });
+    let warnings = warnings_of(&with_material(
+        material,
+        &[
+            "KHR_materials_dispersion",
+            "KHR_materials_clearcoat",
+            "KHR_materials_ior",
+        ],
+    ));
+    for name in ["KHR_materials_dispersion", "KHR_materials_clearcoat"] {
+        let warning = warning_with(&warnings, name);
+        assert!(warning.contains("is used but not read"), "{warning}");
+    }
+    assert!(
+        !warnings.iter().any(|w| w.contains("KHR_materials_ior")),
+        "{warnings:?}"
+    );
+    for read in engine::import::READ_EXTENSIONS {
+        let warnings = warnings_of(&with_material(json!({}), &[read]));
+        assert!(!warnings.iter().any(|w| w.contains(read)), "{read}: {warnings:?}");
+    }
+}
+
+/// Skins and morph targets are not applied, and say so, naming the node and the mesh.
+#[test]
+fn skins_and_morph_targets_are_named() {
+    let mut document = triangle_document([0, 1, 2]);
+    document["skins"] = json!([{"joints": [0]}]);
+    document["nodes"][0]["skin"] = json!(0);
+    document["nodes"][0]["name"] = json!("Body");
+    document["meshes"][0]["name"] = json!("Face");
+    document["meshes"][0]["primitives"][0]["targets"] = json!([{"POSITION": 0}]);
+    document["meshes"][0]["weights"] = json!([0.5]);
+    let warnings = warnings_of(&document);
+    let skins = warning_with(&warnings, "skins are not applied");
+    assert!(skins.contains("node 0 'Body' (skin 0)"), "{skins}");
+    let morphs = warning_with(&warnings, "morph targets are not applied");
+    assert!(morphs.contains("mesh 0 'Face' (1 targets)"), "{morphs}");
+}
+
+/// A node whose scale puts its mesh beyond the coordinate limit is refused by name
+/// (it would place the default camera at NaN).
+#[test]
+fn bounds_beyond_the_coordinate_limit_name_the_node() {
+    let mut document = triangle_document([0, 1, 2]);
+    document["nodes"][0]["scale"] = json!([1e30, 1e30, 1e30]);
+    let error = import_json(&document, None).expect_err("bounds overflow");
+    assert!(matches!(error, ImportError::Node { node: 0, .. }), "{error}");
+    assert!(error.to_string().contains("beyond the 1e12 m"), "{error}");
+    document["nodes"][0]["scale"] = json!([1e6, 1e6, 1e6]);
+    import_json(&document, None).expect("a megametre triangle is fine");
+}
+
+/// docs/gltf.md's support table is `GLTF_FEATURES`, row for row.
+#[test]
+fn the_documented_support_table_is_the_importers() {
+    use engine::import::GLTF_FEATURES;
+    let docs = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("../docs/gltf.md"))
+        .expect("read docs/gltf.md");
+    let section = docs
+        .split("\n## ")
+        .find(|s| s.starts_with("What is read, warned about, refused"))
+        .expect("docs/gltf.md has the section");
+    let documented: Vec<&str> = section.lines().filter(|l| l.starts_with('|')).skip(2).collect();
+    let expected: Vec<String> = GLTF_FEATURES
+        .iter()
+        .map(|f| format!("| {} | {} | {} |", f.feature, f.support.label(), f.note))
+        .collect();
+    let table = format!("| feature | handling | note |\n|---|---|---|\n{}", expected.join("\n"));
+    assert_eq!(
+        documented, expected,
+        "docs/gltf.md's table differs from GLTF_FEATURES; the table should read:\n{table}"
+    );
+}

@@ -1,6 +1,7 @@
 //! Walks a glTF document (default scene, node hierarchy, meshes, materials and their
 //! base-colour textures, cameras, `KHR_lights_punctual` directional lights) into a
-//! [`SceneDescription`].
+//! [`SceneDescription`], with a warning for each thing it meets and does not read
+//! (see [`super::GLTF_FEATURES`]).
 
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -15,7 +16,7 @@ use super::animation::read_animations;
 use super::buffers::{load_buffers, read_uri};
 use super::description::{MaterialDescription, MeshDescription, ObjectDescription, ObjectKind, SceneDescription};
 use super::images::decode_image;
-use super::{ImportError, MAX_NODE_DEPTH, MAX_SCENE_TRIANGLES};
+use super::{DEFAULT_CAMERA, ImportError, MAX_COORDINATE, MAX_NODE_DEPTH, MAX_SCENE_TRIANGLES, READ_EXTENSIONS};
 use crate::geometry::Mesh;
 use crate::optics::absorption_from_attenuation;
 use crate::scene::{Camera, DirectionalLight, Filter, Material, Texture, Transform, Wrap};
@@ -57,6 +58,11 @@ pub fn import_gltf_slice(
     root.extensions_required.retain(|name| name != MESH_QUANTIZATION);
     let document = gltf::Document::from_json(root).map_err(|e| document_error(e.to_string()))?;
     let buffers = load_buffers(&document, blob, base_dir, &file)?;
+    let unread_extensions: Vec<String> = document
+        .extensions_used()
+        .filter(|name| !READ_EXTENSIONS.contains(name))
+        .map(|name| format!("extension {name} is used but not read: drawn without it"))
+        .collect();
     let mut importer = Importer {
         document: &document,
         file: file.clone(),
@@ -64,6 +70,7 @@ pub fn import_gltf_slice(
         buffers,
         description: SceneDescription {
             source: source.to_owned(),
+            warnings: unread_extensions,
             ..SceneDescription::default()
         },
         mesh_lookup: HashMap::new(),
@@ -73,6 +80,8 @@ pub fn import_gltf_slice(
         degenerate_triangles: 0,
         skipped_lights: 0,
         skipped_cameras: 0,
+        skinned_nodes: Vec::new(),
+        morphed_meshes: Vec::new(),
         node_objects: HashMap::new(),
     };
     let roots: Vec<gltf::Node> = match document.default_scene().or_else(|| document.scenes().next()) {
@@ -175,6 +184,10 @@ struct Importer<'a> {
     degenerate_triangles: usize,
     skipped_lights: usize,
     skipped_cameras: usize,
+    /// "node 3 'Body' (skin 0)" for each node with a skin, which is not applied.
+    skinned_nodes: Vec<String>,
+    /// Each mesh with morph targets (not applied): its index and "mesh 2 'Face' (4 targets)".
+    morphed_meshes: Vec<(usize, String)>,
     /// glTF node index -> index of its object in `description.objects`.
     node_objects: HashMap<usize, usize>,
 }
@@ -209,8 +222,9 @@ impl Importer<'_> {
         depth: usize,
         on_path: &mut [bool],
     ) -> Result<(), ImportError> {
+        let file = self.file.clone();
         let node_error = |message: String| ImportError::Node {
-            file: self.file.clone(),
+            file: file.clone(),
             node: node.index(),
             message,
         };
@@ -234,11 +248,34 @@ impl Importer<'_> {
             animation: None,
         });
         self.node_objects.entry(node.index()).or_insert(this);
+        if let Some(skin) = self.document.as_json().nodes[node.index()].skin {
+            self.skinned_nodes.push(format!("{origin} (skin {})", skin.value()));
+        }
         if let Some(mesh) = node.mesh() {
             for primitive in mesh.primitives() {
                 let Some(mesh_index) = self.mesh_for(&mesh, &primitive)? else {
                     continue;
                 };
+                if let Some((lo, hi)) = self.description.meshes[mesh_index].mesh.bounds() {
+                    let reach = corners(lo, hi)
+                        .map(|corner| world.transform_point3(corner))
+                        .map(|p| {
+                            if p.is_finite() {
+                                p.abs().max_element()
+                            } else {
+                                f32::INFINITY
+                            }
+                        })
+                        .into_iter()
+                        .fold(0.0, f32::max);
+                    if reach > MAX_COORDINATE {
+                        return Err(node_error(format!(
+                            "places {} at coordinates up to {reach:e} m, beyond the {MAX_COORDINATE:e} m the \
+                             renderer's arithmetic holds (check the node's scale and translation)",
+                            primitive_label(&mesh, &primitive)
+                        )));
+                    }
+                }
                 let material = self.material_for(&primitive.material())?;
                 self.push_object(ObjectDescription {
                     name: format!("{name} / primitive {}", primitive.index()),
@@ -259,6 +296,17 @@ impl Importer<'_> {
                 Some(gltf::camera::Projection::Perspective(p))
                     if p.yfov().is_finite() && p.yfov() > 0.0 && p.yfov() < 3.1 =>
                 {
+                    let reach = match world.translation.is_finite() {
+                        true => world.translation.abs().max_element(),
+                        false => f32::INFINITY,
+                    };
+                    if reach > MAX_COORDINATE {
+                        return Err(node_error(format!(
+                            "places its camera at {:e} m, beyond the {MAX_COORDINATE:e} m the renderer's \
+                             arithmetic holds",
+                            reach
+                        )));
+                    }
                     self.push_object(ObjectDescription {
                         name: camera.name().map_or_else(|| format!("{name} camera"), str::to_owned),
                         origin: format!("{origin} / {}", label("camera", camera.index(), camera.name())),
@@ -315,6 +363,15 @@ impl Importer<'_> {
         ) {
             self.skipped_modes += 1;
             return Ok(None);
+        }
+        let targets = self.document.as_json().meshes[mesh.index()].primitives[primitive.index()]
+            .targets
+            .as_ref()
+            .map_or(0, Vec::len);
+        if targets > 0 && !self.morphed_meshes.iter().any(|(m, _)| *m == mesh.index()) {
+            let mesh_label = label("mesh", mesh.index(), mesh.name());
+            self.morphed_meshes
+                .push((mesh.index(), format!("{mesh_label} ({targets} targets)")));
         }
         let accessor_error = |accessor: &gltf::Accessor, role: &'static str, message: String| ImportError::Accessor {
             file: self.file.clone(),
@@ -415,7 +472,12 @@ impl Importer<'_> {
             material: material.index().unwrap_or(usize::MAX),
             message,
         })?;
-        if let Some(info) = material.pbr_metallic_roughness().base_color_texture() {
+        let glass = matches!(description.material, Material::Dielectric { .. });
+        if let Some(info) = material
+            .pbr_metallic_roughness()
+            .base_color_texture()
+            .filter(|_| !glass)
+        {
             let texture = self.texture_for(&info.texture(), &description.origin);
             if let Some(texture) = &texture {
                 let (width, height) = texture.size();
@@ -647,6 +709,22 @@ impl Importer<'_> {
                 self.skipped_cameras
             ));
         }
+        if !self.skinned_nodes.is_empty() {
+            warnings.push(format!(
+                "skins are not applied: {} drawn unskinned, as the mesh's positions and the node place it",
+                self.skinned_nodes.join(", ")
+            ));
+        }
+        if !self.morphed_meshes.is_empty() {
+            warnings.push(format!(
+                "morph targets are not applied: {} drawn with the base geometry",
+                self.morphed_meshes
+                    .iter()
+                    .map(|(_, m)| m.as_str())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ));
+        }
         let Some((min, max)) = world_bounds(&self.description) else {
             return Err(ImportError::NoGeometry { file: self.file });
         };
@@ -671,8 +749,8 @@ impl Importer<'_> {
                 "the scene has no camera: placed a default one at {eye:.2} looking at {center:.2}"
             ));
             self.description.objects.push(ObjectDescription {
-                name: "default camera".into(),
-                origin: "default camera".into(),
+                name: DEFAULT_CAMERA.into(),
+                origin: DEFAULT_CAMERA.into(),
                 parent: None,
                 world: transform.to_affine(),
                 transform,
@@ -799,7 +877,7 @@ fn uv_transform(transform: &gltf::texture::TextureTransform) -> Affine2 {
 /// The parts of `material` that change its look in other renderers but are not read
 /// here, each named with what is drawn instead.
 fn ignored_material_features(material: &gltf::Material) -> Vec<String> {
-    let mut ignored = Vec::new();
+    let mut ignored = glass_simplifications(material);
     match material.alpha_mode() {
         gltf::material::AlphaMode::Opaque => {}
         mode => ignored.push(format!("alphaMode {mode:?} (drawn opaque)")),
@@ -817,6 +895,50 @@ fn ignored_material_features(material: &gltf::Material) -> Vec<String> {
         ignored.push("metallicRoughnessTexture (the factors decide)".to_owned());
     }
     ignored
+}
+
+/// What a transmissive material asks for that the smooth clear glass it becomes does not
+/// do, each named with what is drawn instead.
+fn glass_simplifications(material: &gltf::Material) -> Vec<String> {
+    let mut simpler = Vec::new();
+    let Some(transmission) = material.transmission() else {
+        return simpler;
+    };
+    if transmission.transmission_texture().is_some() {
+        simpler.push("transmissionTexture (the factor decides)".to_owned());
+    }
+    let factor = transmission.transmission_factor();
+    if factor <= 0.0 {
+        return simpler;
+    }
+    if factor < 1.0 {
+        simpler.push(format!(
+            "transmissionFactor {factor:.2} (drawn as glass that transmits fully)"
+        ));
+    }
+    let pbr = material.pbr_metallic_roughness();
+    let [r, g, b, _] = pbr.base_color_factor();
+    if [r, g, b] != [1.0; 3] {
+        simpler.push(format!(
+            "baseColorFactor [{r:.2}, {g:.2}, {b:.2}] on glass (glass is clear; KHR_materials_volume absorption colours it)"
+        ));
+    }
+    if pbr.base_color_texture().is_some() {
+        simpler.push("baseColorTexture on glass (glass is clear)".to_owned());
+    }
+    if pbr.roughness_factor() > 0.0 {
+        simpler.push(format!(
+            "roughnessFactor {:.2} on glass (drawn as smooth glass)",
+            pbr.roughness_factor()
+        ));
+    }
+    if pbr.metallic_factor() > 0.0 {
+        simpler.push(format!(
+            "metallicFactor {:.2} on glass (drawn as glass, not a metal blend)",
+            pbr.metallic_factor()
+        ));
+    }
+    simpler
 }
 
 fn map_material(material: &gltf::Material) -> Result<MaterialDescription, String> {
@@ -880,6 +1002,17 @@ fn map_material(material: &gltf::Material) -> Result<MaterialDescription, String
     })
 }
 
+/// The eight corners of the box from `lo` to `hi`.
+fn corners(lo: Vec3, hi: Vec3) -> [Vec3; 8] {
+    std::array::from_fn(|i| {
+        Vec3::new(
+            if i & 1 == 0 { lo.x } else { hi.x },
+            if i & 2 == 0 { lo.y } else { hi.y },
+            if i & 4 == 0 { lo.z } else { hi.z },
+        )
+    })
+}
+
 /// World-space bounds of all mesh objects, or `None` when there are none.
 fn world_bounds(description: &SceneDescription) -> Option<(Vec3, Vec3)> {
     let mut bounds: Option<(Vec3, Vec3)> = None;
@@ -890,12 +1023,7 @@ fn world_bounds(description: &SceneDescription) -> Option<(Vec3, Vec3)> {
         let Some((lo, hi)) = description.meshes[mesh].mesh.bounds() else {
             continue;
         };
-        for i in 0..8 {
-            let corner = Vec3::new(
-                if i & 1 == 0 { lo.x } else { hi.x },
-                if i & 2 == 0 { lo.y } else { hi.y },
-                if i & 4 == 0 { lo.z } else { hi.z },
-            );
+        for corner in corners(lo, hi) {
             let p = object.world.transform_point3(corner);
             bounds = Some(bounds.map_or((p, p), |(a, b)| (a.min(p), b.max(p))));
         }
