@@ -5,7 +5,8 @@ use std::sync::Mutex;
 
 use anyhow::Result;
 use engine::caustics::{BakeSettings, CacheOutcome, LayoutSettings, LightSampleSet, SamplePlacement, bake_scene};
-use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
+use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
+use serde::Serialize;
 
 use crate::cli::{BakeArgs, LayoutArg, SymmetryArg};
 
@@ -103,14 +104,18 @@ pub fn shells_and_grid(model: &std::path::Path, grid_resolution: u32) -> Result<
 }
 
 /// Gets or bakes every specular object's volume of `description`, with progress bars
-/// (light samples done, photons per second, ETA).
+/// (light samples done, photons per second, ETA) unless `-q` hides progress.
 pub fn bake_with_progress(
     description: &engine::import::SceneDescription,
     model: &std::path::Path,
     settings: &BakeSettings,
     force: bool,
 ) -> Result<Vec<engine::caustics::BakedEmitter>> {
-    let bars = MultiProgress::new();
+    let bars = if crate::logging::show_progress() {
+        MultiProgress::new()
+    } else {
+        MultiProgress::with_draw_target(ProgressDrawTarget::hidden())
+    };
     let style = ProgressStyle::with_template(
         "{prefix:>12} [{bar:30}] {pos}/{len} light samples  {msg}  {elapsed_precise} elapsed, ETA {eta_precise}",
     )?
@@ -145,70 +150,122 @@ pub fn bake_with_progress(
     )?)
 }
 
+/// One volume's row of the `game bake` table.
+#[derive(Serialize)]
+struct BakeRow {
+    objects: Vec<String>,
+    triangles: usize,
+    light_samples: usize,
+    /// "cache hit", "baked" or "re-baked (why)".
+    outcome: String,
+    seconds: f64,
+    /// Baking seconds per light sample (`None` on a cache hit).
+    seconds_per_sample: Option<f64>,
+    /// Millions of photons per second (`None` on a cache hit).
+    mphotons_per_second: Option<f64>,
+    kb_per_sample: f64,
+    file_mb: f64,
+}
+
+impl BakeRow {
+    fn markdown(&self) -> String {
+        let or_dash = |value: Option<f64>, decimals: usize| value.map_or("-".into(), |v| format!("{v:.decimals$}"));
+        format!(
+            "| {} | {} | {} | {} | {:.2} | {} | {} | {:.1} | {:.2} |",
+            self.objects.join(", "),
+            self.triangles,
+            self.light_samples,
+            self.outcome,
+            self.seconds,
+            or_dash(self.seconds_per_sample, 3),
+            or_dash(self.mphotons_per_second, 2),
+            self.kb_per_sample,
+            self.file_mb
+        )
+    }
+}
+
 /// Runs `game bake`.
 pub fn bake(args: &BakeArgs) -> Result<()> {
     let settings = settings(args)?;
     let description = engine::import::import_gltf(&args.scene)?;
-    println!(
-        "baking {}: {} light samples ({:?}), layout {:?}, R = {} r, {} photons per sample, {} bounces, {} threads",
-        args.scene.display(),
-        settings.light_samples.len(),
-        settings.light_samples,
-        settings.layout,
-        settings.radius_factor,
-        settings.photons_per_sample,
-        settings.max_bounces,
-        rayon::current_num_threads()
-    );
-    let emitters = bake_with_progress(&description, &args.scene, &settings, args.force)?;
-    println!(
-        "| object | triangles | light samples | outcome | seconds | s per light sample | M photons/s | kB per light sample | file MB |"
-    );
-    println!("|---|---|---|---|---|---|---|---|---|");
-    for emitter in &emitters {
-        let names: Vec<&str> = emitter
-            .objects
-            .iter()
-            .map(|&o| description.objects[o].name.as_str())
-            .collect();
-        let volume = &emitter.volume;
-        let samples = volume.sample_count();
-        let photons = volume.header().photons_per_sample * samples as u64;
-        let baked = !matches!(emitter.outcome, CacheOutcome::Hit);
-        let bytes = volume.bytes_per_sample(settings.encoding);
-        let file = std::fs::metadata(engine::caustics::BakeCache::for_model(&args.scene).path(&emitter.key))
-            .map_or(0, |m| m.len());
+    let threads = rayon::current_num_threads();
+    if !args.json {
         println!(
-            "| {} | {} | {} | {} | {:.2} | {} | {} | {:.1} | {:.2} |",
-            names.join(", "),
-            description.meshes[emitter.mesh].mesh.triangles.len(),
-            samples,
-            match &emitter.outcome {
-                CacheOutcome::Hit => "cache hit".to_owned(),
-                CacheOutcome::Baked => "baked".to_owned(),
-                CacheOutcome::Rebaked { reason } => format!("re-baked ({reason})"),
-            },
-            emitter.seconds,
-            if baked {
-                format!("{:.3}", emitter.seconds / samples as f64)
-            } else {
-                "-".into()
-            },
-            if baked {
-                format!("{:.2}", photons as f64 / emitter.seconds / 1e6)
-            } else {
-                "-".into()
-            },
-            bytes as f64 / 1e3,
-            file as f64 / 1e6,
+            "baking {}: {} light samples ({:?}), layout {:?}, R = {} r, {} photons per sample, {} bounces, {threads} threads",
+            args.scene.display(),
+            settings.light_samples.len(),
+            settings.light_samples,
+            settings.layout,
+            settings.radius_factor,
+            settings.photons_per_sample,
+            settings.max_bounces,
         );
     }
+    let emitters = bake_with_progress(&description, &args.scene, &settings, args.force)?;
+    let rows: Vec<BakeRow> = emitters
+        .iter()
+        .map(|emitter| {
+            let volume = &emitter.volume;
+            let samples = volume.sample_count();
+            let photons = volume.header().photons_per_sample * samples as u64;
+            let baked = !matches!(emitter.outcome, CacheOutcome::Hit);
+            let file = std::fs::metadata(engine::caustics::BakeCache::for_model(&args.scene).path(&emitter.key))
+                .map_or(0, |m| m.len());
+            BakeRow {
+                objects: emitter
+                    .objects
+                    .iter()
+                    .map(|&o| description.objects[o].name.clone())
+                    .collect(),
+                triangles: description.meshes[emitter.mesh].mesh.triangles.len(),
+                light_samples: samples,
+                outcome: match &emitter.outcome {
+                    CacheOutcome::Hit => "cache hit".to_owned(),
+                    CacheOutcome::Baked => "baked".to_owned(),
+                    CacheOutcome::Rebaked { reason } => format!("re-baked ({reason})"),
+                },
+                seconds: emitter.seconds,
+                seconds_per_sample: baked.then(|| emitter.seconds / samples.max(1) as f64),
+                mphotons_per_second: baked.then(|| photons as f64 / emitter.seconds.max(1e-9) / 1e6),
+                kb_per_sample: volume.bytes_per_sample(settings.encoding) as f64 / 1e3,
+                file_mb: file as f64 / 1e6,
+            }
+        })
+        .collect();
+    if !args.json {
+        println!(
+            "| object | triangles | light samples | outcome | seconds | s per light sample | M photons/s | kB per light sample | file MB |"
+        );
+        println!("|---|---|---|---|---|---|---|---|---|");
+        for row in &rows {
+            println!("{}", row.markdown());
+        }
+    }
+    let mut slices = Vec::new();
     if let Some(pattern) = &args.slice {
         for (index, emitter) in emitters.iter().enumerate() {
             let path = pattern.to_string_lossy().replace("{}", &index.to_string());
             write_slice(&emitter.volume, std::path::Path::new(&path))?;
-            println!("wrote {path}");
+            if !args.json {
+                println!("wrote {path}");
+            }
+            slices.push(path);
         }
+    }
+    if args.json {
+        return crate::commands::print_json(&serde_json::json!({
+            "scene": args.scene,
+            "threads": threads,
+            "light_samples": settings.light_samples.len(),
+            "light_sample_set": format!("{:?}", settings.light_samples),
+            "layout": format!("{:?}", settings.layout),
+            "radius_factor": settings.radius_factor,
+            "photons_per_sample": settings.photons_per_sample,
+            "max_bounces": settings.max_bounces,
+            "volumes": rows,
+            "slices": slices,
+        }));
     }
     if emitters.is_empty() {
         println!("the scene has no glass or metal object: nothing to bake");

@@ -3,7 +3,7 @@
 
 use std::path::PathBuf;
 
-use clap::{Args, Parser, Subcommand, ValueEnum};
+use clap::{ArgAction, Args, Parser, Subcommand, ValueEnum};
 use glam::Vec3;
 
 /// Moving caustics on the CPU: demo window and headless tools.
@@ -13,7 +13,21 @@ pub struct Cli {
     /// What to do; without one, the demo window opens.
     #[command(subcommand)]
     pub command: Option<Command>,
+    /// More log output on stderr: -v debug, -vv trace (wins over RUST_LOG).
+    #[arg(short, long, action = ArgAction::Count, global = true, conflicts_with = "quiet", help_heading = GLOBAL)]
+    pub verbose: u8,
+    /// Less log output on stderr: -q hides progress and info messages, -qq warnings too
+    /// (wins over RUST_LOG; errors always print).
+    #[arg(short, long, action = ArgAction::Count, global = true, help_heading = GLOBAL)]
+    pub quiet: u8,
+    /// Worker threads for rendering and baking (default: RAYON_NUM_THREADS, else one per
+    /// core). Images and bakes are bit-identical for any count.
+    #[arg(long, global = true, value_parser = clap::value_parser!(u32).range(1..=1024), help_heading = GLOBAL)]
+    pub threads: Option<u32>,
 }
+
+/// The help heading of the options every subcommand takes.
+const GLOBAL: &str = "Global options";
 
 /// The subcommands.
 #[derive(Subcommand, Debug)]
@@ -23,14 +37,11 @@ pub enum Command {
     /// Render a glTF scene to image files, without a window.
     Render(RenderArgs),
     /// Print what importing a glTF scene produces, or the error.
-    Inspect {
-        /// The .gltf or .glb file.
-        scene: PathBuf,
-    },
+    Inspect(InspectArgs),
     /// Bake (or load from the cache) the caustic volume of every glass and metal
     /// object of a scene, with a progress bar, and print what it cost.
     Bake(BakeArgs),
-    /// Compare two linear HDR images (PFM): RMSE, relative mean absolute error and PSNR,
+    /// Compare two linear HDR images (OpenEXR or PFM): RMSE, relative mean absolute error and PSNR,
     /// over the whole image and over the caustic region.
     Compare(CompareArgs),
     /// The paper's figure 8 for a scene: photon-map reference, no caustics, and the
@@ -94,22 +105,39 @@ pub struct Table1Args {
     /// Also write the table to this Markdown file.
     #[arg(long)]
     pub markdown: Option<PathBuf>,
+    /// Print the results as JSON on stdout instead of the table (--markdown still
+    /// writes the table).
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Options of `inspect`.
+#[derive(Args, Debug)]
+pub struct InspectArgs {
+    /// The .gltf or .glb file.
+    pub scene: PathBuf,
+    /// Print the description as JSON on stdout.
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// Options of `compare`.
 #[derive(Args, Debug)]
 pub struct CompareArgs {
-    /// The image to judge (.pfm).
+    /// The image to judge (.exr or .pfm).
     pub test: PathBuf,
-    /// The reference (.pfm), e.g. `render --integrator photonmap --hdr ref.pfm`.
+    /// The reference (.exr or .pfm), e.g. `render --integrator photonmap --out ref.exr`.
     pub reference: PathBuf,
-    /// The reference rendered with `--caustics off` (.pfm): the caustic region is where
-    /// the reference exceeds it by more than --threshold.
+    /// The reference rendered with `--caustics off` (.exr or .pfm): the caustic region
+    /// is where the reference exceeds it by more than --threshold.
     #[arg(long)]
     pub mask: Option<PathBuf>,
     /// Radiance (W/m^2/sr, channel mean) above which a pixel counts as caustic.
     #[arg(long, default_value_t = 0.01)]
     pub threshold: f32,
+    /// Print the results as JSON on stdout.
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// The view, light and reference of a comparison (`strip`, `quality`).
@@ -206,6 +234,9 @@ pub struct BenchArgs {
     /// the same rays with Embree.
     #[arg(long)]
     pub dump: Option<PathBuf>,
+    /// Print the results as JSON on stdout instead of the table.
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// Options of the demo window.
@@ -318,6 +349,9 @@ pub struct BakeArgs {
     /// the object's index.
     #[arg(long)]
     pub slice: Option<PathBuf>,
+    /// Print the settings and the table as JSON on stdout.
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// Light-transport algorithm.
@@ -342,15 +376,34 @@ pub struct RenderArgs {
     /// Image height in pixels.
     #[arg(long, default_value_t = 360, value_parser = clap::value_parser!(u32).range(1..=16384))]
     pub height: u32,
-    /// sRGB PNG output.
-    #[arg(long, default_value = "render.png")]
+    /// The image, in the format its extension names: .png (8-bit sRGB after
+    /// --exposure), .exr (32-bit float linear radiance) or .pfm (linear radiance). With
+    /// --frames it must hold a frame-number placeholder, `{}` or `{:04}` (zero-padded).
+    #[arg(long, default_value = "render.png", value_parser = crate::output::parse_image_path)]
     pub out: PathBuf,
-    /// Linear radiance output, .pfm or .exr by extension.
-    #[arg(long)]
+    /// Also write linear radiance to this .exr or .pfm file (with --frames, a
+    /// placeholder as in --out).
+    #[arg(long, value_parser = crate::output::parse_linear_image_path)]
     pub hdr: Option<PathBuf>,
     /// PNG exposure: PNG = sRGB(clamp(exposure * radiance)).
     #[arg(long, default_value_t = 1.0)]
     pub exposure: f32,
+    /// Render the scene at this animation time in seconds (default 0).
+    #[arg(long, conflicts_with = "frames", allow_hyphen_values = true)]
+    pub time: Option<f64>,
+    /// Render an image sequence: frames A to B, both included (or one frame N); frame
+    /// n shows the animation at n / --fps seconds.
+    #[arg(long, value_parser = crate::output::parse_frame_range)]
+    pub frames: Option<crate::output::FrameRange>,
+    /// Frames per second of --frames.
+    #[arg(long, default_value_t = 24.0, requires = "frames")]
+    pub fps: f64,
+    /// Let --time and --frames go past the end of the scene's animation, which then
+    /// starts over (animations loop, as `play` shows them). Without it a time past the
+    /// end is refused.
+    #[arg(long = "loop")]
+    pub wrap: bool,
+
     /// Replace the scene's lights by one directional light toward this direction
     /// (from the scene to the light), e.g. 0.3,1,0.2.
     #[arg(long, value_parser = parse_vec3, allow_hyphen_values = true)]
@@ -361,6 +414,10 @@ pub struct RenderArgs {
     /// Angular radius of every light in degrees (0 to 28): caustics blur over the cone.
     #[arg(long)]
     pub light_angle: Option<f32>,
+    /// Which of the file's cameras to look through, counted from 0 in the order
+    /// `game inspect` lists them.
+    #[arg(long, default_value_t = 0)]
+    pub camera: usize,
     /// Camera position, e.g. 0,3,6 (replaces the scene's camera).
     #[arg(long, value_parser = parse_vec3, allow_hyphen_values = true)]
     pub camera_pos: Option<Vec3>,
@@ -373,6 +430,10 @@ pub struct RenderArgs {
     /// Samples per pixel along each axis (n*n per pixel, fixed positions).
     #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=16))]
     pub samples_per_axis: u32,
+    /// Samples per pixel, 1 to 256, on a square n x n pattern: a count that is not a
+    /// square is rounded to the nearest square, with a warning.
+    #[arg(long, conflicts_with = "samples_per_axis", value_parser = clap::value_parser!(u32).range(1..=256))]
+    pub spp: Option<u32>,
     /// Longest chain of specular bounces.
     #[arg(long, default_value_t = 8, value_parser = clap::value_parser!(u32).range(0..=64))]
     pub max_depth: u32,
@@ -449,15 +510,17 @@ pub enum OutsideArg {
     Fade,
 }
 
-/// Parses "x,y,z" into a finite vector.
+/// Parses "x,y,z" into a vector with finite components within the importer's
+/// coordinate limit.
 fn parse_vec3(text: &str) -> Result<Vec3, String> {
     let parts: Vec<f32> = text
         .split(',')
         .map(|p| p.trim().parse::<f32>().map_err(|e| format!("{p:?}: {e}")))
         .collect::<Result<_, _>>()?;
+    let limit = engine::import::MAX_COORDINATE;
     match parts[..] {
-        [x, y, z] if x.is_finite() && y.is_finite() && z.is_finite() => Ok(Vec3::new(x, y, z)),
-        [_, _, _] => Err("components must be finite".into()),
+        [x, y, z] if [x, y, z].iter().all(|c| c.is_finite() && c.abs() <= limit) => Ok(Vec3::new(x, y, z)),
+        [_, _, _] => Err(format!("components must be finite and within +-{limit:e}")),
         _ => Err(format!(
             "expected three comma-separated numbers like 0.3,1,0.2, got {text:?}"
         )),

@@ -1,26 +1,73 @@
-//! The headless subcommands: render, inspect, bench and make-assets.
+//! The headless subcommands `inspect`, `compare`, `bench rays` and `bench frame`, and
+//! the scene loading they and `render` share.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::{Context, Result};
+use engine::caustics::BakedEmitter;
 use engine::import::ObjectKind;
 use engine::prelude::*;
-use engine::render::film::{write_hdr, write_png};
+use engine::render::film::read_hdr;
 use engine::render::integrators::NormalsIntegrator;
 use engine::render::{MAX_PACKET_RAYS, RenderScene, SurfaceHit, render_image};
+use engine::scene::SpawnedScene;
 use glam::Vec3A;
 use rayon::prelude::*;
+use serde::Serialize;
 
-use crate::cli::{BenchArgs, CompareArgs, IntegratorArg, InterpolationArg, OutsideArg, RenderArgs, Switch};
+use crate::cli::{BenchArgs, CompareArgs, InspectArgs, InterpolationArg, OutsideArg, Switch};
 use crate::incoherent_rays::{PhotonRays, photon_rays, specular_path_packets};
 use crate::metrics::{CausticRegion, ErrorMetrics, metrics};
-use crate::overrides::{set_camera, set_light, set_light_size};
 use crate::timing::{median_frame_seconds_turning_lights, median_run_seconds, median_seconds_in_turn};
 
+/// Imports `path` and prints its warnings.
+pub fn import_scene(path: &Path) -> Result<SceneDescription> {
+    let description = engine::import::import_gltf(path)?;
+    for warning in &description.warnings {
+        tracing::warn!("{}: {warning}", path.display());
+    }
+    Ok(description)
+}
+
+/// When `caustics` is on, every glass and metal object's baked volume (baked through
+/// the cache first where needed, with progress bars); none when off.
+pub fn bake_emitters(description: &SceneDescription, path: &Path, caustics: Switch) -> Result<Vec<BakedEmitter>> {
+    match caustics {
+        Switch::On => {
+            let bake_settings = engine::caustics::BakeSettings::for_model(path)?;
+            crate::bake::bake_with_progress(description, path, &bake_settings, false)
+        }
+        Switch::Off => Ok(Vec::new()),
+    }
+}
+
+/// A fresh runtime with `settings` holding `description`, its objects given the
+/// volumes of `emitters`.
+pub fn runtime_with(
+    description: &SceneDescription,
+    emitters: &[BakedEmitter],
+    settings: RenderSettings,
+    interpolation: InterpolationArg,
+    outside: OutsideArg,
+) -> (Runtime, SpawnedScene) {
+    let mut runtime = Runtime::new(settings);
+    let spawned = runtime.spawn(description);
+    let interpolation = match interpolation {
+        InterpolationArg::Nearest => engine::caustics::LightInterpolation::Nearest,
+        InterpolationArg::Blend => engine::caustics::LightInterpolation::Blend,
+        InterpolationArg::Aligned => engine::caustics::LightInterpolation::Aligned,
+    };
+    let outside = match outside {
+        OutsideArg::Clamp => engine::caustics::OutsidePolicy::Clamp,
+        OutsideArg::Fade => engine::caustics::OutsidePolicy::Fade { margin: 0.1 },
+    };
+    engine::caustics::attach_emitters(&mut runtime.world, &spawned, emitters, interpolation, outside);
+    (runtime, spawned)
+}
+
 /// Imports `path` into a fresh runtime with `settings` and, when `caustics` is on,
-/// gives every glass and metal object its baked volume (baking through the cache first
-/// where needed, with progress bars).
+/// gives every glass and metal object its baked volume.
 fn load_with_caustics(
     path: &Path,
     settings: RenderSettings,
@@ -28,106 +75,27 @@ fn load_with_caustics(
     interpolation: InterpolationArg,
     outside: OutsideArg,
 ) -> Result<(Runtime, SceneDescription)> {
-    let mut runtime = Runtime::new(settings);
-    let description = engine::import::import_gltf(path)?;
-    for warning in &description.warnings {
-        eprintln!("warning: {}: {warning}", path.display());
-    }
-    let spawned = runtime.spawn(&description);
-    if caustics == Switch::On {
-        let bake_settings = engine::caustics::BakeSettings::for_model(path)?;
-        let emitters = crate::bake::bake_with_progress(&description, path, &bake_settings, false)?;
-        let interpolation = match interpolation {
-            InterpolationArg::Nearest => engine::caustics::LightInterpolation::Nearest,
-            InterpolationArg::Blend => engine::caustics::LightInterpolation::Blend,
-            InterpolationArg::Aligned => engine::caustics::LightInterpolation::Aligned,
-        };
-        let outside = match outside {
-            OutsideArg::Clamp => engine::caustics::OutsidePolicy::Clamp,
-            OutsideArg::Fade => engine::caustics::OutsidePolicy::Fade { margin: 0.1 },
-        };
-        engine::caustics::attach_emitters(&mut runtime.world, &spawned, &emitters, interpolation, outside);
-    }
+    let description = import_scene(path)?;
+    let emitters = bake_emitters(&description, path, caustics)?;
+    let (runtime, _) = runtime_with(&description, &emitters, settings, interpolation, outside);
     Ok((runtime, description))
 }
 
-/// `game render`: one frame of the real schedule, written to PNG (and HDR).
-pub fn render(args: &RenderArgs) -> Result<()> {
-    anyhow::ensure!(
-        args.exposure.is_finite() && args.exposure > 0.0,
-        "--exposure must be > 0, got {}",
-        args.exposure
-    );
-    let settings = RenderSettings {
-        width: args.width,
-        height: args.height,
-        max_depth: args.max_depth,
-        samples_per_axis: args.samples_per_axis,
-        integrator: match args.integrator {
-            IntegratorArg::Whitted => IntegratorKind::Whitted,
-            IntegratorArg::Normals => IntegratorKind::Normals,
-            IntegratorArg::Photonmap => IntegratorKind::PhotonMap(engine::render::PhotonMapSettings {
-                photons_per_light: args.photons,
-                radius: args.photon_radius,
-                max_bounces: args.max_depth.max(1),
-            }),
-        },
-        camera_hits: args.camera_hits.into(),
-        ..RenderSettings::default()
-    };
-    anyhow::ensure!(
-        args.photon_radius.is_finite() && args.photon_radius > 0.0,
-        "--photon-radius must be > 0, got {}",
-        args.photon_radius
-    );
-    // The photon map brings its own caustics: no volumes to bake or look up.
-    let caustics = if args.integrator == IntegratorArg::Photonmap {
-        Switch::Off
-    } else {
-        args.caustics
-    };
-    let (mut runtime, description) = load_with_caustics(&args.scene, settings, caustics, args.interp, args.outside)?;
-    set_light(&mut runtime.world, args.light_dir, args.light_irradiance)?;
-    set_light_size(&mut runtime.world, args.light_angle)?;
-    set_camera(
-        &mut runtime.world,
-        &description,
-        args.camera_pos,
-        args.camera_target,
-        args.fov,
-    )?;
-    let start = Instant::now();
-    runtime.run_frame();
-    let elapsed = start.elapsed();
-    let skipped = runtime.world.resource::<RenderScene>().skipped_instances;
-    if skipped > 0 {
-        eprintln!("warning: {skipped} object(s) with a non-finite or singular transform were not rendered");
-    }
-    let image = runtime.framebuffer();
-    write_png(&args.out, image, args.exposure)?;
-    if let Some(hdr) = &args.hdr {
-        write_hdr(hdr, image)?;
-    }
-    println!(
-        "rendered {} at {}x{} in {:.1} ms on {} threads (first frame, BVH build included; caustics {}) -> {}{}",
-        args.scene.display(),
-        args.width,
-        args.height,
-        elapsed.as_secs_f64() * 1e3,
-        rayon::current_num_threads(),
-        if args.caustics == Switch::On { "on" } else { "off" },
-        args.out.display(),
-        args.hdr
-            .as_ref()
-            .map(|p| format!(", {}", p.display()))
-            .unwrap_or_default()
-    );
-    Ok(())
-}
-
-/// `game inspect`: what the import produced.
-pub fn inspect(path: &Path) -> Result<()> {
+/// `game inspect`: what the import produced, as text or JSON.
+pub fn inspect(args: &InspectArgs) -> Result<()> {
+    let path = &args.scene;
     let description = engine::import::import_gltf(path)?;
+    let cameras = crate::overrides::cameras(&description);
+    let casters: Vec<&str> = description
+        .objects
+        .iter()
+        .filter(|o| matches!(o.kind, ObjectKind::Mesh { material, .. } if description.materials[material].material.is_specular()))
+        .map(|o| o.name.as_str())
+        .collect();
+    let animation = crate::render::animation_seconds(&description);
+    if args.json {
+        return print_json(&inspect_json(&description, &cameras, &casters, animation));
+    }
     println!("{}", path.display());
     println!("meshes ({}):", description.meshes.len());
     for (i, mesh) in description.meshes.iter().enumerate() {
@@ -155,7 +123,11 @@ pub fn inspect(path: &Path) -> Result<()> {
                     if m.is_specular() { ", casts caustics" } else { "" }
                 )
             }
-            ObjectKind::Camera(c) => format!("camera, vertical fov {:.1} deg", c.vertical_fov.to_degrees()),
+            ObjectKind::Camera(c) => format!(
+                "camera {}, vertical fov {:.1} deg",
+                cameras.iter().position(|&o| o == i).unwrap_or_default(),
+                c.vertical_fov.to_degrees()
+            ),
             ObjectKind::Light(l) => format!(
                 "directional light, {} W/m^2, colour {:.2}, toward {:.3}",
                 l.irradiance,
@@ -173,12 +145,20 @@ pub fn inspect(path: &Path) -> Result<()> {
             object.name, object.origin, object.world.translation
         );
     }
-    let casters: Vec<&str> = description
-        .objects
-        .iter()
-        .filter(|o| matches!(o.kind, ObjectKind::Mesh { material, .. } if description.materials[material].material.is_specular()))
-        .map(|o| o.name.as_str())
-        .collect();
+    println!(
+        "cameras ({}, for render --camera): {}",
+        cameras.len(),
+        cameras
+            .iter()
+            .enumerate()
+            .map(|(n, &o)| format!("{n} = {}", description.objects[o].name))
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
+    println!(
+        "animation: {}",
+        animation.map_or_else(|| "none".to_owned(), |s| format!("{s} s, looping"))
+    );
     println!("caustic casters ({}): {}", casters.len(), casters.join(", "));
     println!("triangles (instanced): {}", description.instanced_triangle_count());
     println!("warnings ({}):", description.warnings.len());
@@ -186,6 +166,92 @@ pub fn inspect(path: &Path) -> Result<()> {
         println!("  {warning}");
     }
     Ok(())
+}
+
+/// `inspect --json`: the same as the text, with every position and index as numbers.
+fn inspect_json(
+    description: &SceneDescription,
+    cameras: &[usize],
+    casters: &[&str],
+    animation: Option<f32>,
+) -> serde_json::Value {
+    use serde_json::json;
+    let meshes: Vec<_> = description
+        .meshes
+        .iter()
+        .map(|m| {
+            json!({
+                "origin": m.origin,
+                "triangles": m.mesh.triangles.len(),
+                "vertices": m.mesh.positions.len(),
+            })
+        })
+        .collect();
+    let materials: Vec<_> = description
+        .materials
+        .iter()
+        .map(|m| {
+            let kind = match m.material {
+                Material::Diffuse { .. } => "diffuse",
+                Material::Metal { .. } => "metal",
+                Material::Dielectric { .. } => "dielectric",
+            };
+            json!({
+                "origin": m.origin,
+                "kind": kind,
+                "casts_caustics": m.material.is_specular(),
+                "mapping": m.mapping,
+            })
+        })
+        .collect();
+    let entities: Vec<_> = description
+        .objects
+        .iter()
+        .enumerate()
+        .map(|(i, o)| {
+            let mut entity = json!({
+                "name": o.name,
+                "origin": o.origin,
+                "parent": o.parent,
+                "position": o.world.translation.to_array(),
+                "animation_seconds": o.animation.as_ref().map(|a| a.duration),
+            });
+            let kind = match &o.kind {
+                ObjectKind::Group => json!({"kind": "group"}),
+                ObjectKind::Mesh { mesh, material } => json!({"kind": "mesh", "mesh": mesh, "material": material}),
+                ObjectKind::Camera(c) => json!({
+                    "kind": "camera",
+                    "camera": cameras.iter().position(|&c| c == i),
+                    "vertical_fov_degrees": c.vertical_fov.to_degrees(),
+                }),
+                ObjectKind::Light(l) => json!({
+                    "kind": "directional light",
+                    "irradiance": l.irradiance,
+                    "color": l.color.to_array(),
+                    "toward": glam::Vec3::from(o.world.matrix3.z_axis).normalize_or_zero().to_array(),
+                }),
+            };
+            if let (Some(entity), Some(kind)) = (entity.as_object_mut(), kind.as_object()) {
+                entity.extend(kind.clone());
+            }
+            entity
+        })
+        .collect();
+    let cameras: Vec<_> = cameras
+        .iter()
+        .map(|&o| json!({"entity": o, "name": description.objects[o].name}))
+        .collect();
+    json!({
+        "file": description.source,
+        "meshes": meshes,
+        "materials": materials,
+        "entities": entities,
+        "cameras": cameras,
+        "animation_seconds": animation,
+        "caustic_casters": casters,
+        "instanced_triangles": description.instanced_triangle_count(),
+        "warnings": description.warnings,
+    })
 }
 
 /// Camera rays of every pixel centre in blocks of 4x4 pixels (the pixel loop's
@@ -283,28 +349,80 @@ fn no_hits() -> [Option<SurfaceHit>; MAX_PACKET_RAYS] {
     [None; MAX_PACKET_RAYS]
 }
 
-/// `rays / seconds` in millions with two decimals, or "n/a" when there were no rays.
-fn rate_or_none(rays: usize, seconds: f64) -> String {
-    if rays == 0 || seconds <= 0.0 {
-        "n/a".into()
-    } else {
-        format!("{:.2}", rays as f64 / seconds / 1e6)
+/// `rays / seconds` in millions, or `None` when there were no rays.
+fn rate(rays: usize, seconds: f64) -> Option<f64> {
+    (rays > 0 && seconds > 0.0).then(|| rays as f64 / seconds / 1e6)
+}
+
+/// A rate with two decimals, or "n/a".
+fn rate_text(rate: Option<f64>) -> String {
+    rate.map_or_else(|| "n/a".into(), |r| format!("{r:.2}"))
+}
+
+/// One scene's row of `bench rays`: rates in millions of rays per second.
+#[derive(Serialize)]
+struct RaysRow {
+    scene: PathBuf,
+    triangles: usize,
+    primary_hit_percent: f64,
+    primary_packets: Option<f64>,
+    primary_one_by_one: Option<f64>,
+    shadow_rays: usize,
+    shadow_packets: Option<f64>,
+    shadow_one_by_one: Option<f64>,
+    camera_stage_traced: Option<f64>,
+    camera_stage_rasterized: Option<f64>,
+    path_rays: usize,
+    path_as_integrator: Option<f64>,
+    path_closest_hit_packets: Option<f64>,
+    path_one_by_one: Option<f64>,
+    photon_object: Option<String>,
+    photon_rays: usize,
+    photon_packets: Option<f64>,
+    photon_one_by_one: Option<f64>,
+}
+
+impl RaysRow {
+    fn markdown(&self) -> String {
+        let r = |rate: Option<f64>| rate_text(rate);
+        format!(
+            "| {} | {} | {:.1} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
+            self.scene.display(),
+            self.triangles,
+            self.primary_hit_percent,
+            r(self.primary_packets),
+            r(self.primary_one_by_one),
+            self.shadow_rays,
+            r(self.shadow_packets),
+            r(self.shadow_one_by_one),
+            r(self.camera_stage_traced),
+            r(self.camera_stage_rasterized),
+            self.path_rays,
+            r(self.path_as_integrator),
+            r(self.path_closest_hit_packets),
+            r(self.path_one_by_one),
+            self.photon_object.as_deref().unwrap_or("none"),
+            self.photon_rays,
+            r(self.photon_packets),
+            r(self.photon_one_by_one),
+        )
     }
 }
 
 /// `game bench rays`: primary and shadow ray throughput.
 pub fn bench_rays(args: &BenchArgs) -> Result<()> {
-    println!(
-        "rays at {}x{}, median of {} runs, {} threads",
-        args.width,
-        args.height,
-        args.runs,
-        rayon::current_num_threads()
-    );
-    println!(
-        "| scene | triangles | primary hit % | primary Mrays/s, 4x4 packets | primary Mrays/s, one by one | shadow rays | shadow Mrays/s, packets of 16 | shadow Mrays/s, one by one | camera stage Mrays/s, traced | camera stage Mrays/s, rasterized | glass and metal path rays | path Mrays/s, as the integrator traces them | path Mrays/s, closest-hit packets | path Mrays/s, one by one | photons shot at | photon rays | photon Mrays/s, the bake's packets of 16 | photon Mrays/s, one by one |"
-    );
-    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
+    let threads = rayon::current_num_threads();
+    if !args.json {
+        println!(
+            "rays at {}x{}, median of {} runs, {threads} threads",
+            args.width, args.height, args.runs,
+        );
+        println!(
+            "| scene | triangles | primary hit % | primary Mrays/s, 4x4 packets | primary Mrays/s, one by one | shadow rays | shadow Mrays/s, packets of 16 | shadow Mrays/s, one by one | camera stage Mrays/s, traced | camera stage Mrays/s, rasterized | glass and metal path rays | path Mrays/s, as the integrator traces them | path Mrays/s, closest-hit packets | path Mrays/s, one by one | photons shot at | photon rays | photon Mrays/s, the bake's packets of 16 | photon Mrays/s, one by one |"
+        );
+        println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
+    }
+    let mut rows = Vec::new();
     for path in &args.scenes {
         let settings = RenderSettings {
             width: args.width,
@@ -448,46 +566,95 @@ pub fn bench_rays(args: &BenchArgs) -> Result<()> {
             )?;
         }
         let hit_count = hits.iter().flatten().count();
-        println!(
-            "| {} | {} | {:.1} | {:.2} | {:.2} | {} | {:.2} | {:.2} | {:.2} | {:.2} | {} | {} | {} | {} | {} | {} | {} | {} |",
-            path.display(),
-            description.instanced_triangle_count(),
-            100.0 * hit_count as f64 / rays.len() as f64,
-            rays.len() as f64 / packet_seconds / 1e6,
-            rays.len() as f64 / single_seconds / 1e6,
-            shadow_rays.len(),
-            shadow_rays.len() as f64 / shadow_packet_seconds / 1e6,
-            shadow_rays.len() as f64 / shadow_single_seconds / 1e6,
-            rays.len() as f64 / camera_stage_seconds[0] / 1e6,
-            rays.len() as f64 / camera_stage_seconds[1] / 1e6,
-            path_rays.len(),
-            rate_or_none(path_rays.len(), path_packet_seconds[0]),
-            rate_or_none(path_rays.len(), path_packet_seconds[1]),
-            rate_or_none(path_rays.len(), path_single_seconds),
-            photons.as_ref().map_or("none", |photons| photons.object.as_str()),
-            photon_rays_traced,
-            rate_or_none(photon_rays_traced, photon_packet_seconds),
-            rate_or_none(photon_rays_traced, photon_single_seconds),
-        );
+        let row = RaysRow {
+            scene: path.clone(),
+            triangles: description.instanced_triangle_count(),
+            primary_hit_percent: 100.0 * hit_count as f64 / rays.len().max(1) as f64,
+            primary_packets: rate(rays.len(), packet_seconds),
+            primary_one_by_one: rate(rays.len(), single_seconds),
+            shadow_rays: shadow_rays.len(),
+            shadow_packets: rate(shadow_rays.len(), shadow_packet_seconds),
+            shadow_one_by_one: rate(shadow_rays.len(), shadow_single_seconds),
+            camera_stage_traced: rate(rays.len(), camera_stage_seconds[0]),
+            camera_stage_rasterized: rate(rays.len(), camera_stage_seconds[1]),
+            path_rays: path_rays.len(),
+            path_as_integrator: rate(path_rays.len(), path_packet_seconds[0]),
+            path_closest_hit_packets: rate(path_rays.len(), path_packet_seconds[1]),
+            path_one_by_one: rate(path_rays.len(), path_single_seconds),
+            photon_object: photons.as_ref().map(|photons| photons.object.clone()),
+            photon_rays: photon_rays_traced,
+            photon_packets: rate(photon_rays_traced, photon_packet_seconds),
+            photon_one_by_one: rate(photon_rays_traced, photon_single_seconds),
+        };
+        if !args.json {
+            println!("{}", row.markdown());
+        }
+        rows.push(row);
+    }
+    if args.json {
+        print_json(&serde_json::json!({
+            "width": args.width,
+            "height": args.height,
+            "runs": args.runs,
+            "threads": threads,
+            "unit": "million rays per second",
+            "scenes": rows,
+        }))?;
     }
     Ok(())
+}
+
+/// One scene's row of `bench frame`, caustics off or on; times in milliseconds.
+#[derive(Serialize)]
+struct FrameRow {
+    scene: PathBuf,
+    triangles: usize,
+    caustics: bool,
+    first_frame_ms: f64,
+    median_frame_ms: f64,
+    fps: f64,
+    median_frame_ms_camera_rays_traced: f64,
+    traced_over_rasterized: f64,
+    median_frame_ms_sun_turning: f64,
+    /// The frame's time over the caustics-off frame's, less one (caustics on only).
+    caustic_overhead: Option<f64>,
+}
+
+impl FrameRow {
+    fn markdown(&self) -> String {
+        format!(
+            "| {} | {} | {} | {:.1} | {:.2} | {:.1} | {:.2} | {:.2} | {:.2} | {} |",
+            self.scene.display(),
+            self.triangles,
+            if self.caustics { "on" } else { "off" },
+            self.first_frame_ms,
+            self.median_frame_ms,
+            self.fps,
+            self.median_frame_ms_camera_rays_traced,
+            self.traced_over_rasterized,
+            self.median_frame_ms_sun_turning,
+            self.caustic_overhead
+                .map_or_else(|| "-".to_owned(), |o| format!("{:+.1}%", 100.0 * o)),
+        )
+    }
 }
 
 /// `game bench frame`: frame time of the full schedule, with and without caustics in
 /// the same run (caustic volumes must bake first if they are not cached).
 pub fn bench_frame(args: &BenchArgs) -> Result<()> {
-    println!(
-        "frame time at {}x{}, median of {} frames after one warm-up frame, {} threads; \
-         caustics off and on and the camera rays' two ways timed a frame each in turn",
-        args.width,
-        args.height,
-        args.runs,
-        rayon::current_num_threads()
-    );
-    println!(
-        "| scene | triangles | caustics | first frame ms (BVH build) | median frame ms | fps | median frame ms, camera rays traced | traced / rasterized | median frame ms, sun turning | caustic overhead |"
-    );
-    println!("|---|---|---|---|---|---|---|---|---|---|");
+    let threads = rayon::current_num_threads();
+    if !args.json {
+        println!(
+            "frame time at {}x{}, median of {} frames after one warm-up frame, {threads} threads; \
+             caustics off and on and the camera rays' two ways timed a frame each in turn",
+            args.width, args.height, args.runs,
+        );
+        println!(
+            "| scene | triangles | caustics | first frame ms (BVH build) | median frame ms | fps | median frame ms, camera rays traced | traced / rasterized | median frame ms, sun turning | caustic overhead |"
+        );
+        println!("|---|---|---|---|---|---|---|---|---|---|");
+    }
+    let mut rows = Vec::new();
     for path in &args.scenes {
         let settings = RenderSettings {
             width: args.width,
@@ -518,37 +685,46 @@ pub fn bench_frame(args: &BenchArgs) -> Result<()> {
         let frames: Vec<(f64, f64)> = seconds.chunks(CAMERA_HITS.len()).map(|s| (s[0], s[1])).collect();
         let without_caustics = frames[0].0;
         for (((runtime, description, first), (frame, traced)), caustics) in
-            runs.iter_mut().zip(frames).zip([Switch::Off, Switch::On])
+            runs.iter_mut().zip(frames).zip([false, true])
         {
             runtime.settings_mut().camera_hits = CameraRayHits::default();
             // As the demo's sun orbits: with caustics, each frame selects and sums anew.
             let turning = median_frame_seconds_turning_lights(runtime, args.runs);
-            let overhead = match caustics {
-                Switch::On => format!("{:+.1}%", 100.0 * (frame / without_caustics - 1.0)),
-                Switch::Off => "-".to_owned(),
+            let row = FrameRow {
+                scene: path.clone(),
+                triangles: description.instanced_triangle_count(),
+                caustics,
+                first_frame_ms: *first * 1e3,
+                median_frame_ms: frame * 1e3,
+                fps: 1.0 / frame,
+                median_frame_ms_camera_rays_traced: traced * 1e3,
+                traced_over_rasterized: traced / frame,
+                median_frame_ms_sun_turning: turning * 1e3,
+                caustic_overhead: caustics.then(|| frame / without_caustics - 1.0),
             };
-            println!(
-                "| {} | {} | {} | {:.1} | {:.2} | {:.1} | {:.2} | {:.2} | {:.2} | {overhead} |",
-                path.display(),
-                description.instanced_triangle_count(),
-                if caustics == Switch::On { "on" } else { "off" },
-                *first * 1e3,
-                frame * 1e3,
-                1.0 / frame,
-                traced * 1e3,
-                traced / frame,
-                turning * 1e3
-            );
+            if !args.json {
+                println!("{}", row.markdown());
+            }
+            rows.push(row);
         }
+    }
+    if args.json {
+        print_json(&serde_json::json!({
+            "width": args.width,
+            "height": args.height,
+            "runs": args.runs,
+            "threads": threads,
+            "scenes": rows,
+        }))?;
     }
     Ok(())
 }
 
 /// `game compare`: error of one linear image against a reference.
 pub fn compare(args: &CompareArgs) -> Result<()> {
-    use engine::render::film::read_pfm;
-    let test = read_pfm(&args.test)?;
-    let reference = read_pfm(&args.reference)?;
+    let read = |path: &Path, what: &str| read_hdr(path).with_context(|| format!("the {what}"));
+    let test = read(&args.test, "test image (TEST)")?;
+    let reference = read(&args.reference, "reference image (REFERENCE)")?;
     anyhow::ensure!(
         (test.width, test.height) == (reference.width, reference.height),
         "{} is {}x{} but {} is {}x{}",
@@ -559,31 +735,74 @@ pub fn compare(args: &CompareArgs) -> Result<()> {
         reference.width,
         reference.height
     );
+    let whole = metrics(&test.pixels, &reference.pixels, |_| true);
+    let mut caustic_region = None;
+    let mut caustic_alone = None;
+    if let Some(mask) = &args.mask {
+        let base = read(mask, "caustics-off image (--mask)")?;
+        anyhow::ensure!(
+            (base.width, base.height) == (reference.width, reference.height),
+            "--mask {} is {}x{} but the reference is {}x{}",
+            mask.display(),
+            base.width,
+            base.height,
+            reference.width,
+            reference.height
+        );
+        let caustic = |i: usize| (reference.pixels[i] - base.pixels[i]).element_sum() / 3.0 > args.threshold;
+        caustic_region = Some(metrics(&test.pixels, &reference.pixels, caustic));
+        let region = CausticRegion::new(&reference.pixels, &base.pixels, args.threshold);
+        if !region.pixels.is_empty() {
+            caustic_alone = Some(CausticAlone {
+                relative_l1: region.relative_l1(&test.pixels, &reference.pixels),
+                energy_ratio: region.energy(&test.pixels, &base.pixels),
+            });
+        }
+    }
+    if args.json {
+        return print_json(&serde_json::json!({
+            "test": args.test,
+            "reference": args.reference,
+            "mask": args.mask,
+            "threshold": args.threshold,
+            "width": test.width,
+            "height": test.height,
+            "whole_image": whole,
+            "caustic_region": caustic_region,
+            "caustic_alone": caustic_alone,
+        }));
+    }
     let print = |name: &str, m: &ErrorMetrics| {
         println!(
             "{name}: {} pixels, RMSE {:.5}, relative MAE {:.4}, PSNR {:.2} dB",
             m.pixels, m.rmse, m.relative_mae, m.psnr
         );
     };
-    print("whole image", &metrics(&test.pixels, &reference.pixels, |_| true));
-    if let Some(mask) = &args.mask {
-        let base = read_pfm(mask)?;
-        anyhow::ensure!(
-            base.pixels.len() == reference.pixels.len(),
-            "{} has another size than the reference",
-            mask.display()
-        );
-        let caustic = |i: usize| (reference.pixels[i] - base.pixels[i]).element_sum() / 3.0 > args.threshold;
-        print("caustic region", &metrics(&test.pixels, &reference.pixels, caustic));
-        let region = CausticRegion::new(&reference.pixels, &base.pixels, args.threshold);
-        if !region.pixels.is_empty() {
-            println!(
-                "caustic alone (image minus the caustics-off image), in the caustic region: relative L1 {:.3}, \
-                 energy / reference {:.3}",
-                region.relative_l1(&test.pixels, &reference.pixels),
-                region.energy(&test.pixels, &base.pixels)
-            );
-        }
+    print("whole image", &whole);
+    if let Some(region) = &caustic_region {
+        print("caustic region", region);
     }
+    if let Some(alone) = &caustic_alone {
+        println!(
+            "caustic alone (image minus the caustics-off image), in the caustic region: relative L1 {:.3}, \
+             energy / reference {:.3}",
+            alone.relative_l1, alone.energy_ratio
+        );
+    }
+    Ok(())
+}
+
+/// The error of the caustic alone over the caustic region (`compare --mask`).
+#[derive(Serialize)]
+struct CausticAlone {
+    /// Relative L1 of the test's caustic against the reference's.
+    relative_l1: f64,
+    /// The test's caustic energy over the reference's.
+    energy_ratio: f64,
+}
+
+/// Prints `value` as pretty JSON on stdout (`--json`).
+pub fn print_json(value: &impl Serialize) -> Result<()> {
+    println!("{}", serde_json::to_string_pretty(value)?);
     Ok(())
 }

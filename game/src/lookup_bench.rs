@@ -9,6 +9,7 @@
 //! moves: selecting the light samples again and summing them
 //! ([`engine::caustics`]' per-frame sums), on the frame's threads.
 
+use std::path::PathBuf;
 use std::time::Instant;
 
 use anyhow::{Context, Result};
@@ -18,6 +19,7 @@ use engine::caustics::{
 };
 use engine::prelude::*;
 use glam::{Vec3, Vec3A};
+use serde::Serialize;
 
 use crate::cli::BenchArgs;
 use crate::timing::{median, median_frame_seconds, median_frame_seconds_turning_lights};
@@ -79,17 +81,55 @@ fn shuffled(mut points: Vec<Vec3A>) -> Vec<Vec3A> {
     points
 }
 
+/// One row of `bench lookup`: a layout and mode on a scene.
+#[derive(Serialize)]
+struct LookupRow {
+    scene: PathBuf,
+    layout: &'static str,
+    mode: &'static str,
+    cells_per_sample: usize,
+    kb_per_sample: f64,
+    scanline_ns: f64,
+    shuffled_ns: f64,
+    cluster_ns: f64,
+    scanline_over_bound: f64,
+    shuffled_over_bound: f64,
+    moving_light_ms_per_frame: f64,
+}
+
+impl LookupRow {
+    fn markdown(&self) -> String {
+        format!(
+            "| {} | {} | {} | {} | {:.0} | {:.1} | {:.1} | {:.1} | {:.2} | {:.2} | {:.2} |",
+            self.scene.display(),
+            self.layout,
+            self.mode,
+            self.cells_per_sample,
+            self.kb_per_sample,
+            self.scanline_ns,
+            self.shuffled_ns,
+            self.cluster_ns,
+            self.scanline_over_bound,
+            self.shuffled_over_bound,
+            self.moving_light_ms_per_frame
+        )
+    }
+}
+
 /// Runs `game bench lookup`.
 pub fn bench_lookup(args: &BenchArgs) -> Result<()> {
-    println!(
-        "caustic lookup, ns per hit, 1 thread, {POINTS} floor points, median of {} runs; ratio = order / cluster",
-        args.runs
-    );
-    println!(
-        "| scene | layout | mode | cells per sample | kB in memory per sample | scanline ns | shuffled ns | cluster ns (bound) | scanline / bound | shuffled / bound | ms per frame when the light moves ({} threads) |",
-        rayon::current_num_threads()
-    );
-    println!("|---|---|---|---|---|---|---|---|---|---|---|");
+    let threads = rayon::current_num_threads();
+    if !args.json {
+        println!(
+            "caustic lookup, ns per hit, 1 thread, {POINTS} floor points, median of {} runs; ratio = order / cluster",
+            args.runs
+        );
+        println!(
+            "| scene | layout | mode | cells per sample | kB in memory per sample | scanline ns | shuffled ns | cluster ns (bound) | scanline / bound | shuffled / bound | ms per frame when the light moves ({threads} threads) |"
+        );
+        println!("|---|---|---|---|---|---|---|---|---|---|---|");
+    }
+    let mut rows = Vec::new();
     for path in &args.scenes {
         let description = engine::import::import_gltf(path)?;
         let (shells, grid) = crate::bake::shells_and_grid(path, 64)?;
@@ -163,14 +203,33 @@ pub fn bench_lookup(args: &BenchArgs) -> Result<()> {
                     time_lookups(emitter, &incoherent, args.runs),
                     time_lookups(emitter, &cluster, args.runs),
                 );
-                println!(
-                    "| {} | {layout} | {mode_name} | {cells} | {kb:.0} | {a:.1} | {b:.1} | {c:.1} | {:.2} | {:.2} | {moving:.2} |",
-                    path.display(),
-                    a / c,
-                    b / c
-                );
+                let row = LookupRow {
+                    scene: path.clone(),
+                    layout,
+                    mode: mode_name,
+                    cells_per_sample: cells,
+                    kb_per_sample: kb,
+                    scanline_ns: a,
+                    shuffled_ns: b,
+                    cluster_ns: c,
+                    scanline_over_bound: a / c,
+                    shuffled_over_bound: b / c,
+                    moving_light_ms_per_frame: moving,
+                };
+                if !args.json {
+                    println!("{}", row.markdown());
+                }
+                rows.push(row);
             }
         }
+    }
+    if args.json {
+        crate::commands::print_json(&serde_json::json!({
+            "points": POINTS,
+            "runs": args.runs,
+            "threads_for_moving_light": threads,
+            "rows": rows,
+        }))?;
     }
     Ok(())
 }

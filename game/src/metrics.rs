@@ -4,14 +4,17 @@
 //! all report.
 
 use glam::Vec3;
+use serde::Serialize;
 
 /// Image error metrics over a set of pixels.
+#[derive(Serialize)]
 pub struct ErrorMetrics {
     /// Root mean square error per channel.
     pub rmse: f64,
     /// Sum of absolute errors over the sum of reference magnitudes.
     pub relative_mae: f64,
     /// 20 log10(reference peak / RMSE), dB.
+    #[serde(rename = "psnr_db")]
     pub psnr: f64,
     /// Pixels included.
     pub pixels: usize,

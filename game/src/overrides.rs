@@ -1,9 +1,10 @@
-//! Command-line changes to a loaded scene: replace the lights or the camera.
+//! Command-line changes to a loaded scene: replace the lights, pick or move the camera.
 
 use bevy_ecs::prelude::*;
+use engine::import::ObjectKind;
 use engine::prelude::*;
-use engine::scene::Transform;
-use glam::Vec3;
+use engine::scene::{SpawnedScene, Transform};
+use glam::{Affine3A, Vec3};
 
 /// Replaces every directional light with one toward `to_light` (keeping the first
 /// light's irradiance and colour unless `irradiance` is given).
@@ -64,11 +65,61 @@ pub fn set_light_size(world: &mut World, degrees: Option<f32>) -> anyhow::Result
     Ok(())
 }
 
-/// Moves the main camera to `position` looking at `target` (or along its current view),
-/// and sets its vertical field of view in degrees.
+/// The description's cameras as indices into its objects, in the order `game
+/// inspect` lists them (a default camera, when the file has none, is the only one).
+pub fn cameras(description: &SceneDescription) -> Vec<usize> {
+    description
+        .objects
+        .iter()
+        .enumerate()
+        .filter(|(_, o)| matches!(o.kind, ObjectKind::Camera(_)))
+        .map(|(i, _)| i)
+        .collect()
+}
+
+/// The object index of camera `n` (`--camera N`), or an error saying how many cameras
+/// the file has.
+pub fn camera_object(description: &SceneDescription, n: usize) -> anyhow::Result<usize> {
+    let cameras = cameras(description);
+    if let Some(&object) = cameras.get(n) {
+        return Ok(object);
+    }
+    let file = description.source.display();
+    let own = cameras
+        .iter()
+        .filter(|&&o| description.objects[o].origin != DEFAULT_CAMERA)
+        .count();
+    if own == 0 {
+        anyhow::bail!("--camera {n}: {file} has no camera of its own (a default one was placed: --camera 0)");
+    }
+    anyhow::bail!(
+        "--camera {n}: {file} has {own} camera(s), numbered 0 to {} as `game inspect` lists them",
+        own - 1
+    )
+}
+
+/// What the importer names the camera it places in a file without one.
+const DEFAULT_CAMERA: &str = "default camera";
+
+/// Makes the entity of description object `camera` the main camera.
+pub fn use_camera(world: &mut World, spawned: &SpawnedScene, camera: usize) -> anyhow::Result<()> {
+    let entity = *spawned
+        .entities
+        .get(camera)
+        .ok_or_else(|| anyhow::anyhow!("camera object {camera} was not spawned"))?;
+    let mains: Vec<Entity> = world.query_filtered::<Entity, With<MainCamera>>().iter(world).collect();
+    for main in mains {
+        world.entity_mut(main).remove::<MainCamera>();
+    }
+    world.entity_mut(entity).insert(MainCamera);
+    Ok(())
+}
+
+/// Moves the main camera, placed at `current` when imported, to `position` looking at
+/// `target` (or along its current view), and sets its vertical field of view in degrees.
 pub fn set_camera(
     world: &mut World,
-    description: &SceneDescription,
+    current: Affine3A,
     position: Option<Vec3>,
     target: Option<Vec3>,
     fov_degrees: Option<f32>,
@@ -90,13 +141,6 @@ pub fn set_camera(
         world.entity_mut(entity).insert(camera);
         return Ok(());
     }
-    // The camera's current placement, from the import (it has not moved yet).
-    let current = description
-        .objects
-        .iter()
-        .find(|o| matches!(o.kind, engine::import::ObjectKind::Camera(_)))
-        .map(|o| o.world)
-        .unwrap_or_default();
     let eye = position.unwrap_or(current.translation.into());
     let target = target.unwrap_or(eye - Vec3::from(current.matrix3.z_axis));
     anyhow::ensure!(

@@ -304,10 +304,10 @@ pub fn quality(args: &QualityArgs) -> Result<()> {
         let megabytes = (cells * 12 * copies * sidecar.light_samples.len()) as f64 / 1e6;
         // Bricks are made one light sample at a time and hold a fraction of the table.
         if megabytes > f64::from(args.max_megabytes) && config.multiresolution.is_none() && config.wavelets.is_none() {
-            eprintln!("{}: skipped, {megabytes:.0} MB is above --max-megabytes", config.name);
+            tracing::info!("{}: skipped, {megabytes:.0} MB is above --max-megabytes", config.name);
             continue;
         }
-        eprintln!("{}", config.name);
+        tracing::info!("{}", config.name);
         let settings = BakeSettings {
             layout: config.layout,
             quantity: config.quantity,
@@ -326,7 +326,7 @@ pub fn quality(args: &QualityArgs) -> Result<()> {
         // Harmonics and components need enough (geodesic) light samples: the settings'
         // own checks say when the scene's sidecar has too few.
         if let Err(why) = settings.validate() {
-            eprintln!("{}: skipped, {why}", config.name);
+            tracing::info!("{}: skipped, {why}", config.name);
             continue;
         }
         let emitters = crate::bake::bake_with_progress(&description, &args.scene, &settings, false)?;

@@ -1,10 +1,11 @@
 //! `game bench scaling`: how the frame time grows with pixels, triangles, emitters and
-//! light samples (issue 7), with caustics on and off in the same run. The scene is
+//! light samples, with caustics on and off in the same run. The scene is
 //! built in code: a noise terrain (the receiver), glass balls floating over it with
 //! one shared baked volume, a camera and a sun. Light-sample counts use a glass cube
 //! (a ball needs one sample) baked at geodesic levels 0 to 4 on a small grid, because
 //! the paper's claim is that the count does not change the frame time while the data
-//! fits in memory. Writes a Markdown table and a PNG with one chart per axis.
+//! fits in memory. Prints Markdown tables (or JSON) and draws a PNG with one chart per
+//! axis.
 
 use std::fmt::Write as _;
 use std::path::PathBuf;
@@ -38,6 +39,10 @@ pub struct ScalingArgs {
     /// Also save the base scene (360x360, one ball, caustics on) as this PNG, to look at.
     #[arg(long)]
     pub image: Option<PathBuf>,
+    /// Print the results as JSON on stdout instead of the tables (--markdown still
+    /// writes them).
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// The glass of every emitter.
@@ -154,7 +159,7 @@ fn bake(
 pub fn scaling(args: &ScalingArgs) -> Result<()> {
     let threads = rayon::current_num_threads();
     let ball = shapes::icosphere("glass ball", 0.5, 3);
-    eprintln!("baking the ball (1 light sample) ...");
+    tracing::info!("baking the ball (1 light sample) ...");
     let ball_volume = bake(&ball, LightSampleSet::Sphere, BakeSettings::default().layout, 200_000)?;
     let base = Setup {
         width: 360,
@@ -178,11 +183,11 @@ pub fn scaling(args: &ScalingArgs) -> Result<()> {
         let mut runtime = build(&base);
         runtime.run_frame();
         engine::render::film::write_png(path, runtime.framebuffer(), 1.0)?;
-        eprintln!("wrote {}", path.display());
+        tracing::info!("wrote {}", path.display());
     }
     let mut axes = Vec::new();
 
-    eprintln!("pixels ...");
+    tracing::info!("pixels ...");
     let mut rows = Vec::new();
     for (width, height) in [(360, 360), (640, 480), (960, 540), (1280, 720)] {
         let (off, on) = pair(&Setup { width, height, ..base });
@@ -194,7 +199,7 @@ pub fn scaling(args: &ScalingArgs) -> Result<()> {
         rows,
     });
 
-    eprintln!("triangles ...");
+    tracing::info!("triangles ...");
     let mut rows = Vec::new();
     for cells in [22, 71, 224, 707] {
         let (off, on) = pair(&Setup {
@@ -210,7 +215,7 @@ pub fn scaling(args: &ScalingArgs) -> Result<()> {
         rows,
     });
 
-    eprintln!("emitters ...");
+    tracing::info!("emitters ...");
     let mut rows = Vec::new();
     for emitters in [1, 2, 4, 8, 16] {
         let (off, on) = pair(&Setup { emitters, ..base });
@@ -229,7 +234,7 @@ pub fn scaling(args: &ScalingArgs) -> Result<()> {
             level,
             placement: SamplePlacement::Vertices,
         };
-        eprintln!("light samples: baking the cube at level {level} ...");
+        tracing::info!("light samples: baking the cube at level {level} ...");
         let volume = bake(&cube, samples, LayoutSettings::Grid { resolution: 16 }, 4_000)?;
         let (off, on) = pair(&Setup {
             emitter: (&cube, Some(&volume)),
@@ -263,7 +268,29 @@ pub fn scaling(args: &ScalingArgs) -> Result<()> {
             );
         }
     }
-    print!("{markdown}");
+    if args.json {
+        let axes: Vec<_> = axes
+            .iter()
+            .map(|axis| {
+                serde_json::json!({
+                    "title": axis.title,
+                    "x": axis.x_label.trim_end_matches(" (log)"),
+                    "rows": axis
+                        .rows
+                        .iter()
+                        .map(|&(x, off, on)| serde_json::json!({"x": x, "caustics_off_ms": off, "caustics_on_ms": on}))
+                        .collect::<Vec<_>>(),
+                })
+            })
+            .collect();
+        crate::commands::print_json(&serde_json::json!({
+            "runs": args.runs,
+            "threads": threads,
+            "axes": axes,
+        }))?;
+    } else {
+        print!("{markdown}");
+    }
     if let Some(path) = &args.markdown {
         std::fs::write(path, &markdown).with_context(|| format!("writing {}", path.display()))?;
     }
@@ -294,7 +321,7 @@ pub fn scaling(args: &ScalingArgs) -> Result<()> {
             })
             .collect();
         write_charts(path, &charts, 2)?;
-        println!("wrote {}", path.display());
+        tracing::info!("wrote {}", path.display());
     }
     Ok(())
 }

@@ -60,9 +60,10 @@ pub fn render(args: &ViewArgs, description: &SceneDescription, source: &Source) 
     }
     set_light(&mut runtime.world, args.light_dir, None)?;
     set_light_size(&mut runtime.world, args.light_angle)?;
+    let camera = crate::overrides::camera_object(description, 0)?;
     set_camera(
         &mut runtime.world,
-        description,
+        description.objects[camera].world,
         args.camera_pos,
         args.camera_target,
         None,
@@ -118,7 +119,7 @@ pub fn strip(args: &StripArgs) -> Result<()> {
     let layouts = [("shells", shells), ("grid", grid)];
     let mut baked = Vec::new();
     for (name, settings) in &layouts {
-        eprintln!("{name} layout: {:?}", settings.layout);
+        tracing::info!("{name} layout: {:?}", settings.layout);
         baked.push((
             *name,
             crate::bake::bake_with_progress(&description, &args.scene, settings, false)?,

@@ -17,6 +17,7 @@ use engine::caustics::{
     ValueEncoding, attach_emitters,
 };
 use engine::prelude::*;
+use serde::Serialize;
 
 use crate::cli::Table1Args;
 use crate::timing::median_frame_seconds_in_turn;
@@ -82,8 +83,35 @@ fn seconds_per_sample(emitters: &[BakedEmitter]) -> Option<f64> {
     (samples > 0).then(|| baked.iter().map(|e| e.seconds).sum::<f64>() / samples as f64)
 }
 
+/// One scene's row of `bench table1` (`--json`): frames per second, overheads as
+/// fractions, the paper's figures and the bake's seconds per light sample (`None` when
+/// loaded from the cache).
+#[derive(Serialize)]
+struct Table1Row {
+    scene: &'static str,
+    triangles: usize,
+    light_samples: usize,
+    fps_no_caustics: f64,
+    fps_grid: f64,
+    fps_bricks: f64,
+    fps_shells: f64,
+    fps_harmonics: Option<f64>,
+    overhead_grid: f64,
+    overhead_bricks: f64,
+    overhead_shells: f64,
+    overhead_harmonics: Option<f64>,
+    bricks_kb_per_sample: f64,
+    paper_fps_grid: f32,
+    paper_fps_shells: f32,
+    paper_fps_no_caustics: f32,
+    paper_bake_seconds_per_sample: f32,
+    bake_seconds_per_sample_grid: Option<f64>,
+    bake_seconds_per_sample_shells: Option<f64>,
+}
+
 /// Runs `game bench table1`.
 pub fn table1(args: &Table1Args) -> Result<()> {
+    let mut rows = Vec::new();
     let mut out = String::new();
     writeln!(
         out,
@@ -138,8 +166,9 @@ pub fn table1(args: &Table1Args) -> Result<()> {
             .iter()
             .map(|e| e.volume.memory_bytes() as f64 / e.volume.sample_count().max(1) as f64 / 1e3)
             .fold(0.0, f64::max);
-        let (harmonics_fps, harmonics_overhead) = match fps.get(4) {
-            Some(fps) => (format!("{fps:.1}"), format!("{:+.0}%", 100.0 * (none / fps - 1.0))),
+        let harmonics = fps.get(4).map(|&fps| (fps, none / fps - 1.0));
+        let (harmonics_fps, harmonics_overhead) = match harmonics {
+            Some((fps, overhead)) => (format!("{fps:.1}"), format!("{:+.0}%", 100.0 * overhead)),
             None => ("n/a".to_owned(), "n/a".to_owned()),
         };
         let samples: usize = shell_volumes.iter().map(|e| e.volume.sample_count()).max().unwrap_or(0);
@@ -156,11 +185,43 @@ pub fn table1(args: &Table1Args) -> Result<()> {
             bake_time(&grid_volumes),
             bake_time(&shell_volumes),
         )?;
+        rows.push(Table1Row {
+            scene: stem,
+            triangles: description.instanced_triangle_count(),
+            light_samples: samples,
+            fps_no_caustics: none,
+            fps_grid: with_grid,
+            fps_bricks: with_bricks,
+            fps_shells: with_shells,
+            fps_harmonics: harmonics.map(|(fps, _)| fps),
+            overhead_grid: none / with_grid - 1.0,
+            overhead_bricks: none / with_bricks - 1.0,
+            overhead_shells: none / with_shells - 1.0,
+            overhead_harmonics: harmonics.map(|(_, overhead)| overhead),
+            bricks_kb_per_sample: brick_kb,
+            paper_fps_grid: paper_grid,
+            paper_fps_shells: paper_shells,
+            paper_fps_no_caustics: paper_none,
+            paper_bake_seconds_per_sample: paper_bake,
+            bake_seconds_per_sample_grid: seconds_per_sample(&grid_volumes),
+            bake_seconds_per_sample_shells: seconds_per_sample(&shell_volumes),
+        });
     }
-    print!("{out}");
+    if args.json {
+        crate::commands::print_json(&serde_json::json!({
+            "size": args.size,
+            "runs": args.runs,
+            "threads": rayon::current_num_threads(),
+            "harmonics_order": HARMONICS_ORDER,
+            "brick_tolerance": BRICK_TOLERANCE,
+            "scenes": rows,
+        }))?;
+    } else {
+        print!("{out}");
+    }
     if let Some(markdown) = &args.markdown {
         std::fs::write(markdown, &out).with_context(|| format!("writing {}", markdown.display()))?;
-        println!("wrote {}", markdown.display());
+        tracing::info!("wrote {}", markdown.display());
     }
     Ok(())
 }

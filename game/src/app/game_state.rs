@@ -242,7 +242,7 @@ impl GameState {
     /// Loads `scene` (default: the glass sphere) for a window of `width x height`.
     pub fn new(scene: Option<PathBuf>, width: u32, height: u32) -> Result<Self> {
         let scene = scene.unwrap_or_else(|| assets_dir().join("sphere.glb"));
-        let threads = std::thread::available_parallelism().map_or(2, usize::from);
+        let threads = rayon::current_num_threads();
         let mut state = Self {
             runtime: Runtime::default(),
             description: SceneDescription::default(),
