@@ -18,33 +18,46 @@ fn settings(args: &BakeArgs) -> Result<BakeSettings> {
     }
     let current = settings.light_samples;
     let current_level = match current {
-        LightSampleSet::Geodesic { level, .. } => level,
+        Some(LightSampleSet::Geodesic { level, .. }) => level,
         _ => 2,
     };
     let current_count = match current {
-        LightSampleSet::Axial { count } => count,
-        _ => 32,
+        Some(LightSampleSet::Axial { count, .. }) => count,
+        _ => engine::caustics::AXIAL_SAMPLES,
+    };
+    let current_axis = match current {
+        Some(LightSampleSet::Axial { axis, .. }) => axis,
+        _ => None,
     };
     settings.light_samples = match (args.symmetry, current) {
-        (Some(SymmetryArg::Sphere), _) => LightSampleSet::Sphere,
-        (Some(SymmetryArg::Axial), _) | (None, LightSampleSet::Axial { .. }) => LightSampleSet::Axial {
+        (Some(SymmetryArg::Sphere), _) | (None, Some(LightSampleSet::Sphere)) => Some(LightSampleSet::Sphere),
+        (Some(SymmetryArg::Axial), _) | (None, Some(LightSampleSet::Axial { .. })) => Some(LightSampleSet::Axial {
             count: args.axial_count.unwrap_or(current_count),
-        },
-        (Some(SymmetryArg::None), _) => LightSampleSet::Geodesic {
+            axis: current_axis,
+        }),
+        (Some(SymmetryArg::None), _) => Some(LightSampleSet::Geodesic {
             level: args.level.unwrap_or(current_level),
             placement: SamplePlacement::Vertices,
-        },
-        (None, LightSampleSet::Geodesic { placement, .. }) => LightSampleSet::Geodesic {
+        }),
+        (None, Some(LightSampleSet::Geodesic { placement, .. })) => Some(LightSampleSet::Geodesic {
             level: args.level.unwrap_or(current_level),
             placement,
+        }),
+        // Chosen per object from its symmetry, unless the command line picks a set.
+        (None, None) => match (args.level, args.axial_count) {
+            (Some(level), _) => Some(LightSampleSet::Geodesic {
+                level,
+                placement: SamplePlacement::Vertices,
+            }),
+            (None, Some(count)) => Some(LightSampleSet::Axial { count, axis: None }),
+            (None, None) => None,
         },
-        (None, LightSampleSet::Sphere) => LightSampleSet::Sphere,
     };
     let (count, direction_level) = match &settings.layout {
         LayoutSettings::Shells {
             count, direction_level, ..
         } => (*count, *direction_level),
-        LayoutSettings::Grid { .. } => (32, 3),
+        LayoutSettings::Grid { .. } | LayoutSettings::Adaptive { .. } => (32, 3),
     };
     let layout = args
         .layout
@@ -88,7 +101,7 @@ pub fn shells_and_grid(model: &std::path::Path, grid_resolution: u32) -> Result<
     let sidecar = BakeSettings::for_model(model)?;
     let shells = match sidecar.layout {
         LayoutSettings::Shells { .. } => sidecar.clone(),
-        LayoutSettings::Grid { .. } => BakeSettings {
+        LayoutSettings::Grid { .. } | LayoutSettings::Adaptive { .. } => BakeSettings {
             layout: BakeSettings::default().layout,
             ..sidecar.clone()
         },
@@ -155,6 +168,8 @@ pub fn bake_with_progress(
 struct BakeRow {
     objects: Vec<String>,
     triangles: usize,
+    /// The symmetry found in the mesh (`sphere`, `axial about ...`, `none`).
+    symmetry: String,
     light_samples: usize,
     /// "cache hit", "baked" or "re-baked (why)".
     outcome: String,
@@ -171,9 +186,10 @@ impl BakeRow {
     fn markdown(&self) -> String {
         let or_dash = |value: Option<f64>, decimals: usize| value.map_or("-".into(), |v| format!("{v:.decimals$}"));
         format!(
-            "| {} | {} | {} | {} | {:.2} | {} | {} | {:.1} | {:.2} |",
+            "| {} | {} | {} | {} | {} | {:.2} | {} | {} | {:.1} | {:.2} |",
             self.objects.join(", "),
             self.triangles,
+            self.symmetry,
             self.light_samples,
             self.outcome,
             self.seconds,
@@ -192,10 +208,14 @@ pub fn bake(args: &BakeArgs) -> Result<()> {
     let threads = rayon::current_num_threads();
     if !args.json {
         println!(
-            "baking {}: {} light samples ({:?}), layout {:?}, R = {} r, {} photons per sample, {} bounces, {threads} threads",
+            "baking {}: light samples {}, layout {:?}, R = {} r, {} photons per sample, {} bounces, {threads} threads",
             args.scene.display(),
-            settings.light_samples.len(),
-            settings.light_samples,
+            settings
+                .light_samples
+                .map_or("chosen per object from its symmetry".to_owned(), |set| format!(
+                    "{} ({set:?})",
+                    set.len()
+                )),
             settings.layout,
             settings.radius_factor,
             settings.photons_per_sample,
@@ -219,6 +239,8 @@ pub fn bake(args: &BakeArgs) -> Result<()> {
                     .map(|&o| description.objects[o].name.clone())
                     .collect(),
                 triangles: description.meshes[emitter.mesh].mesh.triangles.len(),
+                symmetry: engine::caustics::symmetry::detect_symmetry(&description.meshes[emitter.mesh].mesh)
+                    .describe(),
                 light_samples: samples,
                 outcome: match &emitter.outcome {
                     CacheOutcome::Hit => "cache hit".to_owned(),
@@ -235,9 +257,9 @@ pub fn bake(args: &BakeArgs) -> Result<()> {
         .collect();
     if !args.json {
         println!(
-            "| object | triangles | light samples | outcome | seconds | s per light sample | M photons/s | kB per light sample | file MB |"
+            "| object | triangles | symmetry | light samples | outcome | seconds | s per light sample | M photons/s | kB per light sample | file MB |"
         );
-        println!("|---|---|---|---|---|---|---|---|---|");
+        println!("|---|---|---|---|---|---|---|---|---|---|");
         for row in &rows {
             println!("{}", row.markdown());
         }
@@ -257,8 +279,9 @@ pub fn bake(args: &BakeArgs) -> Result<()> {
         return crate::commands::print_json(&serde_json::json!({
             "scene": args.scene,
             "threads": threads,
-            "light_samples": settings.light_samples.len(),
-            "light_sample_set": format!("{:?}", settings.light_samples),
+            // Null when each object's symmetry chooses (see `volumes`).
+            "light_samples": settings.light_samples.map(|set| set.len()),
+            "light_sample_set": settings.light_samples.map(|set| format!("{set:?}")),
             "layout": format!("{:?}", settings.layout),
             "radius_factor": settings.radius_factor,
             "photons_per_sample": settings.photons_per_sample,

@@ -18,7 +18,7 @@ use serde::Serialize;
 
 use crate::cli::{BenchArgs, CompareArgs, InspectArgs, InterpolationArg, OutsideArg, Switch};
 use crate::incoherent_rays::{PhotonRays, photon_rays, specular_path_packets};
-use crate::metrics::{CausticRegion, ErrorMetrics, metrics};
+use crate::metrics::{BlurredCausticError, CausticRegion, ErrorMetrics, metrics};
 use crate::timing::{median_frame_seconds_turning_lights, median_run_seconds, median_seconds_in_turn};
 
 /// Imports `path` and prints its warnings.
@@ -86,15 +86,30 @@ pub fn inspect(args: &InspectArgs) -> Result<()> {
     let path = &args.scene;
     let description = engine::import::import_gltf(path)?;
     let cameras = crate::overrides::cameras(&description);
-    let casters: Vec<&str> = description
+    let caster_objects: Vec<_> = description
         .objects
         .iter()
-        .filter(|o| matches!(o.kind, ObjectKind::Mesh { material, .. } if description.materials[material].material.is_specular()))
-        .map(|o| o.name.as_str())
+        .filter_map(|o| match o.kind {
+            ObjectKind::Mesh { mesh, material } if description.materials[material].material.is_specular() => {
+                Some((o.name.as_str(), mesh))
+            }
+            _ => None,
+        })
+        .collect();
+    let casters: Vec<&str> = caster_objects.iter().map(|(name, _)| *name).collect();
+    // The symmetry the bake uses when the sidecar gives no light samples.
+    let symmetries: Vec<String> = caster_objects
+        .iter()
+        .map(|(_, mesh)| engine::caustics::symmetry::detect_symmetry(&description.meshes[*mesh].mesh).describe())
         .collect();
     let animation = crate::render::animation_seconds(&description);
     if args.json {
-        return print_json(&inspect_json(&description, &cameras, &casters, animation));
+        return print_json(&inspect_json(
+            &description,
+            &cameras,
+            (&casters, &symmetries),
+            animation,
+        ));
     }
     println!("{}", path.display());
     println!("meshes ({}):", description.meshes.len());
@@ -159,7 +174,12 @@ pub fn inspect(args: &InspectArgs) -> Result<()> {
         "animation: {}",
         animation.map_or_else(|| "none".to_owned(), |s| format!("{s} s, looping"))
     );
-    println!("caustic casters ({}): {}", casters.len(), casters.join(", "));
+    let described: Vec<String> = casters
+        .iter()
+        .zip(&symmetries)
+        .map(|(name, symmetry)| format!("{name} (symmetry: {symmetry})"))
+        .collect();
+    println!("caustic casters ({}): {}", casters.len(), described.join(", "));
     println!("triangles (instanced): {}", description.instanced_triangle_count());
     println!("warnings ({}):", description.warnings.len());
     for warning in &description.warnings {
@@ -172,7 +192,7 @@ pub fn inspect(args: &InspectArgs) -> Result<()> {
 fn inspect_json(
     description: &SceneDescription,
     cameras: &[usize],
-    casters: &[&str],
+    (casters, symmetries): (&[&str], &[String]),
     animation: Option<f32>,
 ) -> serde_json::Value {
     use serde_json::json;
@@ -249,6 +269,7 @@ fn inspect_json(
         "cameras": cameras,
         "animation_seconds": animation,
         "caustic_casters": casters,
+        "caustic_caster_symmetry": symmetries,
         "instanced_triangles": description.instanced_triangle_count(),
         "warnings": description.warnings,
     })
@@ -738,6 +759,7 @@ pub fn compare(args: &CompareArgs) -> Result<()> {
     let whole = metrics(&test.pixels, &reference.pixels, |_| true);
     let mut caustic_region = None;
     let mut caustic_alone = None;
+    let mut blurred = None;
     if let Some(mask) = &args.mask {
         let base = read(mask, "caustics-off image (--mask)")?;
         anyhow::ensure!(
@@ -758,6 +780,13 @@ pub fn compare(args: &CompareArgs) -> Result<()> {
                 energy_ratio: region.energy(&test.pixels, &base.pixels),
             });
         }
+        blurred = BlurredCausticError::new(
+            &test.pixels,
+            &reference.pixels,
+            &base.pixels,
+            test.width as usize,
+            CAUSTIC_FRACTION_OF_DIRECT,
+        );
     }
     if args.json {
         return print_json(&serde_json::json!({
@@ -770,6 +799,7 @@ pub fn compare(args: &CompareArgs) -> Result<()> {
             "whole_image": whole,
             "caustic_region": caustic_region,
             "caustic_alone": caustic_alone,
+            "caustic_blurred": blurred,
         }));
     }
     let print = |name: &str, m: &ErrorMetrics| {
@@ -789,8 +819,22 @@ pub fn compare(args: &CompareArgs) -> Result<()> {
             alone.relative_l1, alone.energy_ratio
         );
     }
+    if let Some(blurred) = &blurred {
+        println!(
+            "caustic, 3x3 blur, where either caustic exceeds {:.0}% of the median direct light ({} pixels): \
+             relative L1 {:.3}, energy / reference {:.3}",
+            100.0 * CAUSTIC_FRACTION_OF_DIRECT,
+            blurred.pixels,
+            blurred.relative_l1,
+            blurred.energy_ratio
+        );
+    }
     Ok(())
 }
+
+/// The caustic level, as a fraction of the median direct light, above which a pixel
+/// counts toward the blurred caustic error.
+const CAUSTIC_FRACTION_OF_DIRECT: f32 = 0.1;
 
 /// The error of the caustic alone over the caustic region (`compare --mask`).
 #[derive(Serialize)]

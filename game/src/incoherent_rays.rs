@@ -1,5 +1,5 @@
-//! The incoherent rays `game bench rays` times beside the camera and shadow rays
-//! (issue 7): the glass and metal paths that the Whitted integrator traces after the
+//! The incoherent rays `game bench rays` times beside the camera and shadow rays:
+//! the glass and metal paths that the Whitted integrator traces after the
 //! camera rays' first hits, and the photon rays of one light sample of a bake. Both
 //! come from the engine's own code (the integrator's and the baker's ray recorders),
 //! packet by packet in the order they trace them.

@@ -2,8 +2,7 @@
 //! caustic representation at several sizes (grids of 32^3 to 128^3 cells, shells of
 //! 162 to 2562 directions, multi-resolution bricks of 64^3 to 512^3 grids at several
 //! tolerances or budgets, spherical harmonics of orders 5 to 11 over the light samples
-//! and of orders 5 to 15 per shell per light sample, and the directional storage of
-//! issue 5) is baked, rendered
+//! and of orders 5 to 15 per shell per light sample, and the directional storage) is baked, rendered
 //! and compared with the photon map: bytes per light sample, bake seconds, lookup
 //! nanoseconds per hit, frame time, and the relative L1 error of the caustic, in the
 //! view and on the receiver under the object (`floor_map.rs`). Writes
@@ -295,13 +294,14 @@ pub fn quality(args: &QualityArgs) -> Result<()> {
             LayoutSettings::Shells {
                 count, direction_level, ..
             } => *count as usize * (10 * 4usize.pow(*direction_level) + 2),
+            LayoutSettings::Adaptive { coarse_resolution, .. } => (*coarse_resolution as usize).pow(3),
         };
         let copies = if config.quantity == DepositQuantity::Directional {
             2
         } else {
             1
         };
-        let megabytes = (cells * 12 * copies * sidecar.light_samples.len()) as f64 / 1e6;
+        let megabytes = (cells * 12 * copies * sidecar.samples_without_symmetry().len()) as f64 / 1e6;
         // Bricks are made one light sample at a time and hold a fraction of the table.
         if megabytes > f64::from(args.max_megabytes) && config.multiresolution.is_none() && config.wavelets.is_none() {
             tracing::info!("{}: skipped, {megabytes:.0} MB is above --max-megabytes", config.name);

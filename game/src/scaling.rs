@@ -145,7 +145,7 @@ fn bake(
     photons: u64,
 ) -> Result<Arc<CausticVolume>> {
     let settings = BakeSettings {
-        light_samples,
+        light_samples: Some(light_samples),
         layout,
         photons_per_sample: photons,
         ..BakeSettings::default()

@@ -1,12 +1,11 @@
 #!/usr/bin/env bash
 # Counts the instructions one thread spends tracing each scene at 360x360, with the
 # caustics off and on, under callgrind, and prints the caustic overhead in
-# instructions as a Markdown table (README, "Session 24: what a lookup costs,
-# counted"). Unlike timings on a shared machine, the counts do not depend on the
+# instructions as a Markdown table (docs/performance.md). Unlike timings on a shared machine, the counts do not depend on the
 # host's load; they do not show cache misses or mispredicted branches.
 #
 # The frame's count is the integrator's (everything under `trace_wavefront`) with
-# the camera rays traced. With them rasterized (the default since session 27), the
+# the camera rays traced. With them rasterized (the default), the
 # rasterizer works outside the integrator, so its frame is that count less what the
 # whole run saves: the same render's whole-program counts with the camera hits traced
 # and rasterized differ by that alone.

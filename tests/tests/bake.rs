@@ -16,10 +16,11 @@ fn no_progress(_: engine::caustics::BakeProgress) {}
 
 fn grid_settings(resolution: u32, photons: u64, light_samples: LightSampleSet) -> BakeSettings {
     BakeSettings {
-        light_samples,
+        light_samples: Some(light_samples),
         layout: LayoutSettings::Grid { resolution },
         photons_per_sample: photons,
         encoding: ValueEncoding::F32,
+        quantity: DepositQuantity::FacingCentre,
         ..BakeSettings::default()
     }
 }
@@ -97,10 +98,28 @@ fn ball_lens_focuses_at_the_paraxial_focal_distance() {
             direction_level: 5,
             radii: None,
         },
+        LayoutSettings::Adaptive {
+            coarse_resolution: 16,
+            refinement: 4,
+            levels: 1,
+            max_kilobytes_per_sample: 1500.0,
+            refine_above: 0.01,
+        },
     ] {
+        let adaptive = matches!(layout, LayoutSettings::Adaptive { .. });
         let settings = BakeSettings {
             layout: layout.clone(),
             aperture: 0.5,
+            quantity: if adaptive {
+                DepositQuantity::Directional
+            } else {
+                DepositQuantity::FacingCentre
+            },
+            encoding: if adaptive {
+                ValueEncoding::F16
+            } else {
+                ValueEncoding::F32
+            },
             ..grid_settings(64, 2_000_000, LightSampleSet::Sphere)
         };
         let volume = bake_caustic_volume(&sphere, GLASS, &settings, &no_progress).expect("bake");
@@ -116,6 +135,13 @@ fn ball_lens_focuses_at_the_paraxial_focal_distance() {
                 let lateral = 1.5 * (4.0 * std::f32::consts::PI / directions).sqrt();
                 (radii[above] - radii[above.saturating_sub(1)]).max(lateral)
             }
+            // The finest cells: the focus is where the bake splits.
+            engine::caustics::LayoutDescription::Adaptive {
+                coarse,
+                refinement,
+                levels,
+                half_extent,
+            } => 2.0 * half_extent / (*coarse * refinement.pow(*levels)) as f32,
         };
         let (t, _) = peak_along(&volume, Vec3A::new(0.0, -1.0, 0.0), Vec3A::new(0.0, -3.0, 0.0), 400);
         let peak = 1.0 + 2.0 * t;
@@ -250,7 +276,7 @@ fn mirror_ring_caustic_has_its_cusp_at_half_the_radius() {
     let ring = shapes::open_cylinder("ring", 1.0, 1.0, 512);
     let mirror = Material::Metal { reflectance: Vec3::ONE };
     let settings = BakeSettings {
-        light_samples: LightSampleSet::Axial { count: 13 }, // sample 5: 75 deg from +Y
+        light_samples: Some(LightSampleSet::Axial { count: 13, axis: None }), // sample 5: 75 deg from +Y
         quantity: DepositQuantity::Fluence,
         radius_factor: 1.5,
         ..grid_settings(64, 1_000_000, LightSampleSet::Sphere)
@@ -287,10 +313,10 @@ fn mirror_ring_caustic_has_its_cusp_at_half_the_radius() {
 
 fn small_settings() -> BakeSettings {
     BakeSettings {
-        light_samples: LightSampleSet::Geodesic {
+        light_samples: Some(LightSampleSet::Geodesic {
             level: 0,
             placement: engine::caustics::SamplePlacement::Vertices,
-        },
+        }),
         layout: LayoutSettings::Grid { resolution: 16 },
         photons_per_sample: 20_000,
         encoding: ValueEncoding::F16,

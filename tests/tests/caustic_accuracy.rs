@@ -1,7 +1,7 @@
 //! The baked caustics against the photon-map reference through the real schedule: each
 //! layout with the light from above and at 45 degrees, and the interpolation modes
 //! between light samples (ghosting) and across a sample boundary (popping), and the
-//! compact representations of issue 5 against the full tables they are made from.
+//! compact representations against the full tables they are made from.
 //!
 //! Every error is the relative L1 of the caustic irradiance on the floor,
 //! `sum |E_baked - E_ref| / sum E_ref` over the floor points where the reference exceeds
@@ -50,7 +50,7 @@ fn bake_storing(
     radius_factor: f32,
 ) -> Arc<CausticVolume> {
     let settings = BakeSettings {
-        light_samples,
+        light_samples: Some(light_samples),
         layout,
         quantity,
         photons_per_sample: photons,
@@ -414,7 +414,7 @@ fn a_light_with_a_size_blurs_the_caustic_and_keeps_its_power() {
     );
 }
 
-/// Interpolating wavelets (issue 5's representation beyond the paper) of the baked
+/// Interpolating wavelets (a representation beyond the paper) of the baked
 /// ball's 48^3 grid: every lookup is within the stated tolerance of the full table, the
 /// caustic against the photon map is nearly the full table's, the wavelets take a
 /// fraction of its memory, and baking with the setting stores what converting the full
@@ -475,7 +475,7 @@ fn wavelets_keep_the_caustic_within_their_tolerance() {
     }
     // The bake setting stores what the conversion makes, for directional storage too.
     let settings = |wavelets| BakeSettings {
-        light_samples: LightSampleSet::Sphere,
+        light_samples: Some(LightSampleSet::Sphere),
         layout: LayoutSettings::Grid { resolution: 24 },
         photons_per_sample: 40_000,
         quantity: DepositQuantity::Directional,
@@ -518,7 +518,7 @@ fn wavelets_keep_the_caustic_within_their_tolerance() {
     assert!(budgeted.multiresolution_tolerance().expect("wavelets") > 0.003);
 }
 
-/// Multi-resolution bricks (issue 5) of the baked ball's 48^3 grid: every lookup is
+/// Multi-resolution bricks of the baked ball's 48^3 grid: every lookup is
 /// within the stated tolerance of the full table (`tolerance * peak`: trilinear weights
 /// sum to 1), the caustic against the photon map is nearly as good as the full table's,
 /// and the bricks take a fraction of its memory. Baking with the setting gives the same bytes as
@@ -635,7 +635,7 @@ fn multiresolution_bricks_keep_the_caustic_within_their_tolerance() {
     }
     // The bake setting stores what the conversion makes.
     let settings = |multiresolution| BakeSettings {
-        light_samples: LightSampleSet::Sphere,
+        light_samples: Some(LightSampleSet::Sphere),
         layout: LayoutSettings::Grid { resolution: 24 },
         photons_per_sample: 40_000,
         encoding: ValueEncoding::F32,
@@ -717,7 +717,7 @@ fn geodesic_ball() -> Arc<CausticVolume> {
         .clone()
 }
 
-/// Spherical harmonics over light directions (issue 5): a synthetic field that turns
+/// Spherical harmonics over light directions: a synthetic field that turns
 /// with the light is fitted within its stated residual at the light samples, and the
 /// fit turns with it exactly under a symmetry of the sample set; on the baked ball the
 /// fits' floor caustic approaches the sample blend's as the order grows, in a fraction
@@ -857,7 +857,7 @@ fn harmonics_fit_the_light_samples_turn_with_the_light_and_keep_a_lights_power()
     assert!((power - 1.0).abs() < 0.02, "power ratio {power}");
 }
 
-/// Principal components across the light samples (issue 5, beyond the paper): with
+/// Principal components across the light samples (beyond the paper): with
 /// every component kept the selection onto the basis reproduces the sample blend, and
 /// fewer components trade the floor caustic's error for memory; a light with a size
 /// keeps its power.
@@ -910,8 +910,8 @@ fn principal_components_reproduce_the_samples_and_trade_error_for_memory() {
     assert!((power - 1.0).abs() < 0.02, "power ratio {power}");
 }
 
-/// Spherical harmonics per shell per light sample (the paper's second SH variant,
-/// issue 5): the fits keep `(order + 1)^2` of each shell's 642 values, come closer to
+/// Spherical harmonics per shell per light sample (the paper's second SH variant):
+/// the fits keep `(order + 1)^2` of each shell's 642 values, come closer to
 /// the full shells as the order grows (order 15 within 8% of them), and stay further
 /// from the photon map than the full shells (the fit rings and blurs over the shell's
 /// directions, as the paper found).

@@ -6,8 +6,8 @@ use std::f32::consts::PI;
 use std::sync::Arc;
 
 use engine::caustics::{
-    BakeSettings, CausticEmitter, LayoutSettings, LightInterpolation, LightSampleSelection, LightSampleSet,
-    SamplePlacement, ValueEncoding, bake_caustic_volume,
+    BakeSettings, CausticEmitter, DepositQuantity, LayoutSettings, LightInterpolation, LightSampleSelection,
+    LightSampleSet, SamplePlacement, ValueEncoding, bake_caustic_volume,
 };
 use engine::geometry::shapes;
 use engine::prelude::*;
@@ -22,10 +22,11 @@ fn bake(
     photons: u64,
 ) -> Arc<engine::caustics::CausticVolume> {
     let settings = BakeSettings {
-        light_samples,
+        light_samples: Some(light_samples),
         layout: LayoutSettings::Grid { resolution },
         photons_per_sample: photons,
         encoding: ValueEncoding::F32,
+        quantity: DepositQuantity::FacingCentre,
         ..BakeSettings::default()
     };
     Arc::new(bake_caustic_volume(mesh, GLASS, &settings, &|_| {}).expect("bake"))
@@ -287,10 +288,10 @@ fn a_cancelled_bake_stops_at_the_next_light_sample() {
     use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
     let cube = shapes::cuboid("cube", Vec3::splat(0.5));
     let settings = BakeSettings {
-        light_samples: LightSampleSet::Geodesic {
+        light_samples: Some(LightSampleSet::Geodesic {
             level: 1,
             placement: SamplePlacement::Vertices,
-        },
+        }),
         layout: LayoutSettings::Grid { resolution: 8 },
         photons_per_sample: 1000,
         ..BakeSettings::default()
@@ -337,10 +338,10 @@ fn a_cancelled_bake_stops_at_the_next_light_sample() {
 fn a_progressive_bake_starts_near_the_light_and_ends_identical() {
     let cube = shapes::cuboid("cube", Vec3::splat(0.5));
     let settings = BakeSettings {
-        light_samples: LightSampleSet::Geodesic {
+        light_samples: Some(LightSampleSet::Geodesic {
             level: 1,
             placement: SamplePlacement::Vertices,
-        },
+        }),
         layout: LayoutSettings::Grid { resolution: 12 },
         photons_per_sample: 2000,
         encoding: ValueEncoding::F32,

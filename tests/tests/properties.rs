@@ -90,7 +90,7 @@ proptest! {
             centre: [0.5, -1.0, 2.0],
             bounding_radius: 1.5,
             layout: LayoutDescription::Grid { resolution, half_extent: 4.5 },
-            light_samples: LightSampleSet::Axial { count: samples },
+            light_samples: LightSampleSet::Axial { count: samples, axis: None },
             quantity: DepositQuantity::FacingCentre,
             photons_per_sample: 1000,
             max_bounces: 8,

@@ -18,7 +18,7 @@ const FRAMES: u64 = 10_000;
 
 fn volume(mesh: &Mesh, light_samples: LightSampleSet) -> Arc<engine::caustics::CausticVolume> {
     let settings = BakeSettings {
-        light_samples,
+        light_samples: Some(light_samples),
         layout: LayoutSettings::Grid { resolution: 16 },
         photons_per_sample: 20_000,
         encoding: ValueEncoding::F16,

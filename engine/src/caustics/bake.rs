@@ -22,6 +22,10 @@ use arrayvec::ArrayVec;
 use glam::{Vec3, Vec3A};
 use rayon::prelude::*;
 
+use super::adaptive::{
+    AdaptiveGrid, AdaptiveLayout, AdaptiveSample, AdaptiveShape, BakedCells, Field, Refinement, brick_bytes,
+    cells_to_split, coarse_bytes,
+};
 use super::fixed_point::{
     Channels, Deposits, PER_THREAD_LIMIT_BYTES, SharedTable, ThreadTable, rounded, sums_to_cells,
 };
@@ -143,35 +147,37 @@ fn outward_directions(layout: &VolumeLayout, quantity: DepositQuantity) -> Vec<V
 
 /// Each cell's fixed-point quantum and its reciprocal (why they differ per cell: see
 /// `bake_light_sample`): one pair for a grid, whose cells all have one volume (two
-/// tables of them were 1.1 GB at 512^3), a table per cell for shells.
+/// tables of them were 1.1 GB at 512^3), one pair per level for the adaptive grid, a
+/// table per cell for shells.
 enum Quanta {
-    Uniform { quantum: f32, inverse: f32 },
-    PerCell { quanta: Vec<f32>, inverses: Vec<f32> },
+    Uniform {
+        quantum: f32,
+        inverse: f32,
+    },
+    PerLevel {
+        /// Where each level's cells start, after the first level's.
+        starts: ArrayVec<usize, 4>,
+        /// Per level, its quantum and the reciprocal.
+        pairs: ArrayVec<(f32, f32), 4>,
+    },
+    PerCell {
+        quanta: Vec<f32>,
+        inverses: Vec<f32>,
+    },
+}
+
+/// The fixed-point quantum of a cell of volume `volume` (m^3) for photons of
+/// `photon_power`: 2^-24 of a track of one cell size.
+fn quantum_for(photon_power: f32, volume: f32) -> f32 {
+    photon_power / volume.powf(2.0 / 3.0) * 2f32.powi(-24)
 }
 
 impl Quanta {
-    fn new(layout: &VolumeLayout, photon_power: f32) -> Self {
-        let quantum = |cell| photon_power / layout.cell_volume(cell).powf(2.0 / 3.0) * 2f32.powi(-24);
-        match layout {
-            VolumeLayout::Grid(_) => {
-                let quantum = quantum(0);
-                Quanta::Uniform {
-                    quantum,
-                    inverse: quantum.recip(),
-                }
-            }
-            VolumeLayout::Shells(_) => {
-                let quanta: Vec<f32> = (0..layout.cell_count()).map(quantum).collect();
-                let inverses = quanta.iter().map(|q| q.recip()).collect();
-                Quanta::PerCell { quanta, inverses }
-            }
-        }
-    }
-
     #[inline(always)]
     fn quantum(&self, cell: usize) -> f32 {
         match self {
             Quanta::Uniform { quantum, .. } => *quantum,
+            Quanta::PerLevel { starts, pairs } => pairs[starts.iter().filter(|&&start| cell >= start).count()].0,
             Quanta::PerCell { quanta, .. } => quanta[cell],
         }
     }
@@ -180,16 +186,115 @@ impl Quanta {
     fn inverse(&self, cell: usize) -> f32 {
         match self {
             Quanta::Uniform { inverse, .. } => *inverse,
+            Quanta::PerLevel { starts, pairs } => pairs[starts.iter().filter(|&&start| cell >= start).count()].1,
             Quanta::PerCell { inverses, .. } => inverses[cell],
         }
     }
 }
 
+/// The cells a light sample's photons deposit into: a volume layout, or one light
+/// sample's adaptive grid.
+trait DepositCells: Sync {
+    /// Number of cells.
+    fn cell_count(&self) -> usize;
+    /// Radius of the sampled region (m).
+    fn radius(&self) -> f32;
+    /// See [`VolumeLayout::deposit_segment`].
+    fn deposit_segment(&self, start: Vec3A, end: Vec3A, deposit: impl FnMut(usize, f32));
+    /// See [`VolumeLayout::unread_radius`].
+    fn unread_radius(&self, solid_radius: f32) -> f32;
+    /// Each cell's quantum for photons of `photon_power`.
+    fn quanta(&self, photon_power: f32) -> Quanta;
+    /// The layout as a uniform grid, if it is one.
+    fn grid(&self) -> Option<&GridLayout> {
+        None
+    }
+}
+
+impl DepositCells for VolumeLayout {
+    fn cell_count(&self) -> usize {
+        VolumeLayout::cell_count(self)
+    }
+
+    fn radius(&self) -> f32 {
+        VolumeLayout::radius(self)
+    }
+
+    #[inline(always)]
+    fn deposit_segment(&self, start: Vec3A, end: Vec3A, deposit: impl FnMut(usize, f32)) {
+        VolumeLayout::deposit_segment(self, start, end, deposit);
+    }
+
+    fn unread_radius(&self, solid_radius: f32) -> f32 {
+        VolumeLayout::unread_radius(self, solid_radius)
+    }
+
+    fn quanta(&self, photon_power: f32) -> Quanta {
+        let quantum = |cell| quantum_for(photon_power, self.cell_volume(cell));
+        match self {
+            VolumeLayout::Grid(_) => {
+                let quantum = quantum(0);
+                Quanta::Uniform {
+                    quantum,
+                    inverse: quantum.recip(),
+                }
+            }
+            VolumeLayout::Shells(_) => {
+                let quanta: Vec<f32> = (0..self.cell_count()).map(quantum).collect();
+                let inverses = quanta.iter().map(|q| q.recip()).collect();
+                Quanta::PerCell { quanta, inverses }
+            }
+        }
+    }
+
+    fn grid(&self) -> Option<&GridLayout> {
+        match self {
+            VolumeLayout::Grid(grid) => Some(grid),
+            VolumeLayout::Shells(_) => None,
+        }
+    }
+}
+
+impl DepositCells for AdaptiveLayout {
+    fn cell_count(&self) -> usize {
+        AdaptiveLayout::cell_count(self)
+    }
+
+    fn radius(&self) -> f32 {
+        self.shape.half_extent
+    }
+
+    #[inline(always)]
+    fn deposit_segment(&self, start: Vec3A, end: Vec3A, deposit: impl FnMut(usize, f32)) {
+        AdaptiveLayout::deposit_segment(self, start, end, deposit);
+    }
+
+    /// A point reads the cells within one level-0 cell of it, as a grid's do.
+    fn unread_radius(&self, solid_radius: f32) -> f32 {
+        (solid_radius - 1.5 * 3f32.sqrt() * self.shape.cell_size(0)).max(0.0)
+    }
+
+    fn quanta(&self, photon_power: f32) -> Quanta {
+        let levels = self.refinement.depth() as usize + 1;
+        let pairs = (0..levels)
+            .map(|level| {
+                let size = self.shape.cell_size(level as u32);
+                let quantum = quantum_for(photon_power, size * size * size);
+                (quantum, quantum.recip())
+            })
+            .collect();
+        Quanta::PerLevel {
+            starts: self.starts()[1..levels].iter().copied().collect(),
+            pairs,
+        }
+    }
+}
+
 /// Everything one light sample's photons share.
-struct PhotonSource<'a> {
+struct PhotonSource<'a, L: DepositCells> {
     bvh: &'a MeshBvh,
     material: Material,
-    layout: &'a VolumeLayout,
+    layout: &'a L,
     quantity: DepositQuantity,
     centre: Vec3A,
     radius: f32,
@@ -212,7 +317,7 @@ struct PhotonSource<'a> {
 /// packet's first photon, the bounce, and the rays.
 type RayRecorder<'a> = dyn Fn(u32, u32, &[TraceRay]) + Sync + 'a;
 
-impl PhotonSource<'_> {
+impl<L: DepositCells> PhotonSource<'_, L> {
     fn deposit(&self, start: Vec3A, end: Vec3A, direction: Vec3A, power: Vec3, table: &mut impl Deposits) {
         let channels = self.channels;
         let mut add = |cell: usize, weight: f32| {
@@ -405,7 +510,7 @@ impl Baker<'_> {
     /// cell, and the vector irradiance per cell for directional storage (else empty).
     fn bake_light_sample(
         &self,
-        layout: &VolumeLayout,
+        layout: &impl DepositCells,
         outward: &[Vec3A],
         sample_index: u32,
         to_light: Vec3A,
@@ -428,7 +533,7 @@ impl Baker<'_> {
         // (a track of one cell size): a quantum shared by all cells would round the thin
         // slivers that shells cut at triangle edges to zero in large outer cells and lose
         // energy (11% measured). 10^9 photons of 64 bounces each stay far below 2^64.
-        let quanta = Quanta::new(layout, photon_power);
+        let quanta = layout.quanta(photon_power);
         let channels = Channels {
             grey: keeps_photons_grey(material),
             vector: settings.quantity == DepositQuantity::Directional,
@@ -492,7 +597,7 @@ impl Baker<'_> {
             Box::new(table.into_sums())
         };
         let (values, vectors) = sums_to_cells(sums, channels, cells, |cell| quanta.quantum(cell));
-        if let (true, VolumeLayout::Grid(grid)) = (shared, layout) {
+        if let (true, Some(grid)) = (shared, layout.grid()) {
             let (reached_cells, reached_bricks) = reached_fractions(grid, &values, &vectors);
             tracing::info!(
                 "light sample {sample_index}: {:.1} GB of deposit sums; photons reached {:.1}% of the \
@@ -705,6 +810,7 @@ pub fn bake_caustic_volume_watched(
     settings: &BakeSettings,
     watch: &BakeWatch,
 ) -> Result<CausticVolume, BakeError> {
+    let (settings, _) = &settings.for_mesh(mesh);
     check_bake_inputs(mesh, material, settings)?;
     let bvh = MeshBvh::build(Arc::new(mesh.clone()));
     let (centre, radius) = bounding_sphere(mesh);
@@ -719,7 +825,8 @@ pub fn bake_caustic_volume_watched(
         ray_recorder: None,
     };
     let outer = settings.radius_factor * radius;
-    let lights = settings.light_samples.directions();
+    let light_samples = settings.samples_without_symmetry();
+    let lights = light_samples.directions();
     let layout_description = match &settings.layout {
         LayoutSettings::Grid { resolution } => LayoutDescription::Grid {
             resolution: *resolution,
@@ -735,6 +842,17 @@ pub fn bake_caustic_volume_watched(
                 None => place_shell_radii(&baker, outer, *count as usize, lights[0]),
             },
             direction_level: *direction_level,
+        },
+        LayoutSettings::Adaptive {
+            coarse_resolution,
+            refinement,
+            levels,
+            ..
+        } => LayoutDescription::Adaptive {
+            coarse: *coarse_resolution,
+            refinement: *refinement,
+            levels: *levels,
+            half_extent: outer,
         },
     };
     let layout = layout_description.build().map_err(VolumeError::Malformed)?;
@@ -753,7 +871,7 @@ pub fn bake_caustic_volume_watched(
         centre: centre.to_array(),
         bounding_radius: radius,
         layout: layout_description,
-        light_samples: settings.light_samples,
+        light_samples,
         quantity: settings.quantity,
         photons_per_sample: photons,
         max_bounces: settings.max_bounces,
@@ -764,6 +882,20 @@ pub fn bake_caustic_volume_watched(
     let mut order: Vec<usize> = (0..lights.len()).collect();
     if let Some(toward) = watch.first_toward.map(|d| d.normalize_or(Vec3A::Y)) {
         order.sort_by(|&a, &b| lights[b].dot(toward).total_cmp(&lights[a].dot(toward)));
+    }
+    if let LayoutSettings::Adaptive {
+        max_kilobytes_per_sample,
+        refine_above,
+        ..
+    } = settings.layout
+        && let Some(shape) = header.layout.adaptive_shape()
+    {
+        let adaptive = AdaptiveBake {
+            shape,
+            max_bytes_per_sample: (f64::from(max_kilobytes_per_sample) * 1e3) as usize,
+            refine_above,
+        };
+        return bake_adaptive(&baker, &adaptive, header, &order, photons_per_axis, watch);
     }
     let cells = layout.cell_count();
     // Multi-resolution bakes turn each sample into bricks as it finishes and keep no
@@ -903,6 +1035,122 @@ pub fn bake_caustic_volume_watched(
             }
         }
     })
+}
+
+/// How an adaptive bake splits each light sample's cells.
+struct AdaptiveBake {
+    shape: AdaptiveShape,
+    /// The memory a light sample may take (bytes).
+    max_bytes_per_sample: usize,
+    /// See [`LayoutSettings::Adaptive`].
+    refine_above: f32,
+}
+
+/// Each pilot's photons as a fraction of the sample's along each axis of the disk:
+/// a ninth of them for the pilot into level 0, a quarter for each deeper one.
+const PILOT_PHOTONS_PER_AXIS: [f32; 3] = [1.0 / 3.0, 0.5, 0.5];
+
+/// Of the bricks a light sample may still add, the share a level other than the
+/// deepest may take: the rest is kept for the levels below it.
+const LEVEL_SHARE: f32 = 0.5;
+
+/// Bakes every light sample of `header` (in `order`) into an adaptive grid: per
+/// sample, a pilot per level into the cells split so far finds which to split next,
+/// then every photon deposits into every level's cells.
+fn bake_adaptive(
+    baker: &Baker,
+    adaptive: &AdaptiveBake,
+    header: VolumeHeader,
+    order: &[usize],
+    photons_per_axis: u32,
+    watch: &BakeWatch,
+) -> Result<CausticVolume, BakeError> {
+    let shape = adaptive.shape;
+    let lights = header.light_samples.directions();
+    let grey = keeps_photons_grey(baker.material);
+    let max_bricks =
+        adaptive.max_bytes_per_sample.saturating_sub(coarse_bytes(&shape, grey)) / brick_bytes(&shape, grey);
+    if max_bricks == 0 && shape.levels > 0 {
+        tracing::warn!(
+            "{} kB per light sample hold only the {} level-0 cells of the adaptive grid: no cell is split",
+            adaptive.max_bytes_per_sample / 1000,
+            shape.coarse_cells()
+        );
+    }
+    let unread = DepositCells::unread_radius(&AdaptiveLayout::new(shape, Refinement::default()), baker.solid_core);
+    let pilots: Vec<u32> = (0..shape.levels as usize)
+        .map(|level| ((photons_per_axis as f32 * PILOT_PHOTONS_PER_AXIS[level]) as u32).max(64))
+        .collect();
+    let mut samples = vec![AdaptiveSample::default(); lights.len()];
+    let mut baked = vec![false; lights.len()];
+    let mut photons_done = 0u64;
+    for (done, &index) in order.iter().enumerate() {
+        if watch.cancel.is_some_and(|cancel| cancel.load(Ordering::Relaxed)) {
+            return Err(BakeError::Cancelled);
+        }
+        let light = lights[index];
+        let mut split: Vec<Vec<u32>> = Vec::new();
+        let mut bricks_left = max_bricks;
+        for (level, &pilot_per_axis) in pilots.iter().enumerate() {
+            let layout = AdaptiveLayout::new(shape, Refinement::new(&shape, &split));
+            if layout.refinement.depth() < level as u32 || bricks_left == 0 {
+                break;
+            }
+            let (values, vectors) = baker.bake_light_sample(&layout, &[], index as u32, light, pilot_per_axis);
+            photons_done += u64::from(pilot_per_axis).pow(2);
+            let cells = BakedCells {
+                layout: &layout,
+                values: &values,
+                vectors: &vectors,
+            };
+            let field = Field {
+                shape: &shape,
+                refinement: &layout.refinement,
+                cells: &cells,
+            };
+            let deepest = level + 1 == pilots.len();
+            let allowance = if deepest {
+                bricks_left
+            } else {
+                (bricks_left as f32 * LEVEL_SHARE) as usize
+            };
+            let chosen = cells_to_split(&field, level as u32, adaptive.refine_above, unread, allowance);
+            bricks_left -= chosen.len();
+            split.push(chosen);
+        }
+        let layout = AdaptiveLayout::new(shape, Refinement::new(&shape, &split));
+        tracing::debug!(
+            "light sample {index}: bricks per level {:?}",
+            (1..=layout.refinement.depth())
+                .map(|level| layout.refinement.parents(level).len())
+                .collect::<Vec<_>>()
+        );
+        let (values, vectors) = baker.bake_light_sample(&layout, &[], index as u32, light, photons_per_axis);
+        photons_done += u64::from(photons_per_axis).pow(2);
+        let cells = BakedCells {
+            layout: &layout,
+            values: &values,
+            vectors: &vectors,
+        };
+        samples[index] = AdaptiveSample::from_baked(&cells, grey);
+        baked[index] = true;
+        (watch.progress)(BakeProgress {
+            samples_done: done + 1,
+            samples_total: lights.len(),
+            photons_done,
+        });
+        if let Some(partial) = watch.partial
+            && (done + 1).is_power_of_two()
+            && done + 1 < lights.len()
+        {
+            let grid = AdaptiveGrid::new(shape, grey, samples.clone());
+            partial(CausticVolume::from_adaptive(header.clone(), grid)?.with_baked(baked.clone()));
+        }
+    }
+    Ok(CausticVolume::from_adaptive(
+        header,
+        AdaptiveGrid::new(shape, grey, samples),
+    )?)
 }
 
 #[cfg(test)]

@@ -1,4 +1,4 @@
-//! The memory budget of multi-resolution storage (issue 5: refine down to the focal
+//! The memory budget of multi-resolution storage (refine down to the focal
 //! spot's scale within a memory budget): the smallest tolerance at which a light
 //! sample's bricks or wavelets fit, shared by `sparse_bricks.rs` and `wavelets.rs`.
 

@@ -1,4 +1,4 @@
-//! Principal components across light samples (issue 5's representation beyond the
+//! Principal components across light samples (a representation beyond the
 //! paper, after clustered PCA in later precomputed-transfer work, here with one
 //! cluster): a volume's light samples are replaced by their mean table and the `count`
 //! tables along which they vary most, and each light sample by its coordinates in that

@@ -2,11 +2,14 @@
 //! Hansen and Shirley 2004, sec. 5), and the light-sample selection that runs once
 //! per frame per emitter (sec. 5.1 step 1), independent of the pixel.
 
+use std::collections::HashMap;
 use std::sync::Arc;
 
 use bevy_ecs::prelude::*;
 use glam::{Quat, Vec3A};
+use rayon::prelude::*;
 
+use super::adaptive::DecodedSample;
 use super::geodesic::GeodesicSphere;
 use super::harmonics;
 use super::light_samples::{LightSampleSet, SamplePlacement};
@@ -71,7 +74,8 @@ enum SampleKind {
     Harmonics(u32),
     Geodesic(GeodesicSphere, SamplePlacement),
     Sphere,
-    Axial(u32),
+    /// Polar angles, and the rotation taking +Y to the axis.
+    Axial(u32, Quat),
 }
 
 impl CausticEmitter {
@@ -84,7 +88,7 @@ impl CausticEmitter {
                 SampleKind::Geodesic(GeodesicSphere::new(level), placement)
             }
             (None, LightSampleSet::Sphere) => SampleKind::Sphere,
-            (None, LightSampleSet::Axial { count }) => SampleKind::Axial(count.max(2)),
+            (None, LightSampleSet::Axial { count, .. }) => SampleKind::Axial(count.max(2), set.axis_frame()),
         };
         let index = Arc::new(SampleIndex {
             kind,
@@ -136,6 +140,15 @@ pub struct LightSampleSelection {
 /// XY plane, +X side), where axial samples lie.
 fn azimuth_rotation(to_light: Vec3A) -> Quat {
     Quat::from_rotation_y(to_light.z.atan2(to_light.x))
+}
+
+/// The rotation about the axis `frame * Y` that takes `to_light` into the plane of the
+/// axis and `frame * X`, on the side of `frame * X`: where axial samples lie.
+fn axial_rotation(frame: Quat, to_light: Vec3A) -> Quat {
+    if frame == Quat::IDENTITY {
+        return azimuth_rotation(to_light);
+    }
+    frame * azimuth_rotation(frame.inverse() * to_light) * frame.inverse()
 }
 
 /// Unit-disk points of equal area (centre, a ring of 6, a ring of 12) for averaging
@@ -254,10 +267,11 @@ impl SampleIndex {
                 }
             },
             SampleKind::Harmonics(_) => Vec::new(),
-            SampleKind::Axial(count) => {
-                let pre = azimuth_rotation(to_light);
+            SampleKind::Axial(count, frame) => {
+                let pre = axial_rotation(*frame, to_light);
                 let step = std::f32::consts::PI / (*count - 1) as f32;
-                let position = to_light.y.clamp(-1.0, 1.0).acos() / step;
+                let along_axis = (frame.inverse() * to_light).y;
+                let position = along_axis.clamp(-1.0, 1.0).acos() / step;
                 let lower = (position.floor() as u32).min(*count - 2);
                 let t = (position - lower as f32).clamp(0.0, 1.0);
                 match mode {
@@ -274,7 +288,7 @@ impl SampleIndex {
         let complete = samples.len() == chosen;
         if samples.is_empty() && volume.baked_count() > 0 {
             let pre = match self.kind {
-                SampleKind::Axial(_) => azimuth_rotation(to_light),
+                SampleKind::Axial(_, frame) => axial_rotation(frame, to_light),
                 _ => Quat::IDENTITY,
             };
             let rotated = pre * to_light;
@@ -337,6 +351,65 @@ fn onto_components(selection: &SelectedSamples, components: &ComponentCoordinate
     SelectedSamples { samples }
 }
 
+/// One emitter's adaptive light samples as the frames decoded them, for the volume
+/// they came from.
+#[derive(Default)]
+pub struct DecodedSamples {
+    volume: Option<Arc<CausticVolume>>,
+    samples: HashMap<u32, Arc<DecodedSample>>,
+}
+
+impl DecodedSamples {
+    /// The decoded form of every sample of `selections` of `volume` (an adaptive one),
+    /// per light in the selections' order: the ones this cache holds for the same
+    /// volume are kept, the others decoded (in parallel). Returns the new cache, which
+    /// holds just this frame's samples, and the per-light lists.
+    fn for_frame(
+        self,
+        volume: &Arc<CausticVolume>,
+        selections: &[SelectedSamples],
+    ) -> (Self, Vec<Vec<Arc<DecodedSample>>>) {
+        let Some(grid) = volume.adaptive() else {
+            return (Self::default(), Vec::new());
+        };
+        let mut previous = match &self.volume {
+            Some(v) if Arc::ptr_eq(v, volume) => self.samples,
+            _ => HashMap::new(),
+        };
+        let mut wanted: Vec<u32> = selections
+            .iter()
+            .flat_map(|selection| selection.samples.iter().map(|s| s.sample))
+            .collect();
+        wanted.sort_unstable();
+        wanted.dedup();
+        let missing: Vec<u32> = wanted.iter().copied().filter(|s| !previous.contains_key(s)).collect();
+        let made: Vec<(u32, Arc<DecodedSample>)> = missing
+            .par_iter()
+            .filter_map(|&s| grid.decoded(s as usize).map(|decoded| (s, Arc::new(decoded))))
+            .collect();
+        previous.extend(made);
+        let samples: HashMap<u32, Arc<DecodedSample>> = wanted
+            .iter()
+            .filter_map(|s| Some((*s, previous.get(s)?.clone())))
+            .collect();
+        let per_light = selections
+            .iter()
+            .map(|selection| {
+                selection
+                    .samples
+                    .iter()
+                    .filter_map(|s| samples.get(&s.sample).cloned())
+                    .collect()
+            })
+            .collect();
+        let cache = Self {
+            volume: Some(volume.clone()),
+            samples,
+        };
+        (cache, per_light)
+    }
+}
+
 /// Chooses, once per frame, each emitter's light samples for every light: the light's
 /// direction goes into the emitter's frame (objects turn, so the light direction is
 /// relative to them), then to the nearest sample, the surrounding triangle, or the
@@ -349,10 +422,12 @@ pub fn select_light_samples(
     settings: Res<crate::scene::RenderSettings>,
     mut scene: ResMut<RenderScene>,
     mut emitters: Query<(Entity, &GlobalTransform, &CausticEmitter, &mut LightSampleSelection)>,
-    mut previous_blends: Local<std::collections::HashMap<Entity, Vec<Option<Arc<BlendedSamples>>>>>,
+    mut previous_blends: Local<HashMap<Entity, Vec<Option<Arc<BlendedSamples>>>>>,
+    mut previous_decoded: Local<HashMap<Entity, DecodedSamples>>,
 ) {
     let mut prepared = Vec::new();
-    let mut blends_made = std::collections::HashMap::new();
+    let mut blends_made = HashMap::new();
+    let mut decoded_made = HashMap::new();
     let mut sorted: Vec<_> = emitters.iter_mut().collect();
     sorted.sort_by_key(|(entity, ..)| *entity);
     for (entity, global, emitter, mut selection) in sorted {
@@ -392,13 +467,17 @@ pub fn select_light_samples(
                         .or_else(|| BlendedSamples::new(&emitter.volume, selection).map(Arc::new))
                 })
                 .collect();
+            let cache = previous_decoded.remove(&entity).unwrap_or_default();
+            let (cache, decoded) = cache.for_frame(&emitter.volume, &per_light);
             prepared.push(PreparedEmitter::new(
                 emitter,
                 world_from_local,
                 per_light.clone(),
                 blends.clone(),
+                decoded,
             ));
             blends_made.insert(entity, blends);
+            decoded_made.insert(entity, cache);
         }
         selection.per_light = per_light;
         selection.frame = clock.frame;
@@ -408,4 +487,83 @@ pub fn select_light_samples(
     scene.caustic_regions = super::region_index::EmitterRegions::build(&regions);
     scene.caustics = prepared;
     *previous_blends = blends_made;
+    *previous_decoded = decoded_made;
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::caustics::settings::DepositQuantity;
+    use crate::caustics::volume::{LayoutDescription, VolumeHeader};
+    use glam::Vec3;
+
+    /// An axial volume of `count` samples about `axis`, every cell lit.
+    fn axial(count: u32, axis: Option<[f32; 3]>) -> Arc<CausticVolume> {
+        let header = VolumeHeader {
+            centre: [0.0; 3],
+            bounding_radius: 1.0,
+            layout: LayoutDescription::Grid {
+                resolution: 2,
+                half_extent: 3.0,
+            },
+            light_samples: LightSampleSet::Axial { count, axis },
+            quantity: DepositQuantity::FacingCentre,
+            photons_per_sample: 1000,
+            max_bounces: 4,
+            harmonics: None,
+            components: None,
+            shell_harmonics: None,
+        };
+        let values = vec![[1.0; 3]; count as usize * 8];
+        Arc::new(CausticVolume::new(header, values).expect("consistent"))
+    }
+
+    /// A body of revolution about a tilted axis selects, for a light turned with the
+    /// axis, the samples and weights the upright one selects, under the rotation
+    /// conjugated by the tilt: the light, turned by it, lands on the samples' plane.
+    #[test]
+    fn axial_samples_about_a_tilted_axis_select_as_the_upright_ones() {
+        let tilt = Quat::from_rotation_arc(Vec3::Y, Vec3::new(0.6, 0.5, -0.62).normalize());
+        let upright = CausticEmitter::new(axial(9, None));
+        let tilted = CausticEmitter::new(axial(9, Some((tilt * Vec3::Y).to_array())));
+        for mode in [
+            LightInterpolation::Nearest,
+            LightInterpolation::Blend,
+            LightInterpolation::Aligned,
+        ] {
+            for i in 0..50 {
+                let t = i as f32;
+                let light = Vec3A::new((t * 0.37).sin(), (t * 0.53).cos(), (t * 0.91).sin()).normalize();
+                let a = upright.index.select(light, mode, &upright.volume);
+                let b = tilted.index.select(tilt * light, mode, &tilted.volume);
+                assert_eq!(a.samples.len(), b.samples.len());
+                for (a, b) in a.samples.iter().zip(&b.samples) {
+                    assert_eq!(a.sample, b.sample, "{mode:?}: the same sample");
+                    assert!((a.weight - b.weight).abs() < 1e-4, "{mode:?}: the same weight");
+                    let d = Vec3::new(0.3, -0.8, 0.5);
+                    let (upright_read, tilted_read) = (a.rotation * d, b.rotation * (tilt * d));
+                    assert!(
+                        (tilt * upright_read - tilted_read).length() < 1e-4,
+                        "{mode:?}: the tilted read is the upright read, tilted"
+                    );
+                }
+                let sample = b.samples[0].sample as usize;
+                let turned = b.samples[0].rotation * (tilt * light);
+                let direction = tilted.index.directions[sample];
+                let axis = tilt * Vec3A::Y;
+                if mode == LightInterpolation::Aligned {
+                    // Aligned turns the light onto the sample itself.
+                    assert!((turned - direction).length() < 1e-3, "{turned:?} onto {direction:?}");
+                    continue;
+                }
+                assert!(
+                    (turned.dot(axis) - (tilt * light).dot(axis)).abs() < 1e-5,
+                    "turning about the axis keeps the polar angle"
+                );
+                if mode == LightInterpolation::Nearest {
+                    assert!(turned.dot(direction) > (std::f32::consts::PI / 16.0).cos() - 1e-4);
+                }
+            }
+        }
+    }
 }

@@ -242,7 +242,7 @@ impl GeodesicSphere {
                 return Some((face, sides));
             }
             // The first edge beyond, from edge `step % 3` on: varying the first edge
-            // tried keeps ties from cycling.
+            // examined keeps ties from cycling.
             let rotate = (step % 3) as u32;
             let rotated = (beyond >> rotate | beyond << (3 - rotate)) & 0b111;
             let edge = (rotated.trailing_zeros() + rotate) % 3;

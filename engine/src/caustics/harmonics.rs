@@ -1,5 +1,4 @@
-//! Spherical harmonics over light directions (paper sec. 4.3, its "SH" data, and
-//! issue 5): each cell's caustic as a function of the light direction is fitted by
+//! Spherical harmonics over light directions (paper sec. 4.3, its "SH" data): each cell's caustic as a function of the light direction is fitted by
 //! real spherical harmonics, so a volume stores `(order + 1)^2` coefficient tables
 //! instead of one table per light sample. Evaluating the basis at the light direction
 //! happens once per frame per emitter (in the light-sample selection); per hit the

@@ -3,9 +3,10 @@
 //! for every light direction up to a rotation), an object symmetric about an axis
 //! needs samples over the polar angle only.
 //!
-//! Directions are in the object's frame; the axis of symmetry is the object's +Y.
+//! Directions are in the object's frame; the axis of symmetry is the object's +Y
+//! unless an axial set names another.
 
-use glam::Vec3A;
+use glam::{Quat, Vec3, Vec3A};
 use serde::{Deserialize, Serialize};
 
 use super::geodesic::GeodesicSphere;
@@ -33,11 +34,15 @@ pub enum LightSampleSet {
     },
     /// Full sphere symmetry: one sample, light from +Y; other directions are rotations.
     Sphere,
-    /// Symmetry about the object's +Y axis: `count` polar angles from 0 to pi in the
-    /// XY plane; other azimuths are rotations about the axis.
+    /// Symmetry about an axis through the volume's centre: `count` polar angles from
+    /// 0 to pi in the plane of the axis and the frame's X axis; other azimuths are
+    /// rotations about the axis.
     Axial {
         /// Number of polar angles, at least 2.
         count: u32,
+        /// The axis (object frame; any length above zero); absent, +Y.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        axis: Option<[f32; 3]>,
     },
 }
 
@@ -53,12 +58,15 @@ impl LightSampleSet {
                 }
             }
             LightSampleSet::Sphere => vec![Vec3A::Y],
-            LightSampleSet::Axial { count } => (0..count.max(2))
-                .map(|i| {
-                    let theta = std::f32::consts::PI * i as f32 / (count.max(2) - 1) as f32;
-                    Vec3A::new(theta.sin(), theta.cos(), 0.0)
-                })
-                .collect(),
+            LightSampleSet::Axial { count, .. } => {
+                let frame = self.axis_frame();
+                (0..count.max(2))
+                    .map(|i| {
+                        let theta = std::f32::consts::PI * i as f32 / (count.max(2) - 1) as f32;
+                        frame * Vec3A::new(theta.sin(), theta.cos(), 0.0)
+                    })
+                    .collect()
+            }
         }
     }
 
@@ -70,7 +78,20 @@ impl LightSampleSet {
                 SamplePlacement::FaceCentres => GeodesicSphere::face_count(level),
             },
             LightSampleSet::Sphere => 1,
-            LightSampleSet::Axial { count } => count.max(2) as usize,
+            LightSampleSet::Axial { count, .. } => count.max(2) as usize,
+        }
+    }
+
+    /// The rotation taking +Y to an axial set's axis (the shortest arc; the identity
+    /// for every other set and for an axis of +Y). Axial samples are the directions
+    /// `(sin theta, cos theta, 0)` of this frame.
+    pub fn axis_frame(&self) -> Quat {
+        match *self {
+            LightSampleSet::Axial { axis: Some(axis), .. } => {
+                let axis = Vec3::from_array(axis).normalize_or(Vec3::Y);
+                Quat::from_rotation_arc(Vec3::Y, axis)
+            }
+            _ => Quat::IDENTITY,
         }
     }
 
@@ -96,7 +117,11 @@ mod tests {
                 placement: SamplePlacement::FaceCentres,
             },
             LightSampleSet::Sphere,
-            LightSampleSet::Axial { count: 9 },
+            LightSampleSet::Axial { count: 9, axis: None },
+            LightSampleSet::Axial {
+                count: 5,
+                axis: Some([1.0, 1.0, 0.0]),
+            },
         ] {
             let directions = set.directions();
             assert_eq!(directions.len(), set.len(), "{set:?}");
@@ -105,7 +130,13 @@ mod tests {
                 "{set:?}: not unit"
             );
         }
-        let axial = LightSampleSet::Axial { count: 3 }.directions();
+        let axial = LightSampleSet::Axial { count: 3, axis: None }.directions();
         assert!((axial[0] - Vec3A::Y).length() < 1e-6 && (axial[2] + Vec3A::Y).length() < 1e-6);
+        let tilted = LightSampleSet::Axial {
+            count: 3,
+            axis: Some([0.0, 0.0, -2.0]),
+        }
+        .directions();
+        assert!((tilted[0] + Vec3A::Z).length() < 1e-6 && (tilted[2] - Vec3A::Z).length() < 1e-6);
     }
 }

@@ -3,12 +3,15 @@
 //! samples are read (each at its rotated `D_p`) and blended, and the cosine correction
 //! `max(0, N_p . -D_p / |D_p|)` turns the stored centre-facing irradiance into the
 //! receiver's. Selections whose samples were summed for the frame
-//! ([`super::pre_blend`]) read one table per rotation instead of every sample.
+//! ([`super::pre_blend`]) read one table per rotation instead of every sample, and
+//! adaptive volumes read each selected sample as the frame decoded it
+//! ([`super::adaptive::DecodedSample`]).
 
 use std::sync::Arc;
 
 use glam::{Affine3A, Mat3A, Quat, Vec3, Vec3A};
 
+use super::adaptive::DecodedSample;
 use super::cell_table::weighted_sum_of;
 use super::emitter::{CausticEmitter, OutsidePolicy, SelectedSamples};
 use super::layout::{CellWeights, VolumeLayout};
@@ -37,6 +40,9 @@ pub struct PreparedEmitter {
     selections: Vec<SelectedSamples>,
     /// Per light, the selection summed for the frame, where it was.
     blends: Vec<Option<Arc<BlendedSamples>>>,
+    /// Per light, each selected sample of an adaptive volume as the frame decoded it
+    /// (in the selection's order), else empty.
+    decoded: Vec<Vec<Arc<DecodedSample>>>,
 }
 
 /// The cells and weights of `inside` (in the region, of size `size` in the layout's
@@ -86,6 +92,7 @@ impl PreparedEmitter {
         world_from_local: Affine3A,
         selections: Vec<SelectedSamples>,
         blends: Vec<Option<Arc<BlendedSamples>>>,
+        decoded: Vec<Vec<Arc<DecodedSample>>>,
     ) -> Self {
         let volume = emitter.volume.clone();
         let scale = world_from_local
@@ -119,6 +126,7 @@ impl PreparedEmitter {
             },
             selections,
             blends,
+            decoded,
             volume,
         }
     }
@@ -176,7 +184,28 @@ impl PreparedEmitter {
         }
         let mut value = Vec3::ZERO;
         let mut towards_light = Vec3::ZERO;
-        if let Some(Some(blend)) = self.blends.get(light) {
+        if let Some(decoded) = self.decoded.get(light).filter(|decoded| !decoded.is_empty()) {
+            for (s, sample) in selection.samples.iter().zip(decoded) {
+                let point = if s.rotation == Quat::IDENTITY {
+                    inside
+                } else {
+                    // A rotation changes the max norm: clamp into the cube again.
+                    let rotated = Vec3A::from(s.rotation * Vec3::from(inside));
+                    clamp_sized(self.radius, rotated, rotated.abs().max_element()).0
+                };
+                let Some((packed, colour)) = sample.read(point) else {
+                    continue;
+                };
+                value += colour.unwrap_or(Vec3::splat(packed.x)) * s.weight;
+                let vector = Vec3::new(packed.y, packed.z, packed.w);
+                // Stored in the sample's frame: back to the object's.
+                towards_light += if s.rotation == Quat::IDENTITY {
+                    vector
+                } else {
+                    s.rotation.inverse() * vector
+                } * s.weight;
+            }
+        } else if let Some(Some(blend)) = self.blends.get(light) {
             for group in blend.groups() {
                 let Some(weights) = rotated_weights((layout, self.radius), point, group.rotation) else {
                     continue;

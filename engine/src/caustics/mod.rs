@@ -3,6 +3,7 @@
 //! volume asset (sec. 4.3) and its content-hash cache; the emitter component, the
 //! once-per-frame light-sample selection and the per-hit lookup (sec. 5).
 
+pub mod adaptive;
 mod bake;
 mod budget;
 pub(crate) use bake::{concentric_disk, hash, unit_float};
@@ -23,6 +24,7 @@ mod settings;
 mod shell_harmonics;
 mod solid_core;
 mod sparse_bricks;
+pub mod symmetry;
 mod volume;
 mod wavelets;
 
@@ -40,8 +42,8 @@ pub use lookup::PreparedEmitter;
 pub use region_index::EmitterRegions;
 pub use scene_bake::{BakedEmitter, PartialVolume, attach_emitters, bake_scene, bake_scene_watched};
 pub use settings::{
-    BakeSettings, ComponentSettings, DepositQuantity, HarmonicsSettings, LayoutSettings, MultiresolutionSettings,
-    SettingsError, ValueEncoding, WaveletSettings,
+    AXIAL_SAMPLES, BakeSettings, ComponentSettings, DepositQuantity, HarmonicsSettings, LayoutSettings,
+    MultiresolutionSettings, SettingsError, UNSYMMETRIC_SAMPLES, ValueEncoding, WaveletSettings,
 };
 pub use volume::{CausticVolume, ComponentCoordinates, FORMAT_VERSION, LayoutDescription, VolumeError, VolumeHeader};
 pub use wavelets::FAINT_FRACTION as WAVELET_FAINT_FRACTION;

@@ -220,7 +220,7 @@ mod tests {
                 resolution: 6,
                 half_extent: 3.0,
             },
-            light_samples: LightSampleSet::Axial { count: 3 },
+            light_samples: LightSampleSet::Axial { count: 3, axis: None },
             quantity: if directional {
                 DepositQuantity::Directional
             } else {
@@ -279,8 +279,14 @@ mod tests {
     /// without its selection summed, over points of the grid's region.
     fn largest_difference(volume: &Arc<CausticVolume>, blend: Arc<BlendedSamples>) -> f32 {
         let emitter = CausticEmitter::new(volume.clone());
-        let at_hits = PreparedEmitter::new(&emitter, Affine3A::IDENTITY, vec![selection()], vec![None]);
-        let summed = PreparedEmitter::new(&emitter, Affine3A::IDENTITY, vec![selection()], vec![Some(blend)]);
+        let at_hits = PreparedEmitter::new(&emitter, Affine3A::IDENTITY, vec![selection()], vec![None], Vec::new());
+        let summed = PreparedEmitter::new(
+            &emitter,
+            Affine3A::IDENTITY,
+            vec![selection()],
+            vec![Some(blend)],
+            Vec::new(),
+        );
         let mut largest = 0.0f32;
         for i in 0..2000 {
             let t = i as f32;

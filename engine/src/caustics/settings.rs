@@ -6,9 +6,12 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
+use super::adaptive::{MAX_FINEST_CELLS, MAX_LEVELS};
 use super::geodesic::{GeodesicSphere, MAX_GEODESIC_LEVEL};
 use super::light_samples::{LightSampleSet, SamplePlacement};
 use super::sparse_bricks::MAX_BRICK_RESOLUTION;
+use super::symmetry::{Symmetry, detect_symmetry};
+use crate::geometry::Mesh;
 
 /// How the volume's cells are laid out.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -29,6 +32,24 @@ pub enum LayoutSettings {
         /// placed by a coarse pre-pass, denser where the caustic changes fastest.
         #[serde(default, skip_serializing_if = "Option::is_none")]
         radii: Option<Vec<f32>>,
+    },
+    /// A coarse grid over `[-R, R]^3` whose cells are split into bricks, level by level,
+    /// where each light sample's pilot bake finds the caustic least smooth
+    /// (`adaptive/`). Directional storage only; 16-bit floats at level 0, 8-bit codes
+    /// in the bricks.
+    Adaptive {
+        /// Level-0 cells per axis, at least 2.
+        coarse_resolution: u32,
+        /// Cells per axis of a brick, at least 2.
+        refinement: u32,
+        /// Levels of bricks, 0 to 3, with at most 1024 cells per axis at the finest.
+        levels: u32,
+        /// Memory per light sample (kB): cells are split, sharpest first, while the
+        /// sample fits.
+        max_kilobytes_per_sample: f32,
+        /// How far a cell's light (per unit light irradiance) must differ from the mean
+        /// of its two neighbours along some axis to be split, above 0.
+        refine_above: f32,
     },
 }
 
@@ -109,8 +130,10 @@ pub struct WaveletSettings {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct BakeSettings {
-    /// Which light directions are baked.
-    pub light_samples: LightSampleSet,
+    /// Which light directions are baked; absent, chosen per mesh from its symmetry
+    /// ([`BakeSettings::for_mesh`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub light_samples: Option<LightSampleSet>,
     /// Cell layout.
     pub layout: LayoutSettings,
     /// R as a multiple of the object's bounding radius, above 1 and at most 20.
@@ -166,22 +189,30 @@ pub struct HarmonicsSettings {
     pub order: u32,
 }
 
+/// The light samples of a mesh without a symmetry the bake can use.
+pub const UNSYMMETRIC_SAMPLES: LightSampleSet = LightSampleSet::Geodesic {
+    level: 2,
+    placement: SamplePlacement::Vertices,
+};
+
+/// Polar angles baked for a body of revolution when the sidecar gives no light samples.
+pub const AXIAL_SAMPLES: u32 = 32;
+
 impl Default for BakeSettings {
     fn default() -> Self {
         Self {
-            light_samples: LightSampleSet::Geodesic {
-                level: 2,
-                placement: SamplePlacement::Vertices,
-            },
-            layout: LayoutSettings::Shells {
-                count: 32,
-                direction_level: 3,
-                radii: None,
+            light_samples: None,
+            layout: LayoutSettings::Adaptive {
+                coarse_resolution: 32,
+                refinement: 4,
+                levels: 2,
+                max_kilobytes_per_sample: 1500.0,
+                refine_above: 0.01,
             },
             radius_factor: 3.0,
             photons_per_sample: 250_000,
             max_bounces: 8,
-            quantity: DepositQuantity::FacingCentre,
+            quantity: DepositQuantity::Directional,
             encoding: ValueEncoding::F16,
             aperture: 1.0,
             multiresolution: None,
@@ -308,9 +339,10 @@ impl BakeSettings {
             )?;
             let needed = super::harmonics::coefficient_count(order);
             check(
-                matches!(self.light_samples, LightSampleSet::Geodesic { .. }) && self.light_samples.len() >= needed,
+                matches!(self.samples_without_symmetry(), LightSampleSet::Geodesic { .. })
+                    && self.samples_without_symmetry().len() >= needed,
                 "light_samples",
-                format!("{:?}", self.light_samples),
+                format!("{:?}", self.samples_without_symmetry()),
                 "geodesic, with at least (order + 1)^2 samples (level 2 has 162, level 3 has 642)",
             )?;
             check(
@@ -322,15 +354,15 @@ impl BakeSettings {
         }
         if let Some(components) = self.components {
             check(
-                components.count >= 1 && (components.count as usize) < self.light_samples.len(),
+                components.count >= 1 && (components.count as usize) < self.samples_without_symmetry().len(),
                 "components.count",
                 components.count,
                 "1 to one less than the number of light samples",
             )?;
             check(
-                self.light_samples.len() <= super::components::MAX_SAMPLES,
+                self.samples_without_symmetry().len() <= super::components::MAX_SAMPLES,
                 "components",
-                self.light_samples.len(),
+                self.samples_without_symmetry().len(),
                 "at most 2562 light samples",
             )?;
             check(
@@ -353,7 +385,7 @@ impl BakeSettings {
                 LayoutSettings::Shells { direction_level, .. } => {
                     Some(GeodesicSphere::vertex_count(direction_level.min(MAX_GEODESIC_LEVEL)))
                 }
-                LayoutSettings::Grid { .. } => None,
+                LayoutSettings::Grid { .. } | LayoutSettings::Adaptive { .. } => None,
             };
             check(
                 directions.is_some_and(|d| d >= needed),
@@ -368,19 +400,88 @@ impl BakeSettings {
                 "a full f32 or f16 table of light samples (the coefficients are signed)",
             )?;
         }
-        match self.light_samples {
+        match self.samples_without_symmetry() {
             LightSampleSet::Geodesic { level, .. } => check(
                 level <= MAX_GEODESIC_LEVEL,
                 "light_samples.level",
                 level,
                 "0 to 6 (12 to 40962 vertices)",
             )?,
-            LightSampleSet::Axial { count } => {
-                check((2..=4096).contains(&count), "light_samples.count", count, "2 to 4096")?
+            LightSampleSet::Axial { count, axis } => {
+                check((2..=4096).contains(&count), "light_samples.count", count, "2 to 4096")?;
+                if let Some(axis) = axis {
+                    let axis = glam::Vec3::from_array(axis);
+                    check(
+                        axis.is_finite() && axis.length() > 1e-6,
+                        "light_samples.axis",
+                        format!("{axis:?}"),
+                        "a finite direction of non-zero length",
+                    )?;
+                }
             }
             LightSampleSet::Sphere => {}
         }
+        if let LayoutSettings::Adaptive {
+            coarse_resolution,
+            refinement,
+            levels,
+            max_kilobytes_per_sample,
+            refine_above,
+        } = self.layout
+        {
+            check(
+                coarse_resolution >= 2,
+                "layout.coarse_resolution",
+                coarse_resolution,
+                "at least 2",
+            )?;
+            check(refinement >= 2, "layout.refinement", refinement, "at least 2")?;
+            check(levels <= MAX_LEVELS, "layout.levels", levels, "0 to 3")?;
+            let finest = u64::from(coarse_resolution) * u64::from(refinement).pow(levels);
+            check(
+                finest <= u64::from(MAX_FINEST_CELLS),
+                "layout",
+                format!("{coarse_resolution} cells split in {refinement}^3 down {levels} levels"),
+                "at most 1024 cells per axis at the finest level (coarse_resolution * refinement^levels)",
+            )?;
+            check(
+                max_kilobytes_per_sample.is_finite() && max_kilobytes_per_sample > 0.0,
+                "layout.max_kilobytes_per_sample",
+                max_kilobytes_per_sample,
+                "above 0",
+            )?;
+            check(
+                refine_above.is_finite() && refine_above > 0.0,
+                "layout.refine_above",
+                refine_above,
+                "above 0",
+            )?;
+            check(
+                self.quantity == DepositQuantity::Directional,
+                "quantity",
+                format!("{:?}", self.quantity),
+                "\"directional\" with layout kind = \"adaptive\" (its cells keep fluence and vector)",
+            )?;
+            check(
+                self.encoding == ValueEncoding::F16,
+                "encoding",
+                format!("{:?}", self.encoding),
+                "\"f16\" with layout kind = \"adaptive\" (its cells are 16-bit floats)",
+            )?;
+            check(
+                self.multiresolution.is_none()
+                    && self.wavelets.is_none()
+                    && self.harmonics.is_none()
+                    && self.components.is_none()
+                    && self.shell_harmonics.is_none(),
+                "layout",
+                "adaptive",
+                "a grid or shells for [multiresolution], [wavelets], [harmonics], [components] or \
+                 [shell_harmonics] (the adaptive grid is already multi-resolution)",
+            )?;
+        }
         match &self.layout {
+            LayoutSettings::Adaptive { .. } => {}
             LayoutSettings::Grid { resolution } => check(
                 (2..=256).contains(resolution)
                     || ((self.multiresolution.is_some() || self.wavelets.is_some())
@@ -442,6 +543,42 @@ impl BakeSettings {
         )
     }
 
+    /// The light samples given, else those of a mesh without symmetry: the geodesic
+    /// set of level 2 (162 directions).
+    pub fn samples_without_symmetry(&self) -> LightSampleSet {
+        self.light_samples.unwrap_or(UNSYMMETRIC_SAMPLES)
+    }
+
+    /// Whether a representation spans the light samples (harmonics over light
+    /// directions, principal components), which needs the geodesic set.
+    fn spans_samples(&self) -> bool {
+        self.harmonics.is_some() || self.components.is_some()
+    }
+
+    /// The settings for `mesh`, with the light samples chosen from its symmetry when
+    /// none are given (a sphere: one sample; a body of revolution: [`AXIAL_SAMPLES`]
+    /// polar angles about its axis; anything else, or a representation that spans the
+    /// samples: the geodesic set), and the symmetry found.
+    pub fn for_mesh(&self, mesh: &Mesh) -> (Self, Symmetry) {
+        let symmetry = detect_symmetry(mesh);
+        let light_samples = self.light_samples.unwrap_or(match symmetry {
+            _ if self.spans_samples() => UNSYMMETRIC_SAMPLES,
+            Symmetry::Sphere => LightSampleSet::Sphere,
+            Symmetry::Axial { axis } => LightSampleSet::Axial {
+                count: AXIAL_SAMPLES,
+                axis: (!symmetry.about_y()).then(|| axis.to_array()),
+            },
+            Symmetry::None => UNSYMMETRIC_SAMPLES,
+        });
+        (
+            Self {
+                light_samples: Some(light_samples),
+                ..self.clone()
+            },
+            symmetry,
+        )
+    }
+
     /// The sidecar path of a model: `MODEL.bake.toml` next to it.
     pub fn sidecar_path(model: &Path) -> PathBuf {
         let mut name = model.file_name().map(|n| n.to_os_string()).unwrap_or_default();
@@ -454,7 +591,7 @@ impl BakeSettings {
     pub fn for_model(model: &Path) -> Result<Self, SettingsError> {
         let path = Self::sidecar_path(model);
         let settings = match std::fs::read_to_string(&path) {
-            Ok(text) => toml::from_str::<Self>(&text).map_err(|e| SettingsError::Sidecar {
+            Ok(text) => Self::from_toml(&text).map_err(|e| SettingsError::Sidecar {
                 path: path.clone(),
                 message: e.to_string(),
             })?,
@@ -469,6 +606,29 @@ impl BakeSettings {
         settings.validate()?;
         Ok(settings)
     }
+
+    /// Settings from a sidecar's text, not yet validated. A missing key takes its
+    /// default, except that a sidecar asking for a form made from shells or from the
+    /// whole light-sample set (`[harmonics]`, `[components]`, `[shell_harmonics]`)
+    /// without a `[layout]` gets [`Self::PAPER_SHELLS`]: the adaptive grid, the
+    /// default layout, is a form of its own.
+    pub fn from_toml(text: &str) -> Result<Self, toml::de::Error> {
+        let mut settings: Self = toml::from_str(text)?;
+        let table: toml::Table = toml::from_str(text)?;
+        let needs_table =
+            settings.harmonics.is_some() || settings.components.is_some() || settings.shell_harmonics.is_some();
+        if needs_table && !table.contains_key("layout") {
+            settings.layout = Self::PAPER_SHELLS;
+        }
+        Ok(settings)
+    }
+
+    /// The paper's layout at the size its figures use: 32 shells of 642 directions.
+    pub const PAPER_SHELLS: LayoutSettings = LayoutSettings::Shells {
+        count: 32,
+        direction_level: 3,
+        radii: None,
+    };
 
     /// Canonical bytes of the settings, for the cache key.
     pub fn canonical_bytes(&self) -> Vec<u8> {
@@ -488,7 +648,7 @@ mod tests {
         )
         .expect("valid toml");
         assert_eq!(settings.photons_per_sample, 5000);
-        assert_eq!(settings.light_samples, LightSampleSet::Sphere);
+        assert_eq!(settings.light_samples, Some(LightSampleSet::Sphere));
         assert_eq!(settings.layout, LayoutSettings::Grid { resolution: 48 });
         assert_eq!(settings.max_bounces, BakeSettings::default().max_bounces);
         settings.validate().expect("in range");
@@ -503,10 +663,10 @@ mod tests {
             "{message}"
         );
         let deep = BakeSettings {
-            light_samples: LightSampleSet::Geodesic {
+            light_samples: Some(LightSampleSet::Geodesic {
                 level: 20,
                 placement: SamplePlacement::Vertices,
-            },
+            }),
             ..BakeSettings::default()
         };
         assert!(deep.validate().expect_err("level 20").to_string().contains("0 to 6"));
@@ -521,7 +681,12 @@ mod tests {
         );
         // Harmonics: from the sidecar, and refused without enough geodesic samples, with
         // bricks or in 8 bits.
-        let components: BakeSettings = toml::from_str("[components]\ncount = 16\n").expect("valid toml");
+        let components = BakeSettings::from_toml("[components]\ncount = 16\n").expect("valid toml");
+        assert_eq!(
+            components.layout,
+            BakeSettings::PAPER_SHELLS,
+            "harmonics and components take shells"
+        );
         assert_eq!(components.components, Some(ComponentSettings { count: 16 }));
         components.validate().expect("16 of 162");
         let too_many = BakeSettings {
@@ -535,7 +700,7 @@ mod tests {
                 .to_string()
                 .contains("one less")
         );
-        let per_shell: BakeSettings = toml::from_str("[shell_harmonics]\norder = 11\n").expect("valid toml");
+        let per_shell = BakeSettings::from_toml("[shell_harmonics]\norder = 11\n").expect("valid toml");
         per_shell
             .validate()
             .expect("642 directions per shell determine order 11");
@@ -569,7 +734,7 @@ mod tests {
             let error = bad.validate().expect_err(needle).to_string();
             assert!(error.contains(needle), "{error}");
         }
-        let fitted: BakeSettings = toml::from_str("[harmonics]\norder = 5\n").expect("valid toml");
+        let fitted = BakeSettings::from_toml("[harmonics]\norder = 5\n").expect("valid toml");
         assert_eq!(fitted.harmonics, Some(HarmonicsSettings { order: 5 }));
         fitted.validate().expect("162 samples determine order 5");
         for (bad, needle) in [
@@ -589,7 +754,7 @@ mod tests {
             ),
             (
                 BakeSettings {
-                    light_samples: LightSampleSet::Sphere,
+                    light_samples: Some(LightSampleSet::Sphere),
                     ..fitted.clone()
                 },
                 "geodesic",
@@ -694,6 +859,7 @@ mod tests {
         refused(
             BakeSettings {
                 encoding: ValueEncoding::U8,
+                quantity: DepositQuantity::FacingCentre,
                 ..waveleted.clone()
             },
             "wavelets",

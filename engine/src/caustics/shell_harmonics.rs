@@ -1,5 +1,5 @@
 //! Spherical harmonics per shell per light sample (paper sec. 4.3, its second SH
-//! variant, and issue 5): in a shell layout, each light sample's values on one shell
+//! variant): in a shell layout, each light sample's values on one shell
 //! are a function over the shell's geodesic directions; this keeps its least-squares
 //! fit by real spherical harmonics of one order (the convention of `harmonics.rs`:
 //! order 5 is 36 coefficients, order 15 is 256) instead of its values. A light sample

@@ -25,8 +25,8 @@
 //! `L` = 255 (vectors: 127), at a quarter of the memory.
 //!
 //! A lookup reads the region entry, at most a brick slot, and a cell or eight nodes.
-//! Refining below the baked grid's cell size (issue 5's focal-spot refinement) is not
-//! done: the finest level is the bake's grid.
+//! Refining below the baked grid's cell size is not done here: the finest level is the
+//! bake's grid (the adaptive grid, `adaptive/`, refines below it).
 
 use glam::Vec3;
 use rayon::prelude::*;

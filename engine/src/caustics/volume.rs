@@ -10,7 +10,7 @@
 //!                       bounding radius in the object frame, layout, light samples and
 //!                       symmetry, deposited quantity, photons, bounces)
 //! encoding              u8 (0 = f32, 1 = f16, 2 = 8-bit, 5 and 6 = sparse bricks,
-//!                       9 = wavelets), 3 bytes zero
+//!                       10 = wavelets, 11 = adaptive grid), 3 bytes zero
 //! scale                 f32: stored value = value / scale
 //! samples, cells        u32, u32
 //! data                  samples * cells * 3 values, sample-major (8-bit: after one
@@ -38,6 +38,10 @@
 //! Shell harmonics (header `shell_harmonics`, the paper's SH per shell per light
 //! sample) store in place of each table's cells its `shells * (order + 1)^2` RGB
 //! coefficients (f32 or f16; `cells` counts the coefficients); see `shell_harmonics.rs`.
+//!
+//! Adaptive grids (layout `adaptive`, encoding 11; `cells` counts the coarse cells)
+//! replace the data with a grey flag (u32) and, per light sample, its refined cells and
+//! its coarse and fine cells' 16-bit channels; see `adaptive/`.
 
 use std::borrow::Cow;
 
@@ -47,6 +51,7 @@ use glam::{Vec3, Vec3A};
 use half::f16;
 use serde::{Deserialize, Serialize};
 
+use super::adaptive::{AdaptiveGrid, AdaptiveShape};
 use super::cell_table::{CellStorage, CellTable, square_root_code, weighted_sum_of};
 use super::layout::{CellWeights, GridLayout, ShellLayout, VolumeLayout};
 use super::light_samples::LightSampleSet;
@@ -82,12 +87,74 @@ pub enum LayoutDescription {
         /// Geodesic level of the directions.
         direction_level: u32,
     },
+    /// A coarse grid of `coarse^3` cells over `[-half_extent, half_extent]^3`, each light
+    /// sample splitting some of them into bricks of `refinement^3` cells, down to
+    /// `levels` levels (`adaptive/`).
+    Adaptive {
+        /// Level-0 cells per axis.
+        coarse: u32,
+        /// Cells per axis of a brick.
+        refinement: u32,
+        /// Levels of bricks.
+        levels: u32,
+        /// R (m).
+        half_extent: f32,
+    },
 }
 
 impl LayoutDescription {
-    /// Builds the layout.
+    /// The shape of an adaptive layout, if it is one and its sizes are in range.
+    pub fn adaptive_shape(&self) -> Option<AdaptiveShape> {
+        match *self {
+            LayoutDescription::Adaptive {
+                coarse,
+                refinement,
+                levels,
+                half_extent,
+            } => Some(AdaptiveShape {
+                coarse,
+                refinement,
+                levels,
+                half_extent,
+            })
+            .filter(AdaptiveShape::is_valid),
+            _ => None,
+        }
+    }
+
+    /// A short name of the layout: `grid 64^3`, `32 shells x 642`, `adaptive 32^3 x 8^3`.
+    pub fn summary(&self) -> String {
+        match self {
+            LayoutDescription::Grid { resolution, .. } => format!("grid {resolution}^3"),
+            LayoutDescription::Shells { radii, direction_level } => {
+                format!("{} shells x {}", radii.len(), 10 * 4usize.pow(*direction_level) + 2)
+            }
+            LayoutDescription::Adaptive {
+                coarse,
+                refinement,
+                levels,
+                ..
+            } => format!("adaptive {coarse}^3, {levels} levels of {refinement}^3"),
+        }
+    }
+
+    /// Builds the layout (for an adaptive one, its coarse grid).
     pub fn build(&self) -> Result<VolumeLayout, String> {
         match self {
+            LayoutDescription::Adaptive {
+                coarse,
+                refinement,
+                levels,
+                ..
+            } => {
+                let shape = self.adaptive_shape().ok_or_else(|| {
+                    format!("bad adaptive grid: {coarse} cells split in {refinement}^3 down {levels} levels")
+                })?;
+                Ok(VolumeLayout::Grid(GridLayout {
+                    resolution: shape.coarse,
+                    half_extent: shape.half_extent,
+                }))
+            }
             LayoutDescription::Grid {
                 resolution,
                 half_extent,
@@ -199,6 +266,9 @@ pub struct CausticVolume {
     vectors: CellTable,
     /// Which samples hold baked values, for a volume still baking (empty: all).
     baked: Vec<bool>,
+    /// The light samples of an adaptive layout, which keep no tables (`values` and
+    /// `vectors` are empty).
+    adaptive: Option<AdaptiveGrid>,
 }
 
 struct Reader<'a> {
@@ -312,7 +382,7 @@ impl CausticVolume {
             LightSampleSet::Geodesic { level, .. } if level > super::geodesic::MAX_GEODESIC_LEVEL => {
                 return Err(VolumeError::Malformed(format!("light-sample level {level} above 6")));
             }
-            LightSampleSet::Axial { count } if count > MAX_AXIAL_SAMPLES => {
+            LightSampleSet::Axial { count, .. } if count > MAX_AXIAL_SAMPLES => {
                 return Err(VolumeError::Malformed(format!(
                     "{count} axial light samples, above the limit of {MAX_AXIAL_SAMPLES}"
                 )));
@@ -362,13 +432,50 @@ impl CausticVolume {
                 if directional { "directional" } else { "non-directional" }
             )));
         }
+        if header.layout.adaptive_shape().is_some() {
+            return Err(VolumeError::Malformed(
+                "an adaptive layout keeps its samples, not tables".into(),
+            ));
+        }
         Ok(Self {
             header,
             layout,
             values,
             vectors,
             baked: Vec::new(),
+            adaptive: None,
         })
+    }
+
+    /// A volume of adaptive-grid light samples; checks that they fit the header.
+    pub(crate) fn from_adaptive(header: VolumeHeader, grid: AdaptiveGrid) -> Result<Self, VolumeError> {
+        let layout = header.layout.build().map_err(VolumeError::Malformed)?;
+        let fits = header.layout.adaptive_shape().as_ref() == Some(grid.shape())
+            && grid.samples().len() == header.light_samples.len()
+            && header.quantity == DepositQuantity::Directional
+            && !header.has_signed_tables();
+        if !fits {
+            return Err(VolumeError::Malformed(format!(
+                "{} adaptive samples of {:?} do not fit a {:?} volume of {} light samples",
+                grid.samples().len(),
+                grid.shape(),
+                header.quantity,
+                header.light_samples.len()
+            )));
+        }
+        Ok(Self {
+            header,
+            layout,
+            values: CellTable::F32(Vec::new()),
+            vectors: CellTable::F32(Vec::new()),
+            baked: Vec::new(),
+            adaptive: Some(grid),
+        })
+    }
+
+    /// The adaptive grid's light samples, for a volume of that layout.
+    pub fn adaptive(&self) -> Option<&AdaptiveGrid> {
+        self.adaptive.as_ref()
     }
 
     /// The coefficient tables of a volume of shell harmonics of `order` (values and
@@ -423,7 +530,7 @@ impl CausticVolume {
     /// ([`super::pre_blend`]): its values, and its vectors if it has them, are dense,
     /// bricks or wavelets.
     pub(crate) fn sums_in_bulk(&self) -> bool {
-        self.values.sums_in_bulk() && (!self.is_directional() || self.vectors.sums_in_bulk())
+        self.adaptive.is_none() && self.values.sums_in_bulk() && (!self.is_directional() || self.vectors.sums_in_bulk())
     }
 
     /// Adds `weight` times table `sample`'s values (and vectors, for directional storage)
@@ -458,7 +565,7 @@ impl CausticVolume {
     /// Whether the volume stores directions (see [`DepositQuantity::Directional`]).
     #[inline]
     pub fn is_directional(&self) -> bool {
-        self.vectors.cell_count() > 0
+        self.adaptive.is_some() || self.vectors.cell_count() > 0
     }
 
     /// The vector irradiance of light sample `sample`, per cell (directional storage).
@@ -552,6 +659,9 @@ impl CausticVolume {
     /// Bytes the volume's tables take in memory (8-bit volumes stay 8-bit; shell
     /// harmonics count their basis table once).
     pub fn memory_bytes(&self) -> usize {
+        if let Some(grid) = &self.adaptive {
+            return grid.memory_bytes();
+        }
         let basis = match &self.values {
             CellTable::ShellHarmonics(harmonics) => harmonics.basis_bytes(),
             _ => 0,
@@ -562,6 +672,11 @@ impl CausticVolume {
     /// The interpolated value of light sample `sample` at `point` (object frame), per
     /// unit light irradiance; `None` outside the sampled region.
     pub fn value_at(&self, sample: usize, point: Vec3A) -> Option<Vec3> {
+        if let Some(grid) = &self.adaptive {
+            let d = point - self.centre();
+            let inside = d.abs().max_element() <= grid.shape().half_extent && d.is_finite();
+            return inside.then(|| grid.light_at(sample, d).colour);
+        }
         let weights = self.layout.interpolation(point - self.centre())?;
         Some(self.weighted_sum(sample, &weights))
     }
@@ -570,7 +685,7 @@ impl CausticVolume {
     /// average of their bricks in memory, whatever the encoding; harmonics: all their
     /// tables shared among the light samples they were fitted to).
     pub fn bytes_per_sample(&self, encoding: ValueEncoding) -> usize {
-        if self.is_multiresolution() {
+        if self.is_multiresolution() || self.adaptive.is_some() {
             return self.memory_bytes() / self.sample_count().max(1);
         }
         // Signed tables (harmonics, components) are written in f16 for "u8".
@@ -588,6 +703,7 @@ impl CausticVolume {
     /// samples (values and vectors fitted together), each sample kept as its
     /// coordinates. Needs more than `count` samples and a full table.
     pub fn to_components(&self, count: u32) -> Result<Self, VolumeError> {
+        self.refuse_adaptive()?;
         if self.header.has_signed_tables() || self.is_multiresolution() {
             return Err(VolumeError::Malformed(
                 "components are fitted to the light samples of a full table".into(),
@@ -624,6 +740,7 @@ impl CausticVolume {
     /// (least-squares fit to the light samples, per cell and channel; vectors too).
     /// Needs geodesic light samples, at least `(order + 1)^2` of them, and a full table.
     pub fn to_harmonics(&self, order: u32) -> Result<Self, VolumeError> {
+        self.refuse_adaptive()?;
         if !matches!(self.header.light_samples, LightSampleSet::Geodesic { .. }) || self.header.has_signed_tables() {
             return Err(VolumeError::Malformed(
                 "harmonics are fitted to geodesic light samples (not to a symmetric set or to harmonics)".into(),
@@ -691,6 +808,7 @@ impl CausticVolume {
     /// light sample; vectors too). Needs a full table of a shell layout with at least
     /// `(order + 1)^2` directions per shell.
     pub fn to_shell_harmonics(&self, order: u32) -> Result<Self, VolumeError> {
+        self.refuse_adaptive()?;
         let VolumeLayout::Shells(shells) = &self.layout else {
             return Err(VolumeError::Malformed("shell harmonics need a shell layout".into()));
         };
@@ -731,6 +849,7 @@ impl CausticVolume {
     /// `tolerance` times its light sample's peak (grid volumes only), their cells in
     /// 8-bit codes for [`ValueEncoding::U8`] and in f32 otherwise.
     pub fn to_multiresolution(&self, tolerance: f32, encoding: ValueEncoding) -> Result<Self, VolumeError> {
+        self.refuse_adaptive()?;
         let VolumeLayout::Grid(grid) = &self.layout else {
             return Err(VolumeError::Malformed(
                 "multi-resolution bricks need a grid layout".into(),
@@ -801,6 +920,7 @@ impl CausticVolume {
     /// The same volume as interpolating wavelets that keep every cell within
     /// `tolerance` times its light sample's peak (grid volumes only).
     pub fn to_wavelets(&self, tolerance: f32) -> Result<Self, VolumeError> {
+        self.refuse_adaptive()?;
         let VolumeLayout::Grid(grid) = &self.layout else {
             return Err(VolumeError::Malformed("wavelets need a grid layout".into()));
         };
@@ -831,6 +951,16 @@ impl CausticVolume {
             Wavelets::from_samples(resolution, tolerance, values),
             vectors,
         )
+    }
+
+    /// Refuses a conversion of an adaptive volume, which keeps no tables to convert.
+    fn refuse_adaptive(&self) -> Result<(), VolumeError> {
+        match self.adaptive {
+            Some(_) => Err(VolumeError::Malformed(
+                "an adaptive volume is already multi-resolution: bake another layout to convert it".into(),
+            )),
+            None => Ok(()),
+        }
     }
 
     /// Whether the values are kept as multi-resolution bricks or wavelets.
@@ -964,6 +1094,21 @@ impl CausticVolume {
             other => other,
         };
         let header = serde_json::to_vec(&self.header).unwrap_or_default();
+        if let Some(grid) = &self.adaptive {
+            let mut out = Vec::with_capacity(64 + header.len() + grid.memory_bytes());
+            out.extend_from_slice(MAGIC);
+            out.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
+            out.extend_from_slice(&(header.len() as u32).to_le_bytes());
+            out.extend_from_slice(&header);
+            out.extend_from_slice(&[11, 0, 0, 0]);
+            out.extend_from_slice(&1.0f32.to_le_bytes());
+            out.extend_from_slice(&(self.table_count() as u32).to_le_bytes());
+            out.extend_from_slice(&(self.layout.cell_count() as u32).to_le_bytes());
+            grid.push(&mut out);
+            let checksum = blake3::hash(&out);
+            out.extend_from_slice(checksum.as_bytes());
+            return out;
+        }
         if let CellTable::Wavelets(wavelets) = &self.values {
             let mut out = Vec::with_capacity(64 + header.len() + self.memory_bytes());
             out.extend_from_slice(MAGIC);
@@ -1077,6 +1222,26 @@ impl CausticVolume {
                     .into(),
             ));
         }
+        if encoding == 11 {
+            let Some(shape) = header.layout.adaptive_shape() else {
+                return Err(VolumeError::Malformed(
+                    "adaptive samples in a volume of another layout".into(),
+                ));
+            };
+            if samples != header.light_samples.len() as u64 || cells != shape.coarse_cells() as u64 {
+                return Err(VolumeError::Malformed(format!(
+                    "{samples} samples of {cells} coarse cells do not match the header"
+                )));
+            }
+            let grid =
+                AdaptiveGrid::read(&body[reader.at..], shape, samples as usize).map_err(VolumeError::Malformed)?;
+            return Self::from_adaptive(header, grid);
+        }
+        if header.layout.adaptive_shape().is_some() {
+            return Err(VolumeError::Malformed(format!(
+                "an adaptive layout with data of encoding {encoding}"
+            )));
+        }
         if encoding == 10 {
             let LayoutDescription::Grid { resolution, .. } = header.layout else {
                 return Err(VolumeError::Malformed("wavelets in a shell volume".into()));
@@ -1189,7 +1354,7 @@ mod tests {
                 resolution: 4,
                 half_extent: 3.0,
             },
-            light_samples: LightSampleSet::Axial { count: 2 },
+            light_samples: LightSampleSet::Axial { count: 2, axis: None },
             quantity: DepositQuantity::FacingCentre,
             photons_per_sample: 1000,
             max_bounces: 4,

@@ -1,4 +1,4 @@
-//! Interpolating wavelets of a grid volume (issue 5's representation beyond the paper,
+//! Interpolating wavelets of a grid volume (a representation beyond the paper,
 //! whose conclusion names wavelets as future work). Per light sample, a generalised
 //! Anscombe transform of the light, `sqrt(v + c) - sqrt(c)` signed, with `c` a fixed
 //! fraction of the sample's peak ([`FAINT_FRACTION`]), is written in the hierarchical
@@ -19,8 +19,7 @@
 //! surplus is zero); on the coarser lattices the surplus at a coarser node is only
 //! what that node's coding left. Averaging at every lattice's own scale, a Laplacian
 //! pyramid, leaked a focus's light into the faint light around it wherever the
-//! tolerance dropped the corrections (README, "Interpolating wavelets against the
-//! bricks").
+//! tolerance dropped the corrections.
 //!
 //! The transform is a square root in bright light, which evens out photon noise and
 //! keeps faint light from drowning under a focus's tolerance, and linear in light far

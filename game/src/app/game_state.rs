@@ -487,14 +487,7 @@ impl GameState {
                             .collect::<Vec<_>>()
                             .join(", "),
                         light_samples: e.volume.sample_count(),
-                        layout: match &e.volume.header().layout {
-                            engine::caustics::LayoutDescription::Grid { resolution, .. } => {
-                                format!("grid {resolution}^3")
-                            }
-                            engine::caustics::LayoutDescription::Shells { radii, direction_level } => {
-                                format!("{} shells x {}", radii.len(), 10 * 4usize.pow(*direction_level) + 2)
-                            }
-                        },
+                        layout: e.volume.header().layout.summary(),
                         bytes: e.volume.memory_bytes(),
                         representation: Representation::AsBaked.name(),
                     })

@@ -1,4 +1,4 @@
-//! The caustic representation the demo reads, switchable at run time (issue 5): the
+//! The caustic representation the demo reads, switchable at run time: the
 //! volume as baked, or one made from it in memory: the 8-bit table, multi-resolution
 //! bricks or interpolating wavelets (grid volumes), spherical harmonics (volumes of geodesic light samples),
 //! principal components (volumes of more light samples than components) or spherical
