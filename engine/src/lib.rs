@@ -27,7 +27,7 @@ mod runtime;
 pub mod scene;
 pub mod schedule;
 
-pub use runtime::Runtime;
+pub use runtime::{LoadError, Runtime};
 
 /// The types most users need.
 pub mod prelude {

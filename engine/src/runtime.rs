@@ -5,6 +5,9 @@ use std::path::Path;
 
 use bevy_ecs::prelude::*;
 
+use crate::caustics::{
+    BakeSettings, CacheError, LightInterpolation, OutsidePolicy, SettingsError, attach_emitters, bake_scene,
+};
 use crate::import::{ImportError, SceneDescription, import_gltf};
 use crate::render::{BlasCache, MergedObjectsCache, RenderScene};
 use crate::scene::{FrameClock, Framebuffer, MeshStore, RenderSettings, SpawnedScene, spawn_scene};
@@ -52,6 +55,25 @@ impl Runtime {
         Ok(description)
     }
 
+    /// Imports a glTF file, bakes (or loads from the cache next to it) the caustic
+    /// volume of every glass and metal object with the file's sidecar settings or the
+    /// defaults, spawns the scene and attaches the volumes: a scene ready for
+    /// [`Self::run_frame`].
+    pub fn load_gltf_with_caustics(&mut self, path: &Path) -> Result<SceneDescription, LoadError> {
+        let description = import_gltf(path)?;
+        let settings = BakeSettings::for_model(path)?;
+        let emitters = bake_scene(&description, path, &settings, false, &|_, _, _| {})?;
+        let spawned = self.spawn(&description);
+        attach_emitters(
+            &mut self.world,
+            &spawned,
+            &emitters,
+            LightInterpolation::default(),
+            OutsidePolicy::Fade { margin: 0.1 },
+        );
+        Ok(description)
+    }
+
     /// Runs one frame: motion, transforms, acceleration structures, light-sample
     /// selection and the trace.
     pub fn run_frame(&mut self) {
@@ -67,4 +89,18 @@ impl Runtime {
     pub fn settings_mut(&mut self) -> Mut<'_, RenderSettings> {
         self.world.resource_mut::<RenderSettings>()
     }
+}
+
+/// Why [`Runtime::load_gltf_with_caustics`] could not load a scene.
+#[derive(Debug, thiserror::Error)]
+pub enum LoadError {
+    /// The glTF file could not be read or imported.
+    #[error(transparent)]
+    Import(#[from] ImportError),
+    /// The bake sidecar is malformed or out of range.
+    #[error(transparent)]
+    Settings(#[from] SettingsError),
+    /// A caustic volume could not be baked, read or cached.
+    #[error(transparent)]
+    Bake(#[from] CacheError),
 }

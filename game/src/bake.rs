@@ -179,6 +179,9 @@ struct BakeRow {
     /// Millions of photons per second (`None` on a cache hit).
     mphotons_per_second: Option<f64>,
     kb_per_sample: f64,
+    /// Adaptive volumes: the largest decoded form of one light sample, which each
+    /// frame holds for the samples it selects (kB).
+    decoded_kb_per_sample: Option<f64>,
     file_mb: f64,
 }
 
@@ -186,7 +189,7 @@ impl BakeRow {
     fn markdown(&self) -> String {
         let or_dash = |value: Option<f64>, decimals: usize| value.map_or("-".into(), |v| format!("{v:.decimals$}"));
         format!(
-            "| {} | {} | {} | {} | {} | {:.2} | {} | {} | {:.1} | {:.2} |",
+            "| {} | {} | {} | {} | {} | {:.2} | {} | {} | {:.1} | {} | {:.2} |",
             self.objects.join(", "),
             self.triangles,
             self.symmetry,
@@ -196,6 +199,7 @@ impl BakeRow {
             or_dash(self.seconds_per_sample, 3),
             or_dash(self.mphotons_per_second, 2),
             self.kb_per_sample,
+            or_dash(self.decoded_kb_per_sample, 1),
             self.file_mb
         )
     }
@@ -251,15 +255,23 @@ pub fn bake(args: &BakeArgs) -> Result<()> {
                 seconds_per_sample: baked.then(|| emitter.seconds / samples.max(1) as f64),
                 mphotons_per_second: baked.then(|| photons as f64 / emitter.seconds.max(1e-9) / 1e6),
                 kb_per_sample: volume.bytes_per_sample(settings.encoding) as f64 / 1e3,
+                decoded_kb_per_sample: volume.adaptive().map(|grid| {
+                    (0..volume.sample_count())
+                        .filter_map(|sample| grid.decoded(sample))
+                        .map(|decoded| decoded.memory_bytes())
+                        .max()
+                        .unwrap_or(0) as f64
+                        / 1e3
+                }),
                 file_mb: file as f64 / 1e6,
             }
         })
         .collect();
     if !args.json {
         println!(
-            "| object | triangles | symmetry | light samples | outcome | seconds | s per light sample | M photons/s | kB per light sample | file MB |"
+            "| object | triangles | symmetry | light samples | outcome | seconds | s per light sample | M photons/s | kB per light sample | largest decoded light sample kB | file MB |"
         );
-        println!("|---|---|---|---|---|---|---|---|---|---|");
+        println!("|---|---|---|---|---|---|---|---|---|---|---|");
         for row in &rows {
             println!("{}", row.markdown());
         }

@@ -639,12 +639,15 @@ struct FrameRow {
     median_frame_ms_sun_turning: f64,
     /// The frame's time over the caustics-off frame's, less one (caustics on only).
     caustic_overhead: Option<f64>,
+    /// The same with the sun turning, when each frame selects light samples (and
+    /// decodes adaptive ones) anew (caustics on only).
+    caustic_overhead_sun_turning: Option<f64>,
 }
 
 impl FrameRow {
     fn markdown(&self) -> String {
         format!(
-            "| {} | {} | {} | {:.1} | {:.2} | {:.1} | {:.2} | {:.2} | {:.2} | {} |",
+            "| {} | {} | {} | {:.1} | {:.2} | {:.1} | {:.2} | {:.2} | {:.2} | {} | {} |",
             self.scene.display(),
             self.triangles,
             if self.caustics { "on" } else { "off" },
@@ -655,6 +658,8 @@ impl FrameRow {
             self.traced_over_rasterized,
             self.median_frame_ms_sun_turning,
             self.caustic_overhead
+                .map_or_else(|| "-".to_owned(), |o| format!("{:+.1}%", 100.0 * o)),
+            self.caustic_overhead_sun_turning
                 .map_or_else(|| "-".to_owned(), |o| format!("{:+.1}%", 100.0 * o)),
         )
     }
@@ -671,9 +676,9 @@ pub fn bench_frame(args: &BenchArgs) -> Result<()> {
             args.width, args.height, args.runs,
         );
         println!(
-            "| scene | triangles | caustics | first frame ms (BVH build) | median frame ms | fps | median frame ms, camera rays traced | traced / rasterized | median frame ms, sun turning | caustic overhead |"
+            "| scene | triangles | caustics | first frame ms (BVH build) | median frame ms | fps | median frame ms, camera rays traced | traced / rasterized | median frame ms, sun turning | caustic overhead | caustic overhead, sun turning |"
         );
-        println!("|---|---|---|---|---|---|---|---|---|---|");
+        println!("|---|---|---|---|---|---|---|---|---|---|---|");
     }
     let mut rows = Vec::new();
     for path in &args.scenes {
@@ -705,12 +710,15 @@ pub fn bench_frame(args: &BenchArgs) -> Result<()> {
         });
         let frames: Vec<(f64, f64)> = seconds.chunks(CAMERA_HITS.len()).map(|s| (s[0], s[1])).collect();
         let without_caustics = frames[0].0;
+        let mut turning_without_caustics = None;
         for (((runtime, description, first), (frame, traced)), caustics) in
             runs.iter_mut().zip(frames).zip([false, true])
         {
             runtime.settings_mut().camera_hits = CameraRayHits::default();
             // As the demo's sun orbits: with caustics, each frame selects and sums anew.
             let turning = median_frame_seconds_turning_lights(runtime, args.runs);
+            let turning_overhead = turning_without_caustics.map(|off: f64| turning / off - 1.0);
+            turning_without_caustics.get_or_insert(turning);
             let row = FrameRow {
                 scene: path.clone(),
                 triangles: description.instanced_triangle_count(),
@@ -722,6 +730,7 @@ pub fn bench_frame(args: &BenchArgs) -> Result<()> {
                 traced_over_rasterized: traced / frame,
                 median_frame_ms_sun_turning: turning * 1e3,
                 caustic_overhead: caustics.then(|| frame / without_caustics - 1.0),
+                caustic_overhead_sun_turning: turning_overhead,
             };
             if !args.json {
                 println!("{}", row.markdown());

@@ -363,9 +363,12 @@ pub fn quality(args: &QualityArgs) -> Result<()> {
     let mut table = String::new();
     writeln!(
         table,
-        "{} at {size}x{size}, light {:?}; reference: photon map, {} photons, radius {} m; caustic region {} px",
+        "{} at {size}x{size}, light {}; reference: photon map, {} photons, radius {} m; caustic region {} px",
         args.scene.display(),
-        args.view.light_dir,
+        args.view.light_dir.map_or_else(
+            || "the scene's own".to_owned(),
+            |d| format!("toward ({}, {}, {})", d.x, d.y, d.z)
+        ),
         args.view.photons,
         args.view.photon_radius,
         region.pixels.len(),

@@ -2,7 +2,8 @@
 # (none of the engine's code): a UV-sphere glass ball (64 x 32 facets, KHR_materials_
 # transmission and _ior) 1.2 m over a floor of albedo 0.8; the same ball 1.3 m up, its
 # paraxial focus 0.1 m over the floor; an open mirror ring (128 facets) standing on the
-# floor; a glass cube (0.8 m, turned 30 degrees) 0.9 m over the floor. No bake sidecars: the engine's defaults apply.
+# floor; the same ring tilted 35 degrees in its own vertices (its axis is not the mesh's
+# +Y), 0.8 m up; a glass cube (0.8 m, turned 30 degrees) 0.9 m over the floor. No bake sidecars: the engine's defaults apply.
 #
 # Usage: python3 game/tools/accuracy_scenes.py OUT_DIR
 import json, os, struct, sys
@@ -46,6 +47,12 @@ def cube(h, yaw):
                 P.append(rot([h*(n[k]+a*u[k]+b*v[k]) for k in range(3)])); N.append(rot(n))
             T+= [[base,base+1,base+2],[base,base+2,base+3]] if sign>0 else [[base,base+2,base+1],[base,base+3,base+2]]
     return np.array(P,'f4'),np.array(N,'f4'),np.array(T,'u4')
+
+def tilted(mesh, angle):
+    P, N, T = mesh
+    c, s_ = np.cos(angle), np.sin(angle)
+    R = np.array([[c, -s_, 0], [s_, c, 0], [0, 0, 1]], 'f4')
+    return (P @ R.T).astype('f4'), (N @ R.T).astype('f4'), T
 
 def floor(s):
     P=np.array([[-s,0,-s],[s,0,-s],[s,0,s],[-s,0,s]],'f4'); N=np.array([[0,1,0]]*4,'f4')
@@ -93,3 +100,4 @@ write(os.path.join(out, 'ball.glb'),[("floor",floor(8),diffuse,[0,0,0]),("ball",
 write(os.path.join(out, 'ballfocus.glb'),[("floor",floor(8),diffuse,[0,0,0]),("ball",uv_sphere(0.8,64,32),glass,[0,1.3,0])],[0,4.0,4.0],[0,0.3,0])
 write(os.path.join(out, 'ring.glb'),[("floor",floor(8),diffuse,[0,0,0]),("ring",ring(1.0,0.6,128),mirror,[0,0,0])],[0,3.5,3.0],[0,0,0])
 write(os.path.join(out, 'cube.glb'),[("floor",floor(8),diffuse,[0,0,0]),("cube",cube(0.4,0.52),glass,[0,0.9,0])],[0,3.2,5.0],[0,0.3,0])
+write(os.path.join(out, 'ringtilt.glb'),[("floor",floor(8),diffuse,[0,0,0]),("ring",tilted(ring(1.0,0.6,128),0.61),mirror,[0,0.8,0])],[0,3.5,3.5],[0,0.4,0])

@@ -195,6 +195,18 @@ pub const UNSYMMETRIC_SAMPLES: LightSampleSet = LightSampleSet::Geodesic {
     placement: SamplePlacement::Vertices,
 };
 
+/// The memory one object's default adaptive volume may take (kB), its stored light
+/// samples and the decoded ones of a frame together.
+pub const OBJECT_KILOBYTES: f32 = 256_000.0;
+
+/// Light samples a frame decodes per object under a sun without a cone: the three of
+/// a geodesic blend.
+const DECODED_SAMPLES_PER_FRAME: f32 = 3.0;
+
+/// Bytes of a decoded adaptive light sample per stored byte (measured: 18.2 MB for a
+/// sample stored in 1.5 MB; the decoded form keeps f32 cells with their borders).
+const DECODED_PER_STORED_BYTE: f32 = 12.2;
+
 /// Polar angles baked for a body of revolution when the sidecar gives no light samples.
 pub const AXIAL_SAMPLES: u32 = 32;
 
@@ -209,7 +221,7 @@ impl Default for BakeSettings {
                 max_kilobytes_per_sample: 1500.0,
                 refine_above: 0.01,
             },
-            radius_factor: 3.0,
+            radius_factor: 4.0,
             photons_per_sample: 250_000,
             max_bounces: 8,
             quantity: DepositQuantity::Directional,
@@ -570,9 +582,22 @@ impl BakeSettings {
             },
             Symmetry::None => UNSYMMETRIC_SAMPLES,
         });
+        let mut layout = self.layout.clone();
+        if layout == Self::default().layout
+            && let LayoutSettings::Adaptive {
+                max_kilobytes_per_sample,
+                ..
+            } = &mut layout
+        {
+            // The default layout keeps the object within its memory budget, with the
+            // samples a frame selects decoded.
+            let shares = light_samples.len() as f32 + DECODED_SAMPLES_PER_FRAME * DECODED_PER_STORED_BYTE;
+            *max_kilobytes_per_sample = max_kilobytes_per_sample.min(OBJECT_KILOBYTES / shares);
+        }
         (
             Self {
                 light_samples: Some(light_samples),
+                layout,
                 ..self.clone()
             },
             symmetry,
@@ -640,6 +665,49 @@ impl BakeSettings {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn light_samples_and_the_budget_follow_the_mesh_unless_given() {
+        use crate::geometry::shapes;
+        let budget = |settings: &BakeSettings| match settings.layout {
+            LayoutSettings::Adaptive {
+                max_kilobytes_per_sample,
+                ..
+            } => max_kilobytes_per_sample,
+            _ => f32::NAN,
+        };
+        let defaults = BakeSettings::default();
+        let (ball, symmetry) = defaults.for_mesh(&shapes::icosphere("ball", 1.0, 3));
+        assert_eq!(
+            (ball.light_samples, symmetry),
+            (Some(LightSampleSet::Sphere), Symmetry::Sphere)
+        );
+        assert_eq!(budget(&ball), 1500.0, "one sample fits the full budget");
+        let (cube, symmetry) = defaults.for_mesh(&shapes::cuboid("cube", glam::Vec3::ONE));
+        assert_eq!(
+            (cube.light_samples, symmetry),
+            (Some(UNSYMMETRIC_SAMPLES), Symmetry::None)
+        );
+        let per_object = 162.0 * budget(&cube) * (1.0 + 3.0 * DECODED_PER_STORED_BYTE / 162.0);
+        assert!(
+            (per_object - OBJECT_KILOBYTES).abs() < 1.0,
+            "162 samples and three decoded ones fill the object's budget: {per_object} kB"
+        );
+        let (ring, _) = defaults.for_mesh(&shapes::open_cylinder("ring", 1.0, 0.3, 64));
+        assert_eq!(
+            ring.light_samples,
+            Some(LightSampleSet::Axial {
+                count: AXIAL_SAMPLES,
+                axis: None
+            })
+        );
+        let given = BakeSettings {
+            light_samples: Some(LightSampleSet::Sphere),
+            ..BakeSettings::default()
+        };
+        let (kept, _) = given.for_mesh(&shapes::cuboid("cube", glam::Vec3::ONE));
+        assert_eq!(kept.light_samples, Some(LightSampleSet::Sphere), "a given set is kept");
+    }
 
     #[test]
     fn sidecar_overrides_defaults_and_bad_values_name_their_range() {
