@@ -416,7 +416,7 @@ impl DecodedSamples {
 /// aligned triangle. Writes the selection component and the prepared emitters the
 /// trace reads; emitters with a non-finite or singular transform are left out. Each
 /// selection's samples are summed into one table where that pays
-/// ([`super::pre_blend`]), and the sums are kept while selection and volume stay.
+/// (`pre_blend.rs`), and the sums are kept while selection and volume stay.
 pub fn select_light_samples(
     clock: Res<FrameClock>,
     settings: Res<crate::scene::RenderSettings>,

@@ -22,10 +22,10 @@ const CLUSTER: usize = 32;
 const MAX_BOX_TESTS: u64 = 200_000_000;
 
 /// True when every vertex of `mesh` lies behind (or on) the plane of every triangle
-/// with a non-zero area, to within [`PLANE_TOLERANCE`] of the mesh's size; false for an
+/// with a non-zero area, to within `PLANE_TOLERANCE` of the mesh's size; false for an
 /// empty mesh and for one too large to test.
 ///
-/// The vertices are sorted along a Morton curve and cut into clusters of [`CLUSTER`]
+/// The vertices are sorted along a Morton curve and cut into clusters of `CLUSTER`
 /// with their bounding boxes. A box wholly behind a plane clears its vertices at once,
 /// so each triangle tests a few clusters' vertices, not all of them: 27.6M instructions
 /// for the sphere scene, where testing every vertex added about 100 ms to its first

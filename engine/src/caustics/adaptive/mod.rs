@@ -11,7 +11,7 @@
 //! whatever side.
 //!
 //! What flows in and out:
-//! - the bake ([`super::bake`]) shoots a pilot per level into the cells split so far
+//! - the bake (`caustics::bake`) shoots a pilot per level into the cells split so far
 //!   ([`AdaptiveLayout`]), picks the cells to split next (`refine.rs`), then deposits
 //!   every photon track into every level's cells with an exact nested DDA, and keeps
 //!   the result as an [`AdaptiveSample`] (16-bit floats at level 0, 8-bit codes in the
