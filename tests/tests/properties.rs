@@ -130,7 +130,8 @@ proptest! {
         }
     }
 
-    /// Arbitrary bytes, with or without a valid checksum, never make the decoder panic.
+    /// Arbitrary bytes, with or without a valid checksum, never make the decoder panic,
+    /// and are refused: after the magic and version they hold no valid header.
     #[test]
     fn the_volume_decoder_refuses_arbitrary_bytes(body in proptest::collection::vec(any::<u8>(), 0..400), checksum in any::<bool>()) {
         let mut bytes = b"CAUSTVOL".to_vec();
@@ -140,7 +141,7 @@ proptest! {
             let hash = blake3::hash(&bytes);
             bytes.extend_from_slice(hash.as_bytes());
         }
-        let _ = CausticVolume::decode(&bytes);
+        prop_assert!(CausticVolume::decode(&bytes).is_err(), "arbitrary bytes decoded as a volume");
     }
 
     /// The same scene as `.gltf` text, with bytes overwritten anywhere in it by
