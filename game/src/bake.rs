@@ -94,15 +94,15 @@ fn settings(args: &BakeArgs) -> Result<BakeSettings> {
     Ok(settings)
 }
 
-/// The model's bake settings with the shell layout of its sidecar (or the default
-/// shells when the sidecar asks for a grid), and the same with a grid of
+/// The model's bake settings with the shell layout of its sidecar (or the paper's 32 x
+/// 642 shells when it asks for another layout), and the same with a grid of
 /// `grid_resolution` cells per axis: the two layouts the comparisons put side by side.
 pub fn shells_and_grid(model: &std::path::Path, grid_resolution: u32) -> Result<(BakeSettings, BakeSettings)> {
     let sidecar = BakeSettings::for_model(model)?;
     let shells = match sidecar.layout {
         LayoutSettings::Shells { .. } => sidecar.clone(),
         LayoutSettings::Grid { .. } | LayoutSettings::Adaptive { .. } => BakeSettings {
-            layout: BakeSettings::default().layout,
+            layout: BakeSettings::PAPER_SHELLS,
             ..sidecar.clone()
         },
     };

@@ -14,8 +14,8 @@ use std::time::Instant;
 
 use anyhow::{Context, Result};
 use engine::caustics::{
-    BakeSettings, DepositQuantity, LightInterpolation, MultiresolutionSettings, OutsidePolicy, PreparedEmitter,
-    ValueEncoding, WaveletSettings, attach_emitters,
+    BakeSettings, DepositQuantity, LayoutSettings, LightInterpolation, MultiresolutionSettings, OutsidePolicy,
+    PreparedEmitter, ValueEncoding, WaveletSettings, attach_emitters,
 };
 use engine::prelude::*;
 use glam::{Vec3, Vec3A};
@@ -140,6 +140,11 @@ pub fn bench_lookup(args: &BenchArgs) -> Result<()> {
             ..s.clone()
         };
         let mut configs = vec![shells.clone(), grid.clone()];
+        // The model's own adaptive grid (the default without a sidecar) first.
+        let own = BakeSettings::for_model(path)?;
+        if matches!(own.layout, LayoutSettings::Adaptive { .. }) {
+            configs.insert(0, own);
+        }
         if shells.quantity != DepositQuantity::Directional {
             configs.extend([eight_bit(&shells), eight_bit(&grid)]);
             configs.push(BakeSettings {
@@ -163,6 +168,7 @@ pub fn bench_lookup(args: &BenchArgs) -> Result<()> {
             let cells = first.volume.layout().cell_count();
             let kb = first.volume.memory_bytes() as f64 / first.volume.sample_count().max(1) as f64 / 1e3;
             let layout = match (first.volume.layout(), settings.encoding) {
+                _ if first.volume.adaptive().is_some() => "adaptive",
                 _ if first.volume.is_wavelets() => "grid, wavelets",
                 _ if first.volume.is_multiresolution() => "grid, bricks",
                 (engine::caustics::layout::VolumeLayout::Grid(_), ValueEncoding::U8) => "grid, 8-bit",
